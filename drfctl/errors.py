@@ -1,0 +1,91 @@
+"""Exceptions of drfctl: one base class, specific subclasses that keep the offending data."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class DrfctlError(Exception):
+    """Base class of every error drfctl reports to the user as a one-line message."""
+
+
+class ProfileError(DrfctlError):
+    """A robot, task or scaling profile is malformed or out of range.
+
+    Attributes:
+        source: file (or other origin, e.g. ``--set``) that holds the fault.
+        key: dotted key at fault, or ``None`` when the whole file is.
+        reason: what is wrong with it.
+    """
+
+    def __init__(self, source: str | Path, key: str | None, reason: str) -> None:
+        self.source = str(source)
+        self.key = key
+        self.reason = reason
+        where = f"{self.source}: {key}" if key else self.source
+        super().__init__(f"{where}: {reason}")
+
+
+class UnknownProfileError(DrfctlError):
+    """A profile name is neither a bundled profile nor an existing file."""
+
+    def __init__(self, kind: str, name: str, available: list[str]) -> None:
+        self.kind = kind
+        self.name = name
+        self.available = available
+        super().__init__(
+            f"unknown {kind} profile {name!r}: not a file, and bundled {kind}s are "
+            f"{', '.join(available) or '(none)'}"
+        )
+
+
+class UnreachablePoseError(DrfctlError):
+    """Inverse kinematics found no configuration inside the joint limits for a pose."""
+
+    def __init__(self, pose_name: str, position_error_m: float, angle_error_rad: float) -> None:
+        self.pose_name = pose_name
+        self.position_error_m = position_error_m
+        self.angle_error_rad = angle_error_rad
+        super().__init__(
+            f"pose {pose_name} is not reachable inside the joint limits "
+            f"(best IK residual {position_error_m:.3g} m, {angle_error_rad:.3g} rad)"
+        )
+
+
+class JointLimitError(DrfctlError):
+    """A configuration lies outside the joint position limits.
+
+    Attributes:
+        joint: joint name; value [rad]; lower, upper: the bounds [rad].
+    """
+
+    def __init__(self, context: str, joint: str, value: float, lower: float, upper: float) -> None:
+        self.joint = joint
+        self.value = value
+        self.lower = lower
+        self.upper = upper
+        super().__init__(
+            f"{context}: joint {joint} = {value:.4f} rad is outside [{lower:.4f}, {upper:.4f}]"
+        )
+
+
+class RunTimeoutError(DrfctlError):
+    """The closed loop did not finish the task (gamma at the end, robot at rest) in time."""
+
+    def __init__(self, t_timeout: float, gamma: float, t_end: float) -> None:
+        self.t_timeout = t_timeout
+        self.gamma = gamma
+        self.t_end = t_end
+        super().__init__(
+            f"run did not finish within {t_timeout:.3f} s: gamma = {gamma:.4f} s of t_end = "
+            f"{t_end:.4f} s"
+        )
+
+
+class SolverError(DrfctlError):
+    """The per-cycle QP did not return a usable solution."""
+
+    def __init__(self, cycle: int, status: str) -> None:
+        self.cycle = cycle
+        self.status = status
+        super().__init__(f"QP failed at cycle {cycle}: {status}")

@@ -1,0 +1,20 @@
+"""Joint acceleration limits (5)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drfctl.limits.base import VelocityBox
+
+
+class AccelerationLimit:
+    """-qddot_max <= (qdot - qdot_prev) / T <= qddot_max [rad/s^2]."""
+
+    name = "acceleration"
+
+    def __init__(self, qddot_max: np.ndarray) -> None:
+        self.qddot_max = qddot_max
+
+    def velocity_box(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> VelocityBox:
+        step = self.qddot_max * T
+        return VelocityBox(qdot_prev - step, qdot_prev + step)

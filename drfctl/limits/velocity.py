@@ -1,0 +1,19 @@
+"""Joint velocity limits (4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drfctl.limits.base import VelocityBox
+
+
+class VelocityLimit:
+    """-qdot_max <= qdot <= qdot_max [rad/s]."""
+
+    name = "velocity"
+
+    def __init__(self, qdot_max: np.ndarray) -> None:
+        self.qdot_max = qdot_max
+
+    def velocity_box(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> VelocityBox:
+        return VelocityBox(-self.qdot_max, self.qdot_max)

@@ -1,0 +1,244 @@
+"""Cartesian path geometry: lines, circular arcs through three points, orientation, closest point.
+
+Each move is parametrised by its arc length ``ell`` [m] in [0, length].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from drfctl.errors import ProfileError
+from drfctl.profiles import Pose, TaskProfile
+from drfctl.rotations import slerp
+
+_EPS_LEN_M = 1e-9
+
+
+class Curve(Protocol):
+    """Geometry of one move, arc-length parametrised."""
+
+    length: float
+
+    def position(self, ell: float) -> np.ndarray: ...
+
+    def tangent(self, ell: float) -> np.ndarray:
+        """dp/dell (unit vector)."""
+        ...
+
+    def curvature_vector(self, ell: float) -> np.ndarray:
+        """d^2p/dell^2 [1/m]."""
+        ...
+
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """For points (N, 3): arc length of the closest curve point (N,) and distance (N,) [m]."""
+        ...
+
+
+@dataclass(frozen=True)
+class Line:
+    """Straight segment from ``p0`` to ``p1`` [m]."""
+
+    p0: np.ndarray
+    p1: np.ndarray
+
+    @property
+    def length(self) -> float:
+        return float(np.linalg.norm(self.p1 - self.p0))
+
+    @property
+    def _dir(self) -> np.ndarray:
+        return (self.p1 - self.p0) / self.length
+
+    def position(self, ell: float) -> np.ndarray:
+        return self.p0 + ell * self._dir
+
+    def tangent(self, ell: float) -> np.ndarray:
+        return self._dir
+
+    def curvature_vector(self, ell: float) -> np.ndarray:
+        return np.zeros(3)
+
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        ell = np.clip((points - self.p0) @ self._dir, 0.0, self.length)
+        foot = self.p0 + ell[:, None] * self._dir
+        return ell, np.linalg.norm(points - foot, axis=1)
+
+
+@dataclass(frozen=True)
+class Arc:
+    """Circular arc from ``start`` through ``via`` to ``end`` [m].
+
+    Attributes (derived): center [m], radius [m], unit vectors u (center->start) and
+    w (in plane, 90 deg ahead of u in the direction of motion), total angle [rad] and
+    the angle at which the arc passes ``via``.
+    """
+
+    center: np.ndarray
+    radius: float
+    u: np.ndarray
+    w: np.ndarray
+    angle: float
+    via_angle: float
+
+    @staticmethod
+    def through(start: np.ndarray, via: np.ndarray, end: np.ndarray) -> Arc:
+        a, b = via - start, end - start
+        n = np.cross(a, b)
+        nn = float(n @ n)
+        if nn < 1e-18:
+            raise ValueError("the three points are collinear or coincide")
+        # circumcentre of the triangle (start, via, end)
+        center = start + (np.cross(n, a) * (b @ b) + np.cross(b, n) * (a @ a)) / (2.0 * nn)
+        radius = float(np.linalg.norm(start - center))
+        u = (start - center) / radius
+        normal = n / np.sqrt(nn)  # right-handed with the motion start -> via -> end
+        w = np.cross(normal, u)
+
+        def phase(p: np.ndarray) -> float:
+            d = p - center
+            return float(np.arctan2(d @ w, d @ u) % (2.0 * np.pi))
+
+        return Arc(center, radius, u, w, phase(end) or 2.0 * np.pi, phase(via))
+
+    @property
+    def length(self) -> float:
+        return self.radius * self.angle
+
+    def position(self, ell: float) -> np.ndarray:
+        phi = ell / self.radius
+        return self.center + self.radius * (np.cos(phi) * self.u + np.sin(phi) * self.w)
+
+    def tangent(self, ell: float) -> np.ndarray:
+        phi = ell / self.radius
+        return -np.sin(phi) * self.u + np.cos(phi) * self.w
+
+    def curvature_vector(self, ell: float) -> np.ndarray:
+        phi = ell / self.radius
+        return -(np.cos(phi) * self.u + np.sin(phi) * self.w) / self.radius
+
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        d = points - self.center
+        x, y = d @ self.u, d @ self.w
+        normal = np.cross(self.u, self.w)
+        z = d @ normal
+        phi = np.arctan2(y, x) % (2.0 * np.pi)
+        inside = phi <= self.angle
+        rho = np.hypot(x, y)
+        dist_inside = np.hypot(rho - self.radius, z)
+        # outside the arc's angular range the closest point is one of its ends
+        d0 = np.linalg.norm(points - self.position(0.0), axis=1)
+        d1 = np.linalg.norm(points - self.position(self.length), axis=1)
+        ell = np.where(inside, phi * self.radius, np.where(d0 <= d1, 0.0, self.length))
+        dist = np.where(inside, dist_inside, np.minimum(d0, d1))
+        return ell, dist
+
+
+@dataclass(frozen=True)
+class OrientationSpline:
+    """Piecewise geodesic orientation along a move: knots at arc lengths ``ells`` [m]."""
+
+    ells: tuple[float, ...]
+    rotations: tuple[np.ndarray, ...]
+
+    def _piece(self, ell: float) -> int:
+        i = int(np.searchsorted(self.ells, ell, side="right")) - 1
+        return min(max(i, 0), len(self.ells) - 2)
+
+    def rotation(self, ell: float) -> np.ndarray:
+        i = self._piece(ell)
+        l0, l1 = self.ells[i], self.ells[i + 1]
+        tau = min(max((ell - l0) / (l1 - l0), 0.0), 1.0)
+        return slerp(self.rotations[i], self.rotations[i + 1], tau)
+
+    def angular_rate(self, ell: float) -> np.ndarray:
+        """d(omega)/d(ell) in the base frame [rad/m]; constant on each geodesic piece."""
+        i = self._piece(ell)
+        R0, R1 = self.rotations[i], self.rotations[i + 1]
+        return R0 @ pin.log3(R0.T @ R1) / (self.ells[i + 1] - self.ells[i])
+
+
+@dataclass(frozen=True)
+class Move:
+    """One move of the task: geometry, orientation and the names of its end poses."""
+
+    curve: Line | Arc
+    orientation: OrientationSpline
+    start: str
+    end: str
+
+    @property
+    def length(self) -> float:
+        return self.curve.length
+
+    def pose(self, ell: float) -> pin.SE3:
+        return pin.SE3(self.orientation.rotation(ell), self.curve.position(ell))
+
+
+class Path:
+    """A task's path: moves executed in order, each ending at rest."""
+
+    def __init__(self, moves: list[Move], name: str = "path", plane: str = "xy") -> None:
+        self.moves = moves
+        self.name = name
+        self.plane = plane
+
+    @staticmethod
+    def from_task(task: TaskProfile) -> Path:
+        moves: list[Move] = []
+        current: Pose = task.poses[task.start]
+        for i, spec in enumerate(task.moves):
+            end = task.poses[spec.to]
+            if spec.kind == "line":
+                curve: Line | Arc = Line(current.position, end.position)
+                orient = OrientationSpline((0.0, curve.length), (current.rotation, end.rotation))
+            else:
+                via = task.poses[spec.via]
+                try:
+                    curve = Arc.through(current.position, via.position, end.position)
+                except ValueError as exc:
+                    raise ProfileError(task.source, f"moves[{i}]", f"arc: {exc}") from None
+                orient = OrientationSpline(
+                    (0.0, curve.via_angle * curve.radius, curve.length),
+                    (current.rotation, via.rotation, end.rotation),
+                )
+            if curve.length < _EPS_LEN_M:
+                raise ProfileError(
+                    task.source, f"moves[{i}]", f"zero-length move from {current.name}"
+                )
+            moves.append(Move(curve, orient, current.name, end.name))
+            current = end
+        return Path(moves, task.name, task.plane)
+
+    @property
+    def length(self) -> float:
+        return sum(m.length for m in self.moves)
+
+    def distance(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Closest point of the whole path to each of ``points`` (N, 3).
+
+        Returns the distance [m] (N,), the move index (N,) and the arc length within
+        that move [m] (N,).
+        """
+        best = np.full(len(points), np.inf)
+        move = np.zeros(len(points), dtype=int)
+        ell = np.zeros(len(points))
+        for i, m in enumerate(self.moves):
+            e, d = m.curve.closest(points)
+            better = d < best
+            best = np.where(better, d, best)
+            move = np.where(better, i, move)
+            ell = np.where(better, e, ell)
+        return best, move, ell
+
+    def sample_positions(self, per_move: int = 200) -> np.ndarray:
+        """Positions along the path (for plots and checks), ``per_move`` points per move."""
+        pts = [
+            m.curve.position(e)
+            for m in self.moves
+            for e in np.linspace(0.0, m.length, per_move)
+        ]
+        return np.array(pts)

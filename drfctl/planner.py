@@ -1,0 +1,245 @@
+"""The simulated RP-1 planner: nominal timing law of a task and its nominal joint trajectory.
+
+Gamma is the nominal time [s]: x_d(gamma) is where the controller's own planner puts the
+tool at time gamma, for gamma in [0, t_end]. Each move follows a trapezoidal speed profile
+in arc length and ends at rest; the move times come from a Cartesian cruise speed and
+acceleration and are then scaled together to last t_end, so that shrinking t_end by a
+factor lambda multiplies speeds by 1/lambda and accelerations by 1/lambda^2 (eq. 9).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pinocchio as pin
+
+from drfctl.errors import DrfctlError, UnreachablePoseError
+from drfctl.path import Path
+from drfctl.robot import Robot
+
+
+@dataclass(frozen=True)
+class Trapezoid:
+    """Trapezoidal (or triangular) speed profile over one move of ``length`` [m].
+
+    Times [s], cruise speed [m/s] and acceleration [m/s^2] after the scaling to t_end.
+    """
+
+    length: float
+    t_acc: float
+    t_total: float
+    v_peak: float
+    accel: float
+
+    @staticmethod
+    def plan(length: float, v_max: float, a_max: float) -> Trapezoid:
+        if length >= v_max**2 / a_max:
+            t_acc = v_max / a_max
+            return Trapezoid(length, t_acc, length / v_max + t_acc, v_max, a_max)
+        t_acc = float(np.sqrt(length / a_max))
+        return Trapezoid(length, t_acc, 2.0 * t_acc, a_max * t_acc, a_max)
+
+    def scaled(self, lam: float) -> Trapezoid:
+        """The same profile lasting ``lam`` times as long (eq. 9)."""
+        return Trapezoid(
+            self.length, self.t_acc * lam, self.t_total * lam, self.v_peak / lam,
+            self.accel / lam**2,
+        )
+
+    def at(self, tau: float) -> tuple[float, float, float]:
+        """Arc length [m], its rate [m/s] and acceleration [m/s^2] at time ``tau`` in the move."""
+        ta, tt, v, a = self.t_acc, self.t_total, self.v_peak, self.accel
+        if tau <= 0.0:
+            return 0.0, 0.0, 0.0
+        if tau >= tt:
+            return self.length, 0.0, 0.0
+        if tau < ta:
+            return 0.5 * a * tau**2, a * tau, a
+        if tau <= tt - ta:
+            return 0.5 * a * ta**2 + v * (tau - ta), v, 0.0
+        r = tt - tau
+        return self.length - 0.5 * a * r**2, a * r, -a
+
+
+@dataclass(frozen=True)
+class PathPoint:
+    """Where the timing law is at one gamma: move index, arc length and its derivatives.
+
+    ell [m], ell_dot [m/s], ell_ddot [m/s^2] (derivatives w.r.t. gamma).
+    """
+
+    move: int
+    ell: float
+    ell_dot: float
+    ell_ddot: float
+
+
+class TimingLaw:
+    """Nominal timing law of a path over [0, t_end] [s], one trapezoid per move."""
+
+    def __init__(self, path: Path, t_end: float, v_max: float, a_max: float) -> None:
+        base = [Trapezoid.plan(m.length, v_max, a_max) for m in path.moves]
+        self.t_planner = sum(p.t_total for p in base)  # the planner's own time, lambda = 1
+        lam = t_end / self.t_planner
+        self.profiles = [p.scaled(lam) for p in base]
+        self.starts = np.concatenate([[0.0], np.cumsum([p.t_total for p in self.profiles])])
+        self.t_end = float(self.starts[-1])
+
+    def at(self, gamma: float) -> PathPoint:
+        m = int(np.searchsorted(self.starts, gamma, side="right")) - 1
+        m = min(max(m, 0), len(self.profiles) - 1)
+        ell, ell_dot, ell_ddot = self.profiles[m].at(gamma - self.starts[m])
+        return PathPoint(m, ell, ell_dot, ell_ddot)
+
+    @property
+    def stop_times(self) -> np.ndarray:
+        """Nominal times [s] at which the timing law is at rest (ends of moves)."""
+        return self.starts[1:].copy()
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """Nominal setpoint x_d(gamma) and its derivatives with respect to gamma.
+
+    position [m], rotation (3x3), dpos [m/s], omega [rad/s] (base frame; d/dgamma),
+    ddpos [m/s^2], domega [rad/s^2] (second derivatives w.r.t. gamma).
+    """
+
+    gamma: float
+    position: np.ndarray
+    rotation: np.ndarray
+    dpos: np.ndarray
+    omega: np.ndarray
+    ddpos: np.ndarray
+    domega: np.ndarray
+
+    @property
+    def pose(self) -> pin.SE3:
+        return pin.SE3(self.rotation, self.position)
+
+    @property
+    def velocity(self) -> np.ndarray:
+        """Spatial derivative [dpos; omega] (6,)."""
+        return np.concatenate([self.dpos, self.omega])
+
+    @property
+    def acceleration(self) -> np.ndarray:
+        return np.concatenate([self.ddpos, self.domega])
+
+
+class Planner:
+    """The RP-1 planner of one task: path + timing law, queried at any gamma."""
+
+    def __init__(self, path: Path, t_end: float, v_max: float, a_max: float) -> None:
+        self.path = path
+        self.timing = TimingLaw(path, t_end, v_max, a_max)
+
+    @property
+    def t_end(self) -> float:
+        return self.timing.t_end
+
+    def setpoint(self, gamma: float) -> Setpoint:
+        g = min(max(gamma, 0.0), self.t_end)
+        pp = self.timing.at(g)
+        move = self.path.moves[pp.move]
+        tangent = move.curve.tangent(pp.ell)
+        rate = move.orientation.angular_rate(pp.ell)
+        return Setpoint(
+            gamma=g,
+            position=move.curve.position(pp.ell),
+            rotation=move.orientation.rotation(pp.ell),
+            dpos=tangent * pp.ell_dot,
+            omega=rate * pp.ell_dot,
+            ddpos=move.curve.curvature_vector(pp.ell) * pp.ell_dot**2 + tangent * pp.ell_ddot,
+            domega=rate * pp.ell_ddot,
+        )
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Nominal joint trajectory sampled at times ``gamma`` [s]: q [rad], qdot, qddot."""
+
+    gamma: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+
+    def peak_ratios(self, robot: Robot) -> tuple[float, float]:
+        """max |qdot|/qdot_max and max |qddot|/qddot_max over the trajectory."""
+        lim = robot.limits
+        return (
+            float(np.max(np.abs(self.qdot) / lim.qdot_max)),
+            float(np.max(np.abs(self.qddot) / lim.qddot_max)),
+        )
+
+
+def nominal_joint_trajectory(
+    robot: Robot, setpoint, gammas: np.ndarray, q_start: np.ndarray
+) -> JointTrajectory:
+    """IK of x_d(gamma) along ``gammas`` by continuation from ``q_start``.
+
+    Velocities and accelerations are exact for the sampled gammas:
+    qdot = J^-1 xdot_d, qddot = J^-1 (xddot_d - Jdot qdot).
+    ``setpoint`` is any callable gamma -> :class:`Setpoint`.
+    """
+    n = robot.dof
+    q = np.zeros((len(gammas), n))
+    qd = np.zeros_like(q)
+    qdd = np.zeros_like(q)
+    q_prev = q_start
+    for k, g in enumerate(gammas):
+        sp = setpoint(float(g))
+        res = robot.ik(sp.pose, q_prev)
+        if not res.converged:
+            raise UnreachablePoseError(
+                f"x_d(gamma = {g:.4f} s)", res.position_error_m, res.angle_error_rad
+            )
+        J = robot.jacobian(res.q)
+        qd[k] = np.linalg.solve(J, sp.velocity) if n == 6 else np.linalg.pinv(J) @ sp.velocity
+        Jd = robot.jacobian_dot(res.q, qd[k])
+        rhs = sp.acceleration - Jd @ qd[k]
+        qdd[k] = np.linalg.solve(J, rhs) if n == 6 else np.linalg.pinv(J) @ rhs
+        q[k] = q_prev = res.q
+    return JointTrajectory(np.asarray(gammas, dtype=float), q, qd, qdd)
+
+
+def start_configuration(robot: Robot, planner: Planner, pose_name: str) -> np.ndarray:
+    """Joint configuration at the task's start pose, from the robot's IK seed."""
+    res = robot.ik(planner.setpoint(0.0).pose)
+    if not res.converged:
+        raise UnreachablePoseError(pose_name, res.position_error_m, res.angle_error_rad)
+    return res.q
+
+
+@dataclass(frozen=True)
+class PlanCheck:
+    """Feasibility of the nominal trajectory: peak ratios at t_end and the planner time.
+
+    t_plan [s]: the shortest t_end at which the nominal joint trajectory respects the
+    velocity and acceleration limits (speeds scale with 1/lambda, accelerations with
+    1/lambda^2, eq. 9).
+    """
+
+    t_plan: float
+    peak_vel_ratio: float
+    peak_acc_ratio: float
+
+
+def check_plan(
+    robot: Robot, planner: Planner, q_start: np.ndarray, samples_per_move: int = 400
+) -> tuple[PlanCheck, JointTrajectory]:
+    """Sample the nominal joint trajectory densely, check position limits and find t_plan."""
+    starts = planner.timing.starts
+    # samples strictly inside each move, where the trapezoid's derivatives are defined
+    gammas = np.concatenate([
+        np.linspace(a, b, samples_per_move + 2)[1:-1] for a, b in zip(starts[:-1], starts[1:])
+    ])
+    traj = nominal_joint_trajectory(robot, planner.setpoint, gammas, q_start)
+    for k in np.flatnonzero([not robot.within_limits(q) for q in traj.q])[:1]:
+        robot.check_within_limits(traj.q[k], f"nominal trajectory at gamma = {gammas[k]:.4f} s")
+    vr, ar = traj.peak_ratios(robot)
+    t_plan = planner.t_end * max(vr, float(np.sqrt(ar)))
+    if not np.isfinite(t_plan):
+        raise DrfctlError("nominal joint trajectory is not finite (singular configuration?)")
+    return PlanCheck(t_plan, vr, ar), traj

@@ -1,0 +1,339 @@
+"""Robot, task and scaling profiles: TOML files, validated once on load.
+
+Every fault is a :class:`~drfctl.errors.ProfileError` naming the file and the key.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drfctl.errors import ProfileError, UnknownProfileError
+from drfctl.robot import JointLimits, Robot
+from drfctl.rotations import euler_xyz_deg
+
+_KINDS = {"robot": ".", "task": "tasks", "scaling": "scaling"}
+
+
+def profiles_dir() -> Path:
+    """Folder of the bundled profiles: inside the installed wheel, or the repo's ``profiles/``."""
+    installed = Path(__file__).parent / "_profiles"
+    return installed if installed.is_dir() else Path(__file__).parent.parent / "profiles"
+
+
+def bundled(kind: str) -> dict[str, Path]:
+    """Bundled profiles of one kind (``robot``, ``task``, ``scaling``) by name."""
+    folder = profiles_dir() / _KINDS[kind]
+    return {p.stem: p for p in sorted(folder.glob("*.toml"))}
+
+
+def resolve(kind: str, name_or_path: str | Path) -> Path:
+    """A bundled profile name or a path to a TOML file, as a path."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ProfileError(path, None, "no such file")
+        return path
+    found = bundled(kind)
+    if str(name_or_path) in found:
+        return found[str(name_or_path)]
+    raise UnknownProfileError(kind, str(name_or_path), list(found))
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise ProfileError(path, None, f"malformed TOML: {exc}") from None
+    except OSError as exc:
+        raise ProfileError(path, None, f"cannot read: {exc.strerror}") from None
+
+
+class _Table:
+    """Typed, checked access to one TOML table; :meth:`done` rejects unknown keys."""
+
+    def __init__(self, source: Path | str, table: Any, prefix: str = "") -> None:
+        self.source = source
+        self.prefix = prefix
+        if not isinstance(table, dict):
+            raise ProfileError(source, prefix.rstrip(".") or None, "must be a table")
+        self.table = table
+        self.used: set[str] = set()
+
+    def _key(self, key: str) -> str:
+        return f"{self.prefix}{key}"
+
+    def error(self, key: str, reason: str) -> ProfileError:
+        return ProfileError(self.source, self._key(key), reason)
+
+    def raw(self, key: str, default: Any = ...) -> Any:
+        self.used.add(key)
+        if key not in self.table:
+            if default is ...:
+                raise self.error(key, "missing")
+            return default
+        return self.table[key]
+
+    def str(self, key: str, default: Any = ...) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise self.error(key, f"must be a string, got {value!r}")
+        return value
+
+    def number(self, key: str, default: Any = ..., *, positive: bool = False,
+               nonnegative: bool = False, integer: bool = False) -> float:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise self.error(key, f"must be a number, got {value!r}")
+        if integer and (not float(value).is_integer()):
+            raise self.error(key, f"must be a whole number, got {value!r}")
+        if not math.isfinite(value):
+            raise self.error(key, f"must be finite, got {value!r}")
+        if positive and value <= 0:
+            raise self.error(key, f"must be > 0, got {value!r}")
+        if nonnegative and value < 0:
+            raise self.error(key, f"must be >= 0, got {value!r}")
+        return float(value)
+
+    def vector(self, key: str, n: int | None = None, *, positive: bool = False) -> np.ndarray:
+        value = self.raw(key)
+        if not isinstance(value, list) or not all(
+            isinstance(v, int | float) and not isinstance(v, bool) for v in value
+        ):
+            raise self.error(key, f"must be a list of numbers, got {value!r}")
+        if n is not None and len(value) != n:
+            raise self.error(key, f"must have {n} values, got {len(value)}")
+        arr = np.asarray(value, dtype=float)
+        if not np.all(np.isfinite(arr)):
+            raise self.error(key, "values must be finite")
+        if positive and np.any(arr <= 0):
+            raise self.error(key, f"values must be > 0, got {value!r}")
+        return arr
+
+    def sub(self, key: str) -> _Table:
+        return _Table(self.source, self.raw(key), f"{self._key(key)}.")
+
+    def done(self) -> None:
+        unknown = sorted(set(self.table) - self.used)
+        if unknown:
+            raise self.error(unknown[0], "unknown key")
+
+
+# ---------------------------------------------------------------- robot
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """Load a robot profile (bundled name or TOML path) into a :class:`Robot`."""
+    path = resolve("robot", name_or_path)
+    t = _Table(path, read_toml(path))
+    name = t.str("name")
+    t.str("description", "")
+    urdf = path.parent / t.str("urdf")
+    if not urdf.is_file():
+        raise t.error("urdf", f"file not found: {urdf}")
+    tool_frame = t.str("tool_frame")
+    joints = t.raw("joints")
+    if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints):
+        raise t.error("joints", "must be a non-empty list of joint names")
+    n = len(joints)
+    q_seed = t.vector("q_seed", n)
+    lt = t.sub("limits")
+    limits = JointLimits(
+        q_min=lt.vector("q_min", n),
+        q_max=lt.vector("q_max", n),
+        qdot_max=lt.vector("qdot_max", n, positive=True),
+        qddot_max=lt.vector("qddot_max", n, positive=True),
+    )
+    lt.done()
+    bad = np.flatnonzero(limits.q_min >= limits.q_max)
+    if bad.size:
+        i = int(bad[0])
+        raise lt.error("q_min", f"{joints[i]}: q_min {limits.q_min[i]} >= q_max {limits.q_max[i]}")
+    t.done()
+    robot = Robot(name, urdf, tool_frame, joints, limits, q_seed, source=path)
+    if not robot.within_limits(q_seed):
+        raise t.error("q_seed", "outside the joint position limits")
+    return robot
+
+
+# ---------------------------------------------------------------- task
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A named Cartesian pose: position [m] and rotation matrix."""
+
+    name: str
+    position: np.ndarray
+    rotation: np.ndarray
+
+
+@dataclass(frozen=True)
+class MoveSpec:
+    """One move of a task: ``line`` to a pose, or circular ``arc`` through ``via`` to a pose."""
+
+    kind: str
+    to: str
+    via: str | None = None
+
+
+@dataclass(frozen=True)
+class TaskProfile:
+    """A task: start pose, then moves that each end at rest (point to point)."""
+
+    name: str
+    description: str
+    robot: str
+    plane: str
+    start: str
+    poses: dict[str, Pose]
+    moves: tuple[MoveSpec, ...]
+    source: str
+
+
+def load_task(name_or_path: str | Path) -> TaskProfile:
+    """Load and check a task profile (bundled name or TOML path)."""
+    path = resolve("task", name_or_path)
+    t = _Table(path, read_toml(path))
+    name = t.str("name")
+    description = t.str("description", "")
+    robot = t.str("robot", "")
+    plane = t.str("plane", "xy")
+    if plane not in ("xy", "yz", "xz"):
+        raise t.error("plane", f"must be one of xy, yz, xz, got {plane!r}")
+    pt = t.sub("poses")
+    poses: dict[str, Pose] = {}
+    for key in list(pt.table):
+        v = pt.vector(key, 6)
+        poses[key] = Pose(key, v[:3].copy(), euler_xyz_deg(v[3:]))
+    if not poses:
+        raise t.error("poses", "no poses")
+    start = t.str("start")
+    if start not in poses:
+        raise t.error("start", f"unknown pose {start!r}; poses are {list(poses)}")
+    raw_moves = t.raw("moves")
+    if not isinstance(raw_moves, list) or not raw_moves:
+        raise t.error("moves", "must be a non-empty array of tables [[moves]]")
+    moves: list[MoveSpec] = []
+    for i, m in enumerate(raw_moves):
+        mt = _Table(path, m, f"moves[{i}].")
+        kind = mt.str("type")
+        if kind not in ("line", "arc"):
+            raise mt.error("type", f"must be 'line' or 'arc', got {kind!r}")
+        to = mt.str("to")
+        via = mt.str("via") if kind == "arc" else None
+        for key, ref in (("to", to), ("via", via)):
+            if ref is not None and ref not in poses:
+                raise mt.error(key, f"unknown pose {ref!r}; poses are {list(poses)}")
+        mt.done()
+        moves.append(MoveSpec(kind, to, via))
+    t.done()
+    return TaskProfile(name, description, robot, plane, start, poses, tuple(moves), str(path))
+
+
+# ---------------------------------------------------------------- scaling
+
+
+@dataclass(frozen=True)
+class ScalingParams:
+    """Parameters of the planner, the QP (2)-(5) and the DRF loop (6)-(7).
+
+    Units: T [s]; planner_v_max [m/s]; planner_a_max [m/s^2]; K_track [1/s]; Q_pos [1/m^2];
+    Q_rot [1/rad^2]; R [-]; damping [s^2/rad^2]; gamma_dot_min/max [-];
+    K [1/s]; Ki [1/s^2]; Kd [-]; Kf [1/s]; Ff [samples]; rest_qdot [rad/s];
+    timeout_factor [-].
+    """
+
+    T: float = 0.002
+    planner_v_max: float = 0.5
+    planner_a_max: float = 2.5
+    K_track: float = 50.0
+    Q_pos: float = 1.0e8
+    Q_rot: float = 1.0e6
+    R: float = 1.0
+    damping: float = 1.0e-6
+    gamma_dot_min: float = 0.0
+    gamma_dot_max: float = 2.0
+    K: float = 0.1  # Section IV
+    Ki: float = 0.0
+    Kd: float = 0.0
+    Kf: float = 100.0  # Section IV
+    Ff: int = 125  # Section IV
+    rest_qdot: float = 1.0e-4
+    timeout_factor: float = 10.0
+
+    def as_dict(self) -> dict[str, float | int]:
+        return dataclasses.asdict(self)
+
+
+# key -> (positive, nonnegative, integer); keys not listed may be any finite number
+_SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
+    "T": (True, False, False),
+    "planner_v_max": (True, False, False),
+    "planner_a_max": (True, False, False),
+    "K_track": (True, False, False),
+    "Q_pos": (True, False, False),
+    "Q_rot": (False, True, False),
+    "R": (True, False, False),
+    "damping": (False, True, False),
+    "gamma_dot_min": (False, True, False),
+    "gamma_dot_max": (True, False, False),
+    "K": (False, True, False),
+    "Ki": (False, True, False),
+    "Kd": (False, True, False),
+    "Kf": (False, True, False),
+    "Ff": (True, False, True),
+    "rest_qdot": (True, False, False),
+    "timeout_factor": (True, False, False),
+}
+
+
+def _check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
+    t = _Table(source, values)
+    kwargs: dict[str, Any] = {}
+    for key, (positive, nonneg, integer) in _SCALING_RULES.items():
+        if key in values:
+            v = t.number(key, positive=positive, nonnegative=nonneg, integer=integer)
+            kwargs[key] = int(v) if integer else v
+    t.done()
+    params = ScalingParams(**kwargs)
+    if params.gamma_dot_max < 1.0:
+        raise ProfileError(source, "gamma_dot_max", "must be >= 1 (the nominal speed ratio)")
+    if params.gamma_dot_min >= 1.0:
+        raise ProfileError(source, "gamma_dot_min", "must be < 1")
+    if params.timeout_factor < 1.0:
+        raise ProfileError(source, "timeout_factor", "must be >= 1")
+    return params
+
+
+def parse_override(text: str) -> tuple[str, float]:
+    """Parse one ``--set key=value`` item."""
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ProfileError("--set", text, "expected key=value")
+    if key not in _SCALING_RULES:
+        raise ProfileError("--set", key, f"unknown key; keys are {', '.join(_SCALING_RULES)}")
+    try:
+        return key, float(value)
+    except ValueError:
+        raise ProfileError("--set", key, f"not a number: {value!r}") from None
+
+
+def load_scaling(name_or_path: str | Path = "paper", overrides: list[str] = ()) -> ScalingParams:
+    """Load a scaling profile and apply ``key=value`` overrides (checked like the file)."""
+    path = resolve("scaling", name_or_path)
+    values = read_toml(path)
+    params = _check_scaling(path, values)  # the file alone must be valid
+    if overrides:
+        merged = dict(values)
+        merged.update(parse_override(o) for o in overrides)
+        params = _check_scaling("--set", merged)
+    return params

@@ -1,0 +1,175 @@
+"""The robot: a pinocchio model of a serial manipulator, its tool frame and its joint limits."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from drfctl.errors import JointLimitError, ProfileError
+
+_LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Joint limits of eq. (3)-(5).
+
+    Attributes:
+        q_min, q_max: position limits [rad].
+        qdot_max: symmetric velocity limit [rad/s].
+        qddot_max: symmetric acceleration limit [rad/s^2].
+    """
+
+    q_min: np.ndarray
+    q_max: np.ndarray
+    qdot_max: np.ndarray
+    qddot_max: np.ndarray
+
+    @property
+    def dof(self) -> int:
+        return len(self.q_min)
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Outcome of an inverse kinematics solve.
+
+    Attributes:
+        q: configuration [rad]; position_error_m, angle_error_rad: final residuals;
+        converged: residuals below tolerance and q inside the position limits.
+    """
+
+    q: np.ndarray
+    position_error_m: float
+    angle_error_rad: float
+    converged: bool
+
+
+class Robot:
+    """A pinocchio model with one tool frame and the limits used by the scaling.
+
+    Joint order is the URDF's order of the named joints; every joint is revolute
+    or prismatic with one degree of freedom (nq == nv).
+    """
+
+    def __init__(
+        self,
+        name: str,
+        urdf_path: Path,
+        tool_frame: str,
+        joint_names: list[str],
+        limits: JointLimits,
+        q_seed: np.ndarray,
+        source: str | Path = "robot profile",
+    ) -> None:
+        try:
+            model = pin.buildModelFromUrdf(str(urdf_path))
+        except (ValueError, RuntimeError) as exc:
+            raise ProfileError(source, "urdf", f"cannot parse {urdf_path}: {exc}") from None
+        model_joints = [model.names[i] for i in range(1, model.njoints)]
+        if model_joints != list(joint_names):
+            raise ProfileError(
+                source,
+                "joints",
+                f"{list(joint_names)} do not match the URDF's movable joints {model_joints}",
+            )
+        if model.nq != model.nv:
+            raise ProfileError(source, "urdf", "only 1-dof joints are supported (nq != nv)")
+        if not model.existFrame(tool_frame):
+            frames = [f.name for f in model.frames if f.name not in model_joints]
+            raise ProfileError(
+                source, "tool_frame", f"{tool_frame!r} not in the URDF; frames are {frames}"
+            )
+        if limits.dof != model.nq or len(q_seed) != model.nq:
+            raise ProfileError(source, "limits", f"expected {model.nq} values per limit")
+        self.name = name
+        self.urdf_path = Path(urdf_path)
+        self.tool_frame = tool_frame
+        self.joint_names = list(joint_names)
+        self.limits = limits
+        self.q_seed = np.asarray(q_seed, dtype=float)
+        self.model = model
+        self.data = model.createData()
+        self.frame_id = model.getFrameId(tool_frame)
+
+    @property
+    def dof(self) -> int:
+        return self.model.nq
+
+    def fk(self, q: np.ndarray) -> pin.SE3:
+        """Pose of the tool frame in the base frame at configuration ``q`` [rad]."""
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return self.data.oMf[self.frame_id].copy()
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """Tool-frame Jacobian (6 x n) in the base-aligned frame: rows [v (m/s); omega (rad/s)]."""
+        return pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, _LWA)
+
+    def fk_and_jacobian(self, q: np.ndarray) -> tuple[pin.SE3, np.ndarray]:
+        """Tool pose and base-aligned Jacobian from one kinematics pass."""
+        J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, _LWA)
+        pin.updateFramePlacement(self.model, self.data, self.frame_id)
+        return self.data.oMf[self.frame_id].copy(), J
+
+    def jacobian_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """Time derivative of :meth:`jacobian` along the motion ``qdot`` [rad/s]."""
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, qdot)
+        pin.framesForwardKinematics(self.model, self.data, q)
+        return pin.getFrameJacobianTimeVariation(self.model, self.data, self.frame_id, _LWA)
+
+    def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
+        return bool(
+            np.all(q >= self.limits.q_min - tol) and np.all(q <= self.limits.q_max + tol)
+        )
+
+    def check_within_limits(self, q: np.ndarray, context: str) -> None:
+        """Raise :class:`JointLimitError` naming the first joint outside its position limits."""
+        lo, hi = self.limits.q_min, self.limits.q_max
+        for i, name in enumerate(self.joint_names):
+            if not lo[i] <= q[i] <= hi[i]:
+                raise JointLimitError(context, name, float(q[i]), float(lo[i]), float(hi[i]))
+
+    def ik(
+        self,
+        target: pin.SE3,
+        q_seed: np.ndarray | None = None,
+        tol_m: float = 1e-10,
+        tol_rad: float = 1e-10,
+        max_iter: int = 200,
+        damping: float = 1e-10,
+    ) -> IKResult:
+        """Damped Gauss-Newton inverse kinematics on the SE(3) log error.
+
+        Steps are clipped into the position limits, so the solution found is the
+        one of the branch of ``q_seed`` (default: the profile's seed).
+        """
+        q = np.array(self.q_seed if q_seed is None else q_seed, dtype=float)
+        lo, hi = self.limits.q_min, self.limits.q_max
+        err = self.pose_error(q, target)
+        for _ in range(max_iter):
+            if np.linalg.norm(err[:3]) < tol_m and np.linalg.norm(err[3:]) < tol_rad:
+                break
+            J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, _LWA)
+            dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), err)
+            q = np.clip(q + dq, lo, hi)
+            err = self.pose_error(q, target)
+        pos_err = float(np.linalg.norm(err[:3]))
+        ang_err = float(np.linalg.norm(err[3:]))
+        converged = pos_err < max(tol_m, 1e-9) and ang_err < max(tol_rad, 1e-9)
+        return IKResult(q, pos_err, ang_err, converged and self.within_limits(q))
+
+    def pose_error(self, q: np.ndarray, target: pin.SE3) -> np.ndarray:
+        """Error from the tool pose at ``q`` to ``target`` in the base-aligned frame.
+
+        Returns [p_target - p (m); log3(R_target R^T) (rad)], the rotation vector that
+        takes the current tool orientation onto the target's, expressed in the base frame.
+        """
+        pin.framesForwardKinematics(self.model, self.data, q)
+        current = self.data.oMf[self.frame_id]
+        err = np.empty(6)
+        err[:3] = target.translation - current.translation
+        err[3:] = pin.log3(target.rotation @ current.rotation.T)
+        return err

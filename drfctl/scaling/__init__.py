@@ -1,0 +1,59 @@
+"""Scaling methods: the per-cycle QP scaler, outer loops around it, and the unscaled baseline."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from drfctl.limits import JointBox, default_limits
+from drfctl.profiles import ScalingParams
+from drfctl.robot import Robot
+from drfctl.scaling.base import Command, Controller, CycleState, Scaler, ScalerStep
+from drfctl.scaling.drf import DelayRecovery, FlyWheel, PID
+from drfctl.scaling.feedforward import Feedforward
+from drfctl.scaling.qp import QPProblem, QPScaler
+from drfctl.scaling.unscaled import Unscaled
+from drfctl.stream import ControllerStream
+
+__all__ = [
+    "METHODS",
+    "PID",
+    "Command",
+    "Controller",
+    "CycleState",
+    "DelayRecovery",
+    "Feedforward",
+    "FlyWheel",
+    "QPProblem",
+    "QPScaler",
+    "Scaler",
+    "ScalerStep",
+    "Unscaled",
+    "make_controller",
+]
+
+
+def _drf(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
+    return DelayRecovery(QPScaler(robot, stream, p), p.K, p.Ki, p.Kd, p.Kf, p.Ff, p.T)
+
+
+def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
+    return Feedforward(QPScaler(robot, stream, p))
+
+
+def _none(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
+    return Unscaled(stream, JointBox(default_limits(robot.limits)), p.T)
+
+
+# method name -> (factory, one-line description)
+METHODS: dict[str, tuple[Callable[[Robot, ControllerStream, ScalingParams], Controller], str]] = {
+    "drf": (_drf, "delay-recovering loop + saturation fly-wheel around the QP (eqs. 6-7)"),
+    "fb": (_fb, "feedback scaling QP (2)-(5) with u = gamma_dot_ref"),
+    "none": (_none, "nominal joint trajectory, velocities clipped into the limits"),
+}
+
+
+def make_controller(
+    method: str, robot: Robot, stream: ControllerStream, params: ScalingParams
+) -> Controller:
+    """Build the controller of a method named in :data:`METHODS`."""
+    return METHODS[method][0](robot, stream, params)

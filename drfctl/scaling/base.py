@@ -1,0 +1,76 @@
+"""Interfaces of the scaling layer: per-cycle state, a scaler, and an outer-loop controller."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CycleState:
+    """State at the start of control cycle ``k``.
+
+    t [s] = k T; q [rad]: measured configuration; qdot_prev [rad/s]: last commanded joint
+    velocity; gamma [s]: path parameter (nominal time); gamma_dot_prev [-]: last gamma_dot.
+    """
+
+    k: int
+    t: float
+    q: np.ndarray
+    qdot_prev: np.ndarray
+    gamma: float
+    gamma_dot_prev: float
+
+
+@dataclass(frozen=True)
+class ScalerStep:
+    """What a scaler commands for one cycle.
+
+    qdot [rad/s]: joint velocity for the cycle; gamma_dot [-]: the scaling variable v of (2);
+    status: solver status text ("solved" when usable); solve_time_us [us]: solver time.
+    """
+
+    qdot: np.ndarray
+    gamma_dot: float
+    status: str
+    solve_time_us: float
+
+
+class Scaler(Protocol):
+    """A trajectory scaling method: the 'saturation block' between u and gamma_dot (Fig. 2)."""
+
+    def step(self, state: CycleState, u: float) -> ScalerStep:
+        """Joint velocity and gamma_dot for the cycle, given the requested speed ratio ``u``."""
+        ...
+
+
+@dataclass(frozen=True)
+class Command:
+    """One cycle's command with the outer loop's signals (6)-(7).
+
+    u: input given to the scaler; u_f: fly-wheel term; e_gamma [s]: gamma_ref - gamma;
+    gamma_ref [s]; gamma_dot_ref [-].
+    """
+
+    step: ScalerStep
+    u: float
+    u_f: float
+    e_gamma: float
+    gamma_ref: float
+    gamma_dot_ref: float
+
+    @property
+    def qdot(self) -> np.ndarray:
+        return self.step.qdot
+
+    @property
+    def gamma_dot(self) -> float:
+        return self.step.gamma_dot
+
+
+class Controller(Protocol):
+    """What the closed loop calls every cycle."""
+
+    def step(self, state: CycleState) -> Command: ...

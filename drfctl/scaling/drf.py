@@ -1,0 +1,63 @@
+"""DRF: delay-recovering loop with saturation fly-wheel, around any scaler (eqs. 6-7)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drfctl.scaling.base import Command, CycleState, Scaler
+from drfctl.scaling.feedforward import GAMMA_DOT_REF
+
+
+class PID:
+    """Discrete PID on e [s]: C = K e + Ki T sum(e) + Kd (e - e_prev) / T."""
+
+    def __init__(self, K: float, Ki: float, Kd: float, T: float) -> None:
+        self.K, self.Ki, self.Kd, self.T = K, Ki, Kd, T
+        self.integral = 0.0
+        self.e_prev: float | None = None
+
+    def __call__(self, e: float) -> float:
+        self.integral += e * self.T
+        de = 0.0 if self.e_prev is None else (e - self.e_prev) / self.T
+        self.e_prev = e
+        return self.K * e + self.Ki * self.integral + self.Kd * de
+
+
+class FlyWheel:
+    """Saturation fly-wheel (7): u_f = Kf T sum_{i=1..Ff} (gamma_dot - u)(t0 - i T)."""
+
+    def __init__(self, Kf: float, Ff: int, T: float) -> None:
+        self.gain = Kf * T
+        self.window = np.zeros(Ff)  # the last Ff values of gamma_dot - u, a ring buffer
+        self.head = 0
+
+    def value(self) -> float:
+        return self.gain * float(self.window.sum())
+
+    def push(self, gamma_dot: float, u: float) -> None:
+        self.window[self.head] = gamma_dot - u
+        self.head = (self.head + 1) % len(self.window)
+
+
+class DelayRecovery:
+    """The DRF outer loop of Fig. 3: u = gamma_dot_ref + C(e_gamma) + u_f (6).
+
+    The reference is the nominal time: gamma_ref = t, gamma_dot_ref = 1, so e_gamma is the
+    delay [s] of the scaled trajectory behind the nominal one. Knows nothing of the scaler.
+    """
+
+    def __init__(
+        self, scaler: Scaler, K: float, Ki: float, Kd: float, Kf: float, Ff: int, T: float
+    ) -> None:
+        self.scaler = scaler
+        self.controller = PID(K, Ki, Kd, T)
+        self.flywheel = FlyWheel(Kf, Ff, T)
+
+    def step(self, state: CycleState) -> Command:
+        gamma_ref = state.t
+        e_gamma = gamma_ref - state.gamma
+        u_f = self.flywheel.value()
+        u = GAMMA_DOT_REF + self.controller(e_gamma) + u_f
+        step = self.scaler.step(state, u)
+        self.flywheel.push(step.gamma_dot, u)
+        return Command(step, u, u_f, e_gamma, gamma_ref, GAMMA_DOT_REF)

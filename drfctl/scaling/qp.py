@@ -1,0 +1,128 @@
+"""The per-cycle scaling QP (2)-(5), solved with piqp's dense solver.
+
+Decision variables x = [qdot (n); v] with v = gamma_dot. One cycle ahead the robot is at
+q + qdot T and the path at gamma + v T; linearised about the previous gamma_dot v0,
+
+    x_d(gamma + v T) - f(q + qdot T)  ~=  e0 + T (d (v - v0) - J qdot)  =  A x + b
+
+with e0 the pose error to x_d(gamma + v0 T), d = dx_d/dgamma there and J the tool Jacobian,
+A = T [-J, d] and b = e0 - T d v0. The cost (2) plus a small damping term is
+
+    ||A x + b||_Q^2 + R (u - v)^2 + damping ||qdot - qdot_prev||^2
+
+and the constraints (3)-(5) are the per-joint velocity box of :class:`JointBox` together
+with gamma_dot_min <= v <= min(gamma_dot_max, (t_end - gamma) / T).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import NamedTuple
+
+import numpy as np
+import piqp
+
+from drfctl.errors import SolverError
+from drfctl.limits import JointBox, default_limits
+from drfctl.profiles import ScalingParams
+from drfctl.robot import Robot
+from drfctl.scaling.base import CycleState, ScalerStep
+from drfctl.stream import ControllerStream
+
+
+class QPProblem(NamedTuple):
+    """The assembled QP: minimise 1/2 x^T P x + c^T x subject to x_l <= x <= x_u.
+
+    A, b: the linearised one-cycle-ahead pose error A x + b [m; rad] (for inspection).
+    """
+
+    P: np.ndarray
+    c: np.ndarray
+    x_l: np.ndarray
+    x_u: np.ndarray
+    A: np.ndarray
+    b: np.ndarray
+
+
+class QPScaler:
+    """Feedback trajectory scaling of (2)-(5): the scaler of FB and of DRF."""
+
+    def __init__(
+        self,
+        robot: Robot,
+        stream: ControllerStream,
+        params: ScalingParams,
+        box: JointBox | None = None,
+    ) -> None:
+        self.robot = robot
+        self.stream = stream
+        self.T = params.T
+        self.box = box or JointBox(default_limits(robot.limits))
+        n = robot.dof
+        self.n = n
+        self.W = np.diag([params.Q_pos] * 3 + [params.Q_rot] * 3)
+        self.R = params.R
+        self.damping = params.damping
+        self.gamma_dot_min = params.gamma_dot_min
+        self.gamma_dot_max = params.gamma_dot_max
+        self.kappa = min(params.K_track * params.T, 1.0)
+        self.solver = piqp.DenseSolver()
+        self.solver.settings.verbose = False
+        self.solver.settings.compute_timings = True
+        self.solver.settings.eps_abs = 1e-10
+        self.solver.settings.eps_rel = 1e-10
+        self._is_setup = False
+
+    def build(self, state: CycleState, u: float) -> QPProblem:
+        """Assemble the QP of one cycle (exposed so it can be inspected and tested)."""
+        n, T = self.n, self.T
+        v0 = state.gamma_dot_prev
+        t_end = self.stream.t_end
+        sp = self.stream.setpoint(min(state.gamma + v0 * T, t_end))
+        e0 = self.robot.pose_error(state.q, sp.pose)
+        J = self.robot.jacobian(state.q)
+        d = sp.velocity
+        A = np.empty((6, n + 1))
+        A[:, :n] = -T * J
+        A[:, n] = T * d
+        b = e0 - T * d * v0
+        if self.kappa < 1.0:
+            # ask for (1 - kappa) of the present error to remain one cycle ahead
+            e_now = self.robot.pose_error(state.q, self.stream.setpoint(state.gamma).pose)
+            b -= (1.0 - self.kappa) * e_now
+        WA = self.W @ A
+        P = A.T @ WA
+        P[n, n] += self.R
+        P[np.arange(n), np.arange(n)] += self.damping
+        c = WA.T @ b
+        c[n] -= self.R * u
+        c[:n] -= self.damping * state.qdot_prev
+        box = self.box.velocity_box(state.q, state.qdot_prev, T)
+        v_up = min(self.gamma_dot_max, max((t_end - state.gamma) / T, 0.0))
+        x_l = np.append(box.lower, min(self.gamma_dot_min, v_up))
+        x_u = np.append(box.upper, v_up)
+        return QPProblem(np.asfortranarray(P), c, x_l, x_u, A, b)
+
+    def solve(self, problem: QPProblem, cycle: int = -1) -> tuple[np.ndarray, str, float]:
+        """Solve with piqp (set up once, updated afterwards): x, status, solve time [us]."""
+        t0 = time.perf_counter()
+        if self._is_setup:
+            self.solver.update(P=problem.P, c=problem.c, x_l=problem.x_l, x_u=problem.x_u)
+        else:
+            self.solver.setup(
+                problem.P, problem.c, None, None, None, None, None, problem.x_l, problem.x_u
+            )
+            self._is_setup = True
+        status = self.solver.solve()
+        elapsed_us = (time.perf_counter() - t0) * 1e6
+        if status != piqp.PIQP_SOLVED or not np.all(np.isfinite(self.solver.result.x)):
+            raise SolverError(cycle, str(status).removeprefix("Status."))
+        # an interior-point solution sits within the tolerance of the bounds: project onto
+        # them so that the limits hold exactly
+        x = np.clip(self.solver.result.x, problem.x_l, problem.x_u)
+        return x, "solved", elapsed_us
+
+    def step(self, state: CycleState, u: float) -> ScalerStep:
+        problem = self.build(state, u)
+        x, status, us = self.solve(problem, state.k)
+        return ScalerStep(x[: self.n].copy(), float(x[self.n]), status, us)

@@ -1,0 +1,103 @@
+"""The closed loop: a constrained kinematic robot model driven by a scaling controller.
+
+The robot model is the paper's simulation model (Section IV-A): it integrates the commanded
+joint velocity exactly, q_next = q + qdot T. The run ends at the first cycle after which
+gamma is at t_end and every joint is at rest, or fails after a timeout.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from drfctl.errors import RunTimeoutError
+from drfctl.profiles import ScalingParams
+from drfctl.robot import Robot
+from drfctl.scaling.base import Command, Controller, CycleState
+from drfctl.stream import ControllerStream
+
+CycleHook = Callable[[CycleState, Command], None]
+
+
+@dataclass(frozen=True)
+class Trace:
+    """Every cycle of a run, as arrays over the N cycles (index k, time t = k T).
+
+    t [s], gamma [s] and q [rad] are the state at the start of the cycle; qdot [rad/s],
+    gamma_dot [-], u, u_f [-] the command of the cycle; qddot [rad/s^2] = (qdot_k -
+    qdot_{k-1}) / T; e_gamma [s] = t - gamma; solve_us [us] the solver time.
+    q_final [rad] and gamma_final [s] are the state after the last cycle; t_real [s] = N T.
+    """
+
+    T: float
+    t_end: float
+    t: np.ndarray
+    gamma: np.ndarray
+    gamma_dot: np.ndarray
+    u: np.ndarray
+    u_f: np.ndarray
+    e_gamma: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    solve_us: np.ndarray
+    q_final: np.ndarray
+    gamma_final: float
+
+    @property
+    def cycles(self) -> int:
+        return len(self.t)
+
+    @property
+    def t_real(self) -> float:
+        return self.cycles * self.T
+
+    @property
+    def q_all(self) -> np.ndarray:
+        """Configurations q_0 .. q_N (N + 1, n), the final one included."""
+        return np.vstack([self.q, self.q_final])
+
+
+def simulate(
+    robot: Robot,
+    stream: ControllerStream,
+    controller: Controller,
+    params: ScalingParams,
+    on_cycle: CycleHook | None = None,
+) -> Trace:
+    """Run the closed loop from the stream's start configuration until the task is done."""
+    T, t_end, n = params.T, stream.t_end, robot.dof
+    max_cycles = int(np.ceil((params.timeout_factor * t_end + 1.0) / T))
+    q = stream.q_start.copy()
+    qdot_prev = np.zeros(n)
+    gamma, gamma_dot_prev = 0.0, 0.0
+    rows: list[tuple] = []
+    qs, qdots = [], []
+    done = False
+    for k in range(max_cycles):
+        state = CycleState(k, k * T, q, qdot_prev, gamma, gamma_dot_prev)
+        cmd = controller.step(state)
+        if on_cycle is not None:
+            on_cycle(state, cmd)
+        rows.append((state.t, gamma, cmd.gamma_dot, cmd.u, cmd.u_f, cmd.e_gamma,
+                     cmd.step.solve_time_us))
+        qs.append(q)
+        qdots.append(cmd.qdot)
+        q = q + cmd.qdot * T
+        gamma = min(gamma + cmd.gamma_dot * T, t_end)
+        qdot_prev, gamma_dot_prev = cmd.qdot, cmd.gamma_dot
+        if gamma >= t_end and np.max(np.abs(cmd.qdot)) <= params.rest_qdot:
+            done = True
+            break
+    if not done:
+        raise RunTimeoutError(max_cycles * T, gamma, t_end)
+    cols = np.array(rows)
+    qdot_arr = np.array(qdots)
+    qddot = np.diff(np.vstack([np.zeros(n), qdot_arr]), axis=0) / T
+    return Trace(
+        T=T, t_end=t_end, t=cols[:, 0], gamma=cols[:, 1], gamma_dot=cols[:, 2], u=cols[:, 3],
+        u_f=cols[:, 4], e_gamma=cols[:, 5], q=np.array(qs), qdot=qdot_arr, qddot=qddot,
+        solve_us=cols[:, 6], q_final=q, gamma_final=gamma,
+    )
