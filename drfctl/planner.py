@@ -84,7 +84,8 @@ class TimingLaw:
         lam = t_end / self.t_planner
         self.profiles = [p.scaled(lam) for p in base]
         self.starts = np.concatenate([[0.0], np.cumsum([p.t_total for p in self.profiles])])
-        self.t_end = float(self.starts[-1])
+        self.t_end = float(t_end)
+        self.starts[-1] = self.t_end  # exact, whatever the round-off of the sum
 
     def at(self, gamma: float) -> PathPoint:
         m = int(np.searchsorted(self.starts, gamma, side="right")) - 1

@@ -247,6 +247,7 @@ class ScalingParams:
 
     Units: T [s]; planner_v_max [m/s]; planner_a_max [m/s^2]; K_track [1/s]; Q_pos [1/m^2];
     Q_rot [1/rad^2]; R [-]; damping [s^2/rad^2]; gamma_dot_min/max [-];
+    gamma_dot_below_u: 1 to bound gamma_dot by u (Fig. 2), 0 by gamma_dot_max only;
     K [1/s]; Ki [1/s^2]; Kd [-]; Kf [1/s]; Ff [samples]; rest_qdot [rad/s];
     timeout_factor [-].
     """
@@ -261,6 +262,7 @@ class ScalingParams:
     damping: float = 1.0e-6
     gamma_dot_min: float = 0.0
     gamma_dot_max: float = 2.0
+    gamma_dot_below_u: int = 1
     K: float = 0.1  # Section IV
     Ki: float = 0.0
     Kd: float = 0.0
@@ -285,6 +287,7 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
     "damping": (False, True, False),
     "gamma_dot_min": (False, True, False),
     "gamma_dot_max": (True, False, False),
+    "gamma_dot_below_u": (False, True, True),
     "K": (False, True, False),
     "Ki": (False, True, False),
     "Kd": (False, True, False),
@@ -308,6 +311,8 @@ def _check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
         raise ProfileError(source, "gamma_dot_max", "must be >= 1 (the nominal speed ratio)")
     if params.gamma_dot_min >= 1.0:
         raise ProfileError(source, "gamma_dot_min", "must be < 1")
+    if params.gamma_dot_below_u not in (0, 1):
+        raise ProfileError(source, "gamma_dot_below_u", "must be 0 or 1")
     if params.timeout_factor < 1.0:
         raise ProfileError(source, "timeout_factor", "must be >= 1")
     return params

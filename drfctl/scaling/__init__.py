@@ -41,7 +41,7 @@ def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
 
 
 def _none(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
-    return Unscaled(stream, JointBox(default_limits(robot.limits)), p.T)
+    return Unscaled(stream, JointBox(default_limits(robot.limits)), robot.limits.qddot_max, p.T)
 
 
 # method name -> (factory, one-line description)

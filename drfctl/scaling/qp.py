@@ -11,7 +11,12 @@ A = T [-J, d] and b = e0 - T d v0. The cost (2) plus a small damping term is
     ||A x + b||_Q^2 + R (u - v)^2 + damping ||qdot - qdot_prev||^2
 
 and the constraints (3)-(5) are the per-joint velocity box of :class:`JointBox` together
-with gamma_dot_min <= v <= min(gamma_dot_max, (t_end - gamma) / T).
+with gamma_dot_min <= v <= min(gamma_dot_max, (t_end - gamma) / T) and, by default, v <= u
+(``gamma_dot_below_u``: the QP is the saturation block between u and gamma_dot of Fig. 2).
+
+With ``K_track`` < 1/T the QP asks that (1 - K_track T) of the present error remain one
+cycle ahead instead of none: the literal one-step form of (2) (K_track >= 1/T) is a
+dead-beat tracker that, once the acceleration box binds, chatters between +-qddot_max.
 """
 
 from __future__ import annotations
@@ -66,6 +71,7 @@ class QPScaler:
         self.gamma_dot_min = params.gamma_dot_min
         self.gamma_dot_max = params.gamma_dot_max
         self.kappa = min(params.K_track * params.T, 1.0)
+        self.saturate = bool(params.gamma_dot_below_u)
         self.solver = piqp.DenseSolver()
         self.solver.settings.verbose = False
         self.solver.settings.compute_timings = True
@@ -99,6 +105,9 @@ class QPScaler:
         c[:n] -= self.damping * state.qdot_prev
         box = self.box.velocity_box(state.q, state.qdot_prev, T)
         v_up = min(self.gamma_dot_max, max((t_end - state.gamma) / T, 0.0))
+        if self.saturate:
+            # the QP as the saturation block of Fig. 2: it may slow the path, not run ahead
+            v_up = min(v_up, max(u, 0.0))
         x_l = np.append(box.lower, min(self.gamma_dot_min, v_up))
         x_u = np.append(box.upper, v_up)
         return QPProblem(np.asfortranarray(P), c, x_l, x_u, A, b)

@@ -1,8 +1,11 @@
 """Method ``none``: the nominal joint trajectory sent to the robot without scaling.
 
-Each cycle commands the velocity that would reach the next nominal joint setpoint, clipped
-into the same joint limit box as the QP: this is what the limits of the robot do to a
-trajectory that is too demanding when no scaling is used.
+Each cycle commands the nominal joint velocity plus a correction of the lag behind the
+nominal setpoint, clipped into the same joint limit box as the QP: this is what the limits
+of the robot do to a trajectory that is too demanding when no scaling is used. The
+correction follows the braking curve of each joint (the fastest approach that can still stop
+at the setpoint under qddot_max), so a lagging joint catches up without overshooting once
+the nominal motion stops; a plain clipped dead-beat command oscillates there forever.
 """
 
 from __future__ import annotations
@@ -18,15 +21,22 @@ from drfctl.stream import ControllerStream
 class Unscaled:
     """Joint-space tracking of the nominal trajectory with clipped velocities; gamma = t."""
 
-    def __init__(self, stream: ControllerStream, box: JointBox, T: float) -> None:
+    def __init__(self, stream: ControllerStream, box: JointBox, qddot_max: np.ndarray,
+                 T: float) -> None:
         self.stream = stream
         self.box = box
+        self.a = qddot_max
         self.T = T
 
     def step(self, state: CycleState) -> Command:
-        target = self.stream.joint_setpoint(state.k + 1)
-        box = self.box.velocity_box(state.q, state.qdot_prev, self.T)
-        qdot = np.clip((target - state.q) / self.T, box.lower, box.upper)
-        gamma_dot = min(GAMMA_DOT_REF, max(self.stream.t_end - state.gamma, 0.0) / self.T)
+        T, a = self.T, self.a
+        q_now = self.stream.joint_setpoint(state.k)
+        feedforward = (self.stream.joint_setpoint(state.k + 1) - q_now) / T
+        lag = q_now - state.q
+        braking = -a * T + np.sqrt((a * T) ** 2 + 2.0 * a * np.abs(lag))
+        correction = np.sign(lag) * np.minimum(np.abs(lag) / T, braking)
+        box = self.box.velocity_box(state.q, state.qdot_prev, T)
+        qdot = np.clip(feedforward + correction, box.lower, box.upper)
+        gamma_dot = min(GAMMA_DOT_REF, max(self.stream.t_end - state.gamma, 0.0) / T)
         step = ScalerStep(qdot, gamma_dot, "unscaled", 0.0)
         return Command(step, GAMMA_DOT_REF, 0.0, state.t - state.gamma, state.t, GAMMA_DOT_REF)
