@@ -31,16 +31,24 @@ SetOpt = Annotated[
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks on errors.")]
 
 
-@app.callback()
-def _root(
-    version: Annotated[bool, typer.Option("--version", help="Print the version.")] = False,
-) -> None:
-    """drfctl: FB and DRF trajectory scaling (Faroni et al., UR 2020)."""
-    if version:
+def _print_version(value: bool) -> None:
+    if value:
         from drfctl import __version__
 
         typer.echo(f"drfctl {__version__}")
         raise typer.Exit(0)
+
+
+@app.callback()
+def _root(
+    version: Annotated[
+        bool,
+        typer.Option(
+            "--version", callback=_print_version, is_eager=True, help="Print the version and exit."
+        ),
+    ] = False,
+) -> None:
+    """drfctl: FB and DRF trajectory scaling (Faroni et al., UR 2020)."""
 
 
 def _fail(message: str) -> None:
@@ -106,6 +114,8 @@ def run(
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turn every error into one line and a non-zero exit code."""
     args = sys.argv[1:] if argv is None else argv
+    if not args:
+        args = ["--help"]
     try:
         code = app(args=args, standalone_mode=False, prog_name="drfctl")
     except DrfctlError as exc:
@@ -123,8 +133,10 @@ def main(argv: list[str] | None = None) -> int:
             return EXIT_ERROR
         if "--debug" in args:
             raise
-        print(f"drfctl: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
-              file=sys.stderr)
+        print(
+            f"drfctl: internal error: {type(exc).__name__}: {exc} (rerun with --debug)",
+            file=sys.stderr,
+        )
         return 1
     return code if isinstance(code, int) else 0
 

@@ -31,10 +31,12 @@ def path_errors(robot: Robot, path: Path, q: np.ndarray) -> PathErrors:
     poses = [robot.fk(qk) for qk in q]
     positions = np.array([p.translation for p in poses])
     dist, move, ell = path.distance(positions)
-    angles = np.array([
-        angle_between(path.moves[m].orientation.rotation(e), p.rotation)
-        for p, m, e in zip(poses, move, ell)
-    ])
+    angles = np.array(
+        [
+            angle_between(path.moves[m].orientation.rotation(e), p.rotation)
+            for p, m, e in zip(poses, move, ell, strict=True)
+        ]
+    )
     return PathErrors(dist, angles)
 
 
@@ -69,9 +71,7 @@ class RunMetrics:
         return dataclasses.asdict(self)
 
 
-def run_metrics(
-    robot: Robot, path: Path, trace: Trace, task: str, method: str
-) -> RunMetrics:
+def run_metrics(robot: Robot, path: Path, trace: Trace, task: str, method: str) -> RunMetrics:
     """Metrics of a run over all its configurations q_0 .. q_N."""
     err = path_errors(robot, path, trace.q_all)
     lim = robot.limits

@@ -237,8 +237,6 @@ class Path:
     def sample_positions(self, per_move: int = 200) -> np.ndarray:
         """Positions along the path (for plots and checks), ``per_move`` points per move."""
         pts = [
-            m.curve.position(e)
-            for m in self.moves
-            for e in np.linspace(0.0, m.length, per_move)
+            m.curve.position(e) for m in self.moves for e in np.linspace(0.0, m.length, per_move)
         ]
         return np.array(pts)

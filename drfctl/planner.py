@@ -9,6 +9,7 @@ factor lambda multiplies speeds by 1/lambda and accelerations by 1/lambda^2 (eq.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,7 +44,10 @@ class Trapezoid:
     def scaled(self, lam: float) -> Trapezoid:
         """The same profile lasting ``lam`` times as long (eq. 9)."""
         return Trapezoid(
-            self.length, self.t_acc * lam, self.t_total * lam, self.v_peak / lam,
+            self.length,
+            self.t_acc * lam,
+            self.t_total * lam,
+            self.v_peak / lam,
             self.accel / lam**2,
         )
 
@@ -233,9 +237,9 @@ def check_plan(
     """Sample the nominal joint trajectory densely, check position limits and find t_plan."""
     starts = planner.timing.starts
     # samples strictly inside each move, where the trapezoid's derivatives are defined
-    gammas = np.concatenate([
-        np.linspace(a, b, samples_per_move + 2)[1:-1] for a, b in zip(starts[:-1], starts[1:])
-    ])
+    gammas = np.concatenate(
+        [np.linspace(a, b, samples_per_move + 2)[1:-1] for a, b in itertools.pairwise(starts)]
+    )
     traj = nominal_joint_trajectory(robot, planner.setpoint, gammas, q_start)
     for k in np.flatnonzero([not robot.within_limits(q) for q in traj.q])[:1]:
         robot.check_within_limits(traj.q[k], f"nominal trajectory at gamma = {gammas[k]:.4f} s")

@@ -87,8 +87,15 @@ class _Table:
             raise self.error(key, f"must be a string, got {value!r}")
         return value
 
-    def number(self, key: str, default: Any = ..., *, positive: bool = False,
-               nonnegative: bool = False, integer: bool = False) -> float:
+    def number(
+        self,
+        key: str,
+        default: Any = ...,
+        *,
+        positive: bool = False,
+        nonnegative: bool = False,
+        integer: bool = False,
+    ) -> float:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise self.error(key, f"must be a number, got {value!r}")

@@ -121,9 +121,7 @@ class Robot:
         return pin.getFrameJacobianTimeVariation(self.model, self.data, self.frame_id, _LWA)
 
     def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
-        return bool(
-            np.all(q >= self.limits.q_min - tol) and np.all(q <= self.limits.q_max + tol)
-        )
+        return bool(np.all(q >= self.limits.q_min - tol) and np.all(q <= self.limits.q_max + tol))
 
     def check_within_limits(self, q: np.ndarray, context: str) -> None:
         """Raise :class:`JointLimitError` naming the first joint outside its position limits."""

@@ -81,8 +81,9 @@ def simulate(
         cmd = controller.step(state)
         if on_cycle is not None:
             on_cycle(state, cmd)
-        rows.append((state.t, gamma, cmd.gamma_dot, cmd.u, cmd.u_f, cmd.e_gamma,
-                     cmd.step.solve_time_us))
+        rows.append(
+            (state.t, gamma, cmd.gamma_dot, cmd.u, cmd.u_f, cmd.e_gamma, cmd.step.solve_time_us)
+        )
         qs.append(q)
         qdots.append(cmd.qdot)
         q = q + cmd.qdot * T
@@ -97,7 +98,18 @@ def simulate(
     qdot_arr = np.array(qdots)
     qddot = np.diff(np.vstack([np.zeros(n), qdot_arr]), axis=0) / T
     return Trace(
-        T=T, t_end=t_end, t=cols[:, 0], gamma=cols[:, 1], gamma_dot=cols[:, 2], u=cols[:, 3],
-        u_f=cols[:, 4], e_gamma=cols[:, 5], q=np.array(qs), qdot=qdot_arr, qddot=qddot,
-        solve_us=cols[:, 6], q_final=q, gamma_final=gamma,
+        T=T,
+        t_end=t_end,
+        t=cols[:, 0],
+        gamma=cols[:, 1],
+        gamma_dot=cols[:, 2],
+        u=cols[:, 3],
+        u_f=cols[:, 4],
+        e_gamma=cols[:, 5],
+        q=np.array(qs),
+        qdot=qdot_arr,
+        qddot=qddot,
+        solve_us=cols[:, 6],
+        q_final=q,
+        gamma_final=gamma,
     )

@@ -48,11 +48,15 @@ class JointBox:
         return VelocityBox(np.minimum(lower, upper), upper)
 
     def active(
-        self, qdot: np.ndarray, q: np.ndarray, qdot_prev: np.ndarray, T: float,
+        self,
+        qdot: np.ndarray,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        T: float,
         tol: float = 1e-7,
     ) -> dict[str, np.ndarray]:
         """Per limit, which joints have ``qdot`` on one of that limit's bounds."""
         return {
             lim.name: (np.abs(qdot - b.lower) <= tol) | (np.abs(qdot - b.upper) <= tol)
-            for lim, b in zip(self.limits, self.boxes(q, qdot_prev, T))
+            for lim, b in zip(self.limits, self.boxes(q, qdot_prev, T), strict=True)
         }

@@ -8,7 +8,7 @@ from drfctl.limits import JointBox, default_limits
 from drfctl.profiles import ScalingParams
 from drfctl.robot import Robot
 from drfctl.scaling.base import Command, Controller, CycleState, Scaler, ScalerStep
-from drfctl.scaling.drf import DelayRecovery, FlyWheel, PID
+from drfctl.scaling.drf import PID, DelayRecovery, FlyWheel
 from drfctl.scaling.feedforward import Feedforward
 from drfctl.scaling.qp import QPProblem, QPScaler
 from drfctl.scaling.unscaled import Unscaled

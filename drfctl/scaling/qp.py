@@ -49,6 +49,33 @@ class QPProblem(NamedTuple):
     b: np.ndarray
 
 
+def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarray:
+    """Exact solution on the active set that the interior-point solution points at.
+
+    An interior-point solution approaches its active bounds only to within the solver
+    tolerance (seen: gamma_dot = 0.99995 for a bound u = 1). Bounds within ``gap`` are
+    fixed, the reduced KKT system is solved exactly, and the result is kept only if it
+    is feasible and its gradient has the right sign on every fixed bound; otherwise the
+    interior-point solution, projected onto the box, is returned.
+    """
+    P, c, lo, hi = problem.P, problem.c, problem.x_l, problem.x_u
+    x = np.clip(x_ipm, lo, hi)
+    g = P @ x + c
+    at_lo = (x - lo <= gap) & (g >= 0.0)
+    at_up = (hi - x <= gap) & (g <= 0.0) & ~at_lo
+    free = ~(at_lo | at_up)
+    cand = np.where(at_lo, lo, np.where(at_up, hi, x))
+    if free.any():
+        fixed = ~free
+        rhs = -(c[free] + P[np.ix_(free, fixed)] @ cand[fixed])
+        cand[free] = np.linalg.solve(P[np.ix_(free, free)], rhs)
+    g = P @ cand + c
+    tol = 1e-12 * max(1.0, float(np.abs(c).max()))
+    feasible = np.all(cand >= lo - 1e-12) and np.all(cand <= hi + 1e-12)
+    signs_ok = np.all(g[at_lo] >= -tol) and np.all(g[at_up] <= tol)
+    return np.clip(cand, lo, hi) if feasible and signs_ok else x
+
+
 class QPScaler:
     """Feedback trajectory scaling of (2)-(5): the scaler of FB and of DRF."""
 
@@ -126,9 +153,7 @@ class QPScaler:
         elapsed_us = (time.perf_counter() - t0) * 1e6
         if status != piqp.PIQP_SOLVED or not np.all(np.isfinite(self.solver.result.x)):
             raise SolverError(cycle, str(status).removeprefix("Status."))
-        # an interior-point solution sits within the tolerance of the bounds: project onto
-        # them so that the limits hold exactly
-        x = np.clip(self.solver.result.x, problem.x_l, problem.x_u)
+        x = polish(problem, self.solver.result.x)
         return x, "solved", elapsed_us
 
     def step(self, state: CycleState, u: float) -> ScalerStep:

@@ -21,8 +21,9 @@ from drfctl.stream import ControllerStream
 class Unscaled:
     """Joint-space tracking of the nominal trajectory with clipped velocities; gamma = t."""
 
-    def __init__(self, stream: ControllerStream, box: JointBox, qddot_max: np.ndarray,
-                 T: float) -> None:
+    def __init__(
+        self, stream: ControllerStream, box: JointBox, qddot_max: np.ndarray, T: float
+    ) -> None:
         self.stream = stream
         self.box = box
         self.a = qddot_max

@@ -1,0 +1,82 @@
+import numpy as np
+import pytest
+
+from drfctl.path import Arc, Line, OrientationSpline
+from drfctl.rotations import rot_z
+
+P0 = np.array([0.5, 0.0, 0.5])
+P1 = np.array([0.4, 0.2, 0.5])
+P2 = np.array([0.3, 0.0, 0.5])
+
+
+def test_arc_through_three_points():
+    arc = Arc.through(P0, P1, P2)
+    # circumcentre of (0.5,0), (0.4,0.2), (0.3,0): (0.4, 0.075), radius 0.125
+    np.testing.assert_allclose(arc.center, [0.4, 0.075, 0.5], atol=1e-15)
+    assert arc.radius == pytest.approx(0.125)
+    np.testing.assert_allclose(arc.position(0.0), P0, atol=1e-15)
+    np.testing.assert_allclose(arc.position(arc.via_angle * arc.radius), P1, atol=1e-15)
+    np.testing.assert_allclose(arc.position(arc.length), P2, atol=1e-15)
+    # counter-clockwise major arc: from -36.87 deg to 216.87 deg
+    assert arc.angle == pytest.approx(np.pi + 2 * np.arctan2(0.075, 0.1))
+    assert arc.angle > np.pi
+
+
+def test_arc_rejects_collinear_points():
+    with pytest.raises(ValueError, match="collinear"):
+        Arc.through(P0, (P0 + P2) / 2, P2)
+
+
+@pytest.mark.parametrize("curve", [Arc.through(P0, P1, P2), Line(P0, P1)])
+def test_tangent_and_curvature_match_finite_differences(curve):
+    h = 1e-6
+    for ell in np.linspace(0.01, curve.length - 0.01, 7):
+        fd1 = (curve.position(ell + h) - curve.position(ell - h)) / (2 * h)
+        np.testing.assert_allclose(curve.tangent(ell), fd1, atol=1e-8)
+        assert np.linalg.norm(curve.tangent(ell)) == pytest.approx(1.0)
+        fd2 = (curve.position(ell + h) - 2 * curve.position(ell) + curve.position(ell - h)) / h**2
+        np.testing.assert_allclose(curve.curvature_vector(ell), fd2, atol=1e-3)
+
+
+def test_line_closest_point_known_answers():
+    line = Line(np.zeros(3), np.array([1.0, 0.0, 0.0]))
+    pts = np.array([[0.5, 0.3, 0.4], [-1.0, 0.0, 0.0], [2.0, 1.0, 0.0]])
+    ell, d = line.closest(pts)
+    np.testing.assert_allclose(ell, [0.5, 0.0, 1.0])
+    np.testing.assert_allclose(d, [0.5, 1.0, np.sqrt(2.0)])
+
+
+def test_arc_closest_point_known_answers():
+    # quarter circle of radius 1 in the xy plane from (1,0,0) through 45 deg to (0,1,0)
+    s = np.sqrt(0.5)
+    arc = Arc.through(np.array([1.0, 0, 0]), np.array([s, s, 0]), np.array([0.0, 1, 0]))
+    pts = np.array(
+        [
+            [2 * s, 2 * s, 0.0],  # radially outside the middle: 1 from the arc
+            [0.5 * s, 0.5 * s, 0.3],  # inside and above: hypot(0.5, 0.3)
+            [0.0, -1.0, 0.0],  # outside the angular range: closest is the start (1,0,0)
+            [0.0, 0.0, 0.0],  # the centre: every arc point is 1 away
+        ]
+    )
+    ell, d = arc.closest(pts)
+    np.testing.assert_allclose(d, [1.0, np.hypot(0.5, 0.3), np.sqrt(2.0), 1.0], atol=1e-14)
+    assert ell[0] == pytest.approx(np.pi / 4)
+    assert ell[2] == 0.0
+
+
+def test_path_distance_takes_the_nearest_move(circle_path):
+    # every sampled path point is on the path; points pushed off in z are |dz| away
+    pts = circle_path.sample_positions(50)
+    d, _, _ = circle_path.distance(pts)
+    assert d.max() < 1e-12
+    d, _, _ = circle_path.distance(pts + np.array([0.0, 0.0, 0.003]))
+    np.testing.assert_allclose(d, 0.003, atol=1e-12)
+    # the circle task: two arcs, 2 x 0.553 m
+    assert circle_path.length == pytest.approx(2 * 0.125 * (np.pi + 2 * np.arctan2(0.075, 0.1)))
+
+
+def test_orientation_spline_passes_its_knots_and_rate():
+    spline = OrientationSpline((0.0, 0.1, 0.3), (rot_z(0.0), rot_z(0.5), rot_z(0.7)))
+    np.testing.assert_allclose(spline.rotation(0.1), rot_z(0.5), atol=1e-14)
+    np.testing.assert_allclose(spline.angular_rate(0.05), [0, 0, 5.0], atol=1e-12)
+    np.testing.assert_allclose(spline.angular_rate(0.2), [0, 0, 1.0], atol=1e-12)

@@ -1,0 +1,82 @@
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from drfctl.planner import Planner, TimingLaw, Trapezoid, check_plan, start_configuration
+
+
+def test_trapezoid_reaches_the_length_at_rest():
+    tr = Trapezoid.plan(0.3, 0.5, 2.5)
+    assert tr.t_acc == pytest.approx(0.2)
+    assert tr.t_total == pytest.approx(0.3 / 0.5 + 0.2)
+    assert tr.at(tr.t_total) == (0.3, 0.0, 0.0)
+    ell, v, a = tr.at(tr.t_total / 2)
+    assert (ell, v, a) == (pytest.approx(0.15), pytest.approx(0.5), 0.0)
+    # continuity of position and speed at the phase switches
+    for t in (tr.t_acc, tr.t_total - tr.t_acc):
+        lo, hi = tr.at(t - 1e-9), tr.at(t + 1e-9)
+        assert lo[0] == pytest.approx(hi[0], abs=1e-8)
+        assert lo[1] == pytest.approx(hi[1], abs=1e-7)
+
+
+def test_short_move_is_triangular():
+    tr = Trapezoid.plan(0.05, 0.5, 2.5)  # 0.05 < v^2/a = 0.1
+    assert tr.t_total == pytest.approx(2 * np.sqrt(0.05 / 2.5))
+    assert tr.v_peak == pytest.approx(np.sqrt(0.05 * 2.5))
+
+
+def test_timing_law_derivatives_match_finite_differences(circle_path):
+    law = TimingLaw(circle_path, 1.0, 0.5, 2.5)
+    h = 1e-6
+    for g in np.linspace(0.01, 0.99, 23):
+        p0, p1, pm = law.at(g), law.at(g + h), law.at(g - h)
+        if p0.move != p1.move or p0.move != pm.move:
+            continue
+        assert (p1.ell - pm.ell) / (2 * h) == pytest.approx(p0.ell_dot, abs=1e-6)
+
+
+def test_shrinking_t_end_scales_speed_and_acceleration_as_eq_9(circle_path):
+    # eq. (9): v_m2 = v_m1 / lambda, a_m2 = a_m1 / lambda^2
+    slow = TimingLaw(circle_path, 2.0, 0.5, 2.5)
+    fast = TimingLaw(circle_path, 1.2, 0.5, 2.5)
+    lam = 1.2 / 2.0
+    for a, b in zip(slow.profiles, fast.profiles, strict=True):
+        assert b.v_peak == pytest.approx(a.v_peak / lam)
+        assert b.accel == pytest.approx(a.accel / lam**2)
+    assert fast.t_end == 1.2
+    np.testing.assert_allclose(fast.stop_times, [0.6, 1.2])
+
+
+def test_setpoint_derivatives_match_finite_differences(circle_path):
+    pl = Planner(circle_path, 1.0, 0.5, 2.5)
+    h = 1e-6
+    for g in (0.05, 0.2, 0.37, 0.7, 0.93):
+        sp, sp1, sp0 = pl.setpoint(g), pl.setpoint(g + h), pl.setpoint(g - h)
+        np.testing.assert_allclose(sp.dpos, (sp1.position - sp0.position) / (2 * h), atol=1e-6)
+        np.testing.assert_allclose(sp.ddpos, (sp1.dpos - sp0.dpos) / (2 * h), atol=1e-4)
+        omega_fd = pin.log3(sp1.rotation @ sp0.rotation.T) / (2 * h)
+        np.testing.assert_allclose(sp.omega, omega_fd, atol=1e-6)
+
+
+def test_setpoint_starts_and_stops(circle, circle_path):
+    pl = Planner(circle_path, 0.85, 0.5, 2.5)
+    for g, name in ((0.0, "X1"), (0.425, "X3"), (0.85, "X5")):
+        np.testing.assert_allclose(pl.setpoint(g).position, circle.poses[name].position, atol=1e-15)
+    for g in (0.0, 0.425, 0.85):
+        np.testing.assert_allclose(pl.setpoint(g).dpos, 0.0, atol=1e-12)
+
+
+def test_t_plan_is_where_the_nominal_trajectory_touches_a_limit(robot, circle_path):
+    pl = Planner(circle_path, 1.0, 0.5, 2.5)
+    q0 = start_configuration(robot, pl, "X1")
+    check, _ = check_plan(robot, pl, q0)
+    at_plan = Planner(circle_path, check.t_plan, 0.5, 2.5)
+    check2, traj = check_plan(robot, at_plan, q0)
+    assert max(check2.peak_vel_ratio, check2.peak_acc_ratio) == pytest.approx(1.0, abs=1e-9)
+    assert check2.t_plan == pytest.approx(check.t_plan, rel=1e-9)
+    # the analytic joint velocities agree with finite differences of the IK solutions
+    k = len(traj.gamma) // 3
+    dg = traj.gamma[k + 1] - traj.gamma[k - 1]
+    np.testing.assert_allclose(
+        traj.qdot[k], (traj.q[k + 1] - traj.q[k - 1]) / dg, rtol=2e-3, atol=1e-4
+    )

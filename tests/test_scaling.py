@@ -1,0 +1,136 @@
+import numpy as np
+import pytest
+
+from drfctl.scaling import DelayRecovery, Feedforward, FlyWheel, QPScaler, ScalerStep
+from drfctl.scaling.base import CycleState
+from drfctl.stream import SimulatedStream
+
+
+@pytest.fixture(scope="module")
+def setup(robot, circle, params):
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    return robot, stream, params
+
+
+def kkt_residual(problem, x):
+    """Largest violation of the KKT conditions of min 1/2 x'Px + c'x, x_l <= x <= x_u."""
+    g = problem.P @ x + problem.c
+    scale = max(1.0, float(np.abs(problem.c).max()))
+    worst = 0.0
+    for i in range(len(x)):
+        at_lo = x[i] <= problem.x_l[i] + 1e-12
+        at_up = x[i] >= problem.x_u[i] - 1e-12
+        if at_lo and at_up:
+            continue
+        if at_lo:
+            worst = max(worst, -g[i] / scale)  # gradient must point out of the box: g >= 0
+        elif at_up:
+            worst = max(worst, g[i] / scale)
+        else:
+            worst = max(worst, abs(g[i]) / scale)
+    return worst
+
+
+def states_along_nominal(robot, stream, n=12):
+    """Cycle states on the nominal joint trajectory, moving at the nominal speed."""
+    traj = stream.joint_trajectory
+    ks = np.linspace(1, len(traj.q) - 2, n).astype(int)
+    T = stream.sample_period
+    for k in ks:
+        yield CycleState(int(k), k * T, traj.q[k], traj.qdot[k], k * T, 1.0)
+
+
+def test_unconstrained_cycle_follows_u_exactly(setup):
+    robot, stream, params = setup
+    scaler = QPScaler(robot, stream, params)
+    # at rest at the start: nothing binds, the QP gives v = u and tracks the next setpoint
+    state = CycleState(0, 0.0, stream.q_start, np.zeros(robot.dof), 0.0, 0.0)
+    step = scaler.step(state, 1.0)
+    assert step.gamma_dot == 1.0
+    problem = scaler.build(state, 1.0)
+    x = np.append(step.qdot, step.gamma_dot)
+    # the tracking residual vanishes at the solution
+    assert np.linalg.norm(problem.A @ x + problem.b) < 1e-9
+
+
+def test_qp_solution_meets_bounds_and_kkt_conditions(setup):
+    robot, stream, params = setup
+    scaler = QPScaler(robot, stream, params)
+    for state in states_along_nominal(robot, stream):
+        for u in (0.3, 1.0, 1.7):
+            problem = scaler.build(state, u)
+            x, status, _ = scaler.solve(problem)
+            assert status == "solved"
+            assert np.all(x >= problem.x_l) and np.all(x <= problem.x_u)
+            assert kkt_residual(problem, x) < 1e-9
+            # an independent solve on the same data: the unconstrained optimum, when it is
+            # inside the box, must coincide with piqp's
+            x_free = np.linalg.solve(problem.P, -problem.c)
+            if np.all(x_free > problem.x_l) and np.all(x_free < problem.x_u):
+                np.testing.assert_allclose(x, x_free, atol=1e-7)
+
+
+def test_gamma_dot_never_exceeds_u_nor_the_end(setup):
+    robot, stream, params = setup
+    scaler = QPScaler(robot, stream, params)
+    state = CycleState(10, 0.02, stream.q_start, np.zeros(robot.dof), stream.t_end - 1e-3, 1.0)
+    problem = scaler.build(state, 1.5)
+    assert problem.x_u[-1] == pytest.approx(min(params.gamma_dot_max, 1e-3 / params.T, 1.5))
+    assert scaler.build(state, 0.4).x_u[-1] == pytest.approx(0.4)
+
+
+class ToySaturation:
+    """A scaler that can deliver at most gamma_dot = 0.5 (a pure saturation)."""
+
+    def __init__(self):
+        self.inputs = []
+
+    def step(self, state, u):
+        self.inputs.append(u)
+        return ScalerStep(np.zeros(1), min(u, 0.5), "solved", 0.0)
+
+
+def drive(controller, cycles, T):
+    gamma = 0.0
+    out = []
+    for k in range(cycles):
+        cmd = controller.step(CycleState(k, k * T, np.zeros(1), np.zeros(1), gamma, 0.0))
+        out.append(cmd)
+        gamma += cmd.gamma_dot * T
+    return out
+
+
+def test_drf_matches_a_hand_computation_of_eqs_6_and_7():
+    # T = 0.01 s, K = 0.1, Kf = 100 (Kf T = 1), Ff = 2, gamma_dot = min(u, 0.5).
+    # k=0: e=0, u_f=0, u=1, gamma_dot=0.5, window [-0.5]
+    # k=1: e=0.005, u_f=-0.5, u=1+0.0005-0.5=0.5005, window [-0.5, -0.0005]
+    # k=2: e=0.010, u_f=-0.5005, u=1+0.001-0.5005=0.5005, window [-0.0005, -0.0005]
+    # k=3: e=0.015, u_f=-0.001, u=1+0.0015-0.001=1.0005 (the -0.5 has been forgotten)
+    toy = ToySaturation()
+    cmds = drive(DelayRecovery(toy, K=0.1, Ki=0.0, Kd=0.0, Kf=100.0, Ff=2, T=0.01), 4, 0.01)
+    np.testing.assert_allclose([c.u for c in cmds], [1.0, 0.5005, 0.5005, 1.0005], atol=1e-12)
+    np.testing.assert_allclose([c.u_f for c in cmds], [0.0, -0.5, -0.5005, -0.001], atol=1e-12)
+    np.testing.assert_allclose([c.e_gamma for c in cmds], [0.0, 0.005, 0.01, 0.015], atol=1e-12)
+    assert toy.inputs == [c.u for c in cmds]
+
+
+def test_fb_gives_the_scaler_the_nominal_rate():
+    toy = ToySaturation()
+    cmds = drive(Feedforward(toy), 5, 0.01)
+    assert [c.u for c in cmds] == [1.0] * 5
+    assert [c.u_f for c in cmds] == [0.0] * 5
+
+
+def test_flywheel_sums_exactly_the_last_ff_samples():
+    fw = FlyWheel(Kf=10.0, Ff=3, T=0.1)  # gain 1
+    for gd, u in [(1, 2), (1, 3), (1, 4), (1, 5)]:
+        fw.push(gd, u)
+    assert fw.value() == pytest.approx(-(2 + 3 + 4))
+
+
+def test_pid_terms():
+    from drfctl.scaling import PID
+
+    pid = PID(K=2.0, Ki=10.0, Kd=0.5, T=0.1)
+    assert pid(1.0) == pytest.approx(2.0 + 10.0 * 0.1 + 0.0)
+    assert pid(3.0) == pytest.approx(6.0 + 10.0 * 0.4 + 0.5 * 20.0)

@@ -1,0 +1,75 @@
+"""End to end: the closed loop on the paper's tasks."""
+
+import numpy as np
+import pytest
+
+from drfctl.runner import run_case
+from drfctl.stream import SimulatedStream
+
+TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def t_plan(robot, circle, params):
+    return SimulatedStream(robot, circle, params, 1.0).plan_check.t_plan
+
+
+@pytest.fixture(scope="module")
+def easy_runs(robot, circle, params, t_plan):
+    """The least demanding case: the nominal trajectory is feasible (t_end = 1.1 t_plan)."""
+    return {m: run_case(robot, circle, params, m, 1.1 * t_plan) for m in ("drf", "fb")}
+
+
+@pytest.mark.parametrize("method", ["drf", "fb"])
+def test_least_demanding_case_follows_the_path(easy_runs, method):
+    m = easy_runs[method].metrics
+    assert m.e_max_m < 1e-4  # sub-millimetre, in fact below 0.1 mm
+    assert m.e_max_rad < 1e-4
+    assert m.t_ratio == pytest.approx(1.0, abs=0.01)
+    assert m.peak_acc_ratio < 1.0  # nothing saturated
+
+
+def test_drf_stays_with_fb_when_nothing_saturates(easy_runs):
+    # with no limit active the QP still trades a hair of speed (gamma_dot ~ 1 - 1e-4)
+    # against the linearisation error; DRF's fly-wheel (7) integrates that gamma_dot - u
+    # and lags by at most a couple of cycles. Same path, same time, to a cycle or two.
+    a, b = easy_runs["drf"], easy_runs["fb"]
+    assert np.max(a.trace.e_gamma) < 2.5 * a.trace.T
+    assert abs(a.trace.cycles - b.trace.cycles) <= 2
+    assert a.metrics.e_max_m == pytest.approx(b.metrics.e_max_m, abs=1e-6)
+    assert a.metrics.e_mean_m == pytest.approx(b.metrics.e_mean_m, abs=1e-6)
+
+
+def assert_within_limits(robot, trace):
+    lim = robot.limits
+    assert np.all(np.abs(trace.qdot) <= lim.qdot_max + TOL)
+    assert np.all(np.abs(trace.qddot) <= lim.qddot_max + TOL)
+    q = trace.q_all
+    assert np.all(q >= lim.q_min - TOL) and np.all(q <= lim.q_max + TOL)
+
+
+@pytest.mark.parametrize("method", ["drf", "fb", "none"])
+@pytest.mark.parametrize(("task", "t_end"), [("circle", 0.65), ("pentagon", 1.0)])
+def test_limits_are_never_exceeded(robot, params, circle, pentagon, method, task, t_end):
+    task_profile = circle if task == "circle" else pentagon
+    result = run_case(robot, task_profile, params, method, t_end)
+    assert_within_limits(robot, result.trace)
+    m = result.metrics
+    assert m.peak_vel_ratio <= 1 + TOL and m.peak_acc_ratio <= 1 + TOL
+    assert result.trace.gamma_final == result.stream.t_end
+    # the run ended at rest at the end of the path
+    assert np.max(np.abs(result.trace.qdot[-1])) <= params.rest_qdot
+    # demanding: the nominal trajectory exceeds the limits, so the scaling slowed it down
+    assert m.t_ratio > 1.2
+
+
+def test_trace_is_consistent(easy_runs, params):
+    tr = easy_runs["drf"].trace
+    np.testing.assert_allclose(np.diff(tr.t), params.T)
+    # the robot model integrates the command exactly
+    np.testing.assert_allclose(tr.q[1:], tr.q[:-1] + tr.qdot[:-1] * params.T, atol=1e-15)
+    np.testing.assert_allclose(
+        tr.gamma[1:], np.minimum(tr.gamma[:-1] + tr.gamma_dot[:-1] * params.T, tr.t_end), atol=1e-15
+    )
+    np.testing.assert_allclose(tr.e_gamma, tr.t - tr.gamma, atol=1e-15)
+    assert tr.t_real == pytest.approx(tr.cycles * params.T)
