@@ -30,11 +30,16 @@ def path_errors(robot: Robot, path: Path, q: np.ndarray) -> PathErrors:
     """
     poses = [robot.fk(qk) for qk in q]
     positions = np.array([p.translation for p in poses])
+    return pose_errors(path, positions, [p.rotation for p in poses])
+
+
+def pose_errors(path: Path, positions: np.ndarray, rotations: list[np.ndarray]) -> PathErrors:
+    """:func:`path_errors` for tool positions (N, 3) [m] and rotation matrices."""
     dist, move, ell = path.distance(positions)
     angles = np.array(
         [
-            angle_between(path.moves[m].orientation.rotation(e), p.rotation)
-            for p, m, e in zip(poses, move, ell, strict=True)
+            angle_between(path.moves[m].orientation.rotation(e), R)
+            for R, m, e in zip(rotations, move, ell, strict=True)
         ]
     )
     return PathErrors(dist, angles)

@@ -5,7 +5,10 @@ Each move is parametrised by its arc length ``ell`` [m] in [0, length].
 
 from __future__ import annotations
 
+import bisect
+import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -13,7 +16,6 @@ import pinocchio as pin
 
 from drfctl.errors import ProfileError
 from drfctl.profiles import Pose, TaskProfile
-from drfctl.rotations import slerp
 
 _EPS_LEN_M = 1e-9
 
@@ -33,6 +35,10 @@ class Curve(Protocol):
         """d^2p/dell^2 [1/m]."""
         ...
 
+    def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Position [m], tangent and curvature vector [1/m] at ``ell`` in one pass."""
+        ...
+
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For points (N, 3): arc length of the closest curve point (N,) and distance (N,) [m]."""
         ...
@@ -45,13 +51,16 @@ class Line:
     p0: np.ndarray
     p1: np.ndarray
 
-    @property
+    @cached_property
     def length(self) -> float:
         return float(np.linalg.norm(self.p1 - self.p0))
 
-    @property
+    @cached_property
     def _dir(self) -> np.ndarray:
         return (self.p1 - self.p0) / self.length
+
+    def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.p0 + ell * self._dir, self._dir, np.zeros(3)
 
     def position(self, ell: float) -> np.ndarray:
         return self.p0 + ell * self._dir
@@ -108,6 +117,12 @@ class Arc:
     def length(self) -> float:
         return self.radius * self.angle
 
+    def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        phi = ell / self.radius
+        c, s = math.cos(phi), math.sin(phi)
+        radial = c * self.u + s * self.w
+        return (self.center + self.radius * radial, -s * self.u + c * self.w, -radial / self.radius)
+
     def position(self, ell: float) -> np.ndarray:
         phi = ell / self.radius
         return self.center + self.radius * (np.cos(phi) * self.u + np.sin(phi) * self.w)
@@ -145,32 +160,46 @@ class OrientationSpline:
     rotations: tuple[np.ndarray, ...]
 
     def _piece(self, ell: float) -> int:
-        i = int(np.searchsorted(self.ells, ell, side="right")) - 1
+        i = bisect.bisect_right(self.ells, ell) - 1
         return min(max(i, 0), len(self.ells) - 2)
+
+    @cached_property
+    def _logs(self) -> list[np.ndarray]:
+        return [
+            pin.log3(R0.T @ R1)
+            for R0, R1 in zip(self.rotations[:-1], self.rotations[1:], strict=True)
+        ]
+
+    @cached_property
+    def _rates(self) -> list[np.ndarray]:
+        return [
+            R0 @ xi / (l1 - l0)
+            for R0, xi, l0, l1 in zip(
+                self.rotations[:-1], self._logs, self.ells[:-1], self.ells[1:], strict=True
+            )
+        ]
 
     def rotation(self, ell: float) -> np.ndarray:
         i = self._piece(ell)
         l0, l1 = self.ells[i], self.ells[i + 1]
         tau = min(max((ell - l0) / (l1 - l0), 0.0), 1.0)
-        return slerp(self.rotations[i], self.rotations[i + 1], tau)
+        return self.rotations[i] @ pin.exp3(tau * self._logs[i])
 
     def angular_rate(self, ell: float) -> np.ndarray:
         """d(omega)/d(ell) in the base frame [rad/m]; constant on each geodesic piece."""
-        i = self._piece(ell)
-        R0, R1 = self.rotations[i], self.rotations[i + 1]
-        return R0 @ pin.log3(R0.T @ R1) / (self.ells[i + 1] - self.ells[i])
+        return self._rates[self._piece(ell)]
 
 
 @dataclass(frozen=True)
 class Move:
     """One move of the task: geometry, orientation and the names of its end poses."""
 
-    curve: Line | Arc
+    curve: Line | Arc | Polyline
     orientation: OrientationSpline
     start: str
     end: str
 
-    @property
+    @cached_property
     def length(self) -> float:
         return self.curve.length
 
@@ -240,3 +269,58 @@ class Path:
             m.curve.position(e) for m in self.moves for e in np.linspace(0.0, m.length, per_move)
         ]
         return np.array(pts)
+
+
+@dataclass(frozen=True)
+class Polyline:
+    """Piecewise-linear curve through ``points`` (N, 3) [m], consecutive points distinct."""
+
+    points: np.ndarray
+
+    @cached_property
+    def _seg(self) -> np.ndarray:
+        return np.diff(self.points, axis=0)
+
+    @cached_property
+    def knots(self) -> np.ndarray:
+        """Arc length [m] at each point."""
+        return np.concatenate([[0.0], np.cumsum(np.linalg.norm(self._seg, axis=1))])
+
+    @property
+    def length(self) -> float:
+        return float(self.knots[-1])
+
+    def _index(self, ell: float) -> int:
+        knots = self.knots
+        return int(np.clip(np.searchsorted(knots, ell, side="right") - 1, 0, len(knots) - 2))
+
+    def position(self, ell: float) -> np.ndarray:
+        i = self._index(ell)
+        k = self.knots
+        return self.points[i] + (ell - k[i]) / (k[i + 1] - k[i]) * self._seg[i]
+
+    def tangent(self, ell: float) -> np.ndarray:
+        seg = self._seg[self._index(ell)]
+        return seg / np.linalg.norm(seg)
+
+    def curvature_vector(self, ell: float) -> np.ndarray:
+        return np.zeros(3)
+
+    def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.position(ell), self.tangent(ell), np.zeros(3)
+
+    def closest(self, points: np.ndarray, block: int = 256) -> tuple[np.ndarray, np.ndarray]:
+        a, seg, knots = self.points[:-1], self._seg, self.knots
+        seg_len2 = np.einsum("ij,ij->i", seg, seg)
+        ells = np.empty(len(points))
+        dists = np.empty(len(points))
+        for start in range(0, len(points), block):  # bounded memory: block x segments
+            p = points[start : start + block]
+            rel = p[:, None, :] - a[None, :, :]
+            tau = np.clip(np.einsum("bsj,sj->bs", rel, seg) / seg_len2, 0.0, 1.0)
+            d2 = np.sum((rel - tau[..., None] * seg[None]) ** 2, axis=2)
+            best = np.argmin(d2, axis=1)
+            rows = np.arange(len(p))
+            dists[start : start + block] = np.sqrt(d2[rows, best])
+            ells[start : start + block] = knots[best] + tau[rows, best] * np.sqrt(seg_len2[best])
+        return ells, dists

@@ -9,6 +9,7 @@ factor lambda multiplies speeds by 1/lambda and accelerations by 1/lambda^2 (eq.
 
 from __future__ import annotations
 
+import bisect
 import itertools
 from dataclasses import dataclass
 
@@ -90,9 +91,10 @@ class TimingLaw:
         self.starts = np.concatenate([[0.0], np.cumsum([p.t_total for p in self.profiles])])
         self.t_end = float(t_end)
         self.starts[-1] = self.t_end  # exact, whatever the round-off of the sum
+        self._starts = self.starts.tolist()
 
     def at(self, gamma: float) -> PathPoint:
-        m = int(np.searchsorted(self.starts, gamma, side="right")) - 1
+        m = bisect.bisect_right(self._starts, gamma) - 1
         m = min(max(m, 0), len(self.profiles) - 1)
         ell, ell_dot, ell_ddot = self.profiles[m].at(gamma - self.starts[m])
         return PathPoint(m, ell, ell_dot, ell_ddot)
@@ -148,15 +150,15 @@ class Planner:
         g = min(max(gamma, 0.0), self.t_end)
         pp = self.timing.at(g)
         move = self.path.moves[pp.move]
-        tangent = move.curve.tangent(pp.ell)
+        position, tangent, curvature = move.curve.evaluate(pp.ell)
         rate = move.orientation.angular_rate(pp.ell)
         return Setpoint(
             gamma=g,
-            position=move.curve.position(pp.ell),
+            position=position,
             rotation=move.orientation.rotation(pp.ell),
             dpos=tangent * pp.ell_dot,
             omega=rate * pp.ell_dot,
-            ddpos=move.curve.curvature_vector(pp.ell) * pp.ell_dot**2 + tangent * pp.ell_ddot,
+            ddpos=curvature * pp.ell_dot**2 + tangent * pp.ell_ddot,
             domega=rate * pp.ell_ddot,
         )
 

@@ -136,13 +136,18 @@ class _Table:
 # ---------------------------------------------------------------- robot
 
 
-def load_robot(name_or_path: str | Path) -> Robot:
-    """Load a robot profile (bundled name or TOML path) into a :class:`Robot`."""
+def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> Robot:
+    """Load a robot profile (bundled name or TOML path) into a :class:`Robot`.
+
+    ``urdf_override`` replaces the profile's URDF file (a run log's embedded copy).
+    """
     path = resolve("robot", name_or_path)
     t = _Table(path, read_toml(path))
     name = t.str("name")
     t.str("description", "")
     urdf = path.parent / t.str("urdf")
+    if urdf_override is not None:
+        urdf = urdf_override
     if not urdf.is_file():
         raise t.error("urdf", f"file not found: {urdf}")
     tool_frame = t.str("tool_frame")

@@ -6,12 +6,15 @@ A stream gives the nominal setpoint x_d(gamma) (gamma = nominal time [s]) at any
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
 
 import numpy as np
+import pinocchio as pin
 
-from drfctl.path import Path
+from drfctl.errors import DrfctlError, UnreachablePoseError
+from drfctl.path import Move, OrientationSpline, Path, Polyline
 from drfctl.planner import (
     JointTrajectory,
     PlanCheck,
@@ -46,9 +49,16 @@ class ControllerStream(Protocol):
         """Nominal setpoint at nominal time ``gamma`` [s] (clamped into [0, t_end])."""
         ...
 
-    def joint_setpoint(self, k: int) -> np.ndarray:
-        """Nominal joint configuration [rad] at sample ``k`` (gamma = k * sample_period)."""
+    def joint_setpoint(self, gamma: float) -> np.ndarray:
+        """Nominal joint configuration [rad] at nominal time ``gamma`` [s]."""
         ...
+
+
+def interp_rows(grid: np.ndarray, rows: np.ndarray, x: float) -> np.ndarray:
+    """Linear interpolation of the rows of ``rows`` (len(grid), n) at ``x``, clamped."""
+    i = int(np.clip(np.searchsorted(grid, x, side="right") - 1, 0, len(grid) - 2))
+    tau = min(max((x - grid[i]) / (grid[i + 1] - grid[i]), 0.0), 1.0)
+    return rows[i] + tau * (rows[i + 1] - rows[i])
 
 
 class SimulatedStream:
@@ -80,11 +90,128 @@ class SimulatedStream:
         gammas = np.minimum(np.arange(self.n_samples) * self.sample_period, self.t_end)
         return nominal_joint_trajectory(self.robot, self.setpoint, gammas, self.q_start)
 
-    def joint_setpoint(self, k: int) -> np.ndarray:
+    def joint_setpoint(self, gamma: float) -> np.ndarray:
         traj = self.joint_trajectory
-        return traj.q[min(k, len(traj.q) - 1)]
+        return interp_rows(traj.gamma, traj.q, gamma)
 
     @cached_property
     def plan_check(self) -> PlanCheck:
         """Nominal peak limit ratios at this t_end and the planner time t_plan (eq. 9)."""
         return check_plan(self.robot, self.planner, self.q_start)[0]
+
+
+@dataclass(frozen=True)
+class StreamSamples:
+    """Samples of a controller stream: nominal times gamma (N,) [s] from 0, strictly
+    increasing; tool positions (N, 3) [m]; rotations (N, 3, 3); joint setpoints (N, n)
+    [rad] or None."""
+
+    gamma: np.ndarray
+    position: np.ndarray
+    rotation: np.ndarray
+    q: np.ndarray | None
+
+
+class RecordedStream:
+    """A recorded (or external) controller stream, interpolated between its samples.
+
+    Positions follow a cubic Hermite spline through the samples with central-difference
+    tangents (continuous velocity); orientations are interpolated by slerp. The geometric
+    path used by the metrics is the spline sampled 8 times per interval, as a polyline.
+    """
+
+    SUBSAMPLES = 8
+
+    def __init__(
+        self, robot: Robot, samples: StreamSamples, sample_period: float, name: str
+    ) -> None:
+        self.robot = robot
+        self.samples = samples
+        self.name = name
+        self.sample_period = sample_period
+        self.t_end = float(samples.gamma[-1])
+        g, p = samples.gamma, samples.position
+        tangents = np.zeros_like(p)
+        tangents[1:-1] = (p[2:] - p[:-2]) / (g[2:] - g[:-2])[:, None]
+        tangents[0] = (p[1] - p[0]) / (g[1] - g[0])
+        tangents[-1] = (p[-1] - p[-2]) / (g[-1] - g[-2])
+        self._tangents = tangents
+        self._log_rot = np.array(
+            [
+                pin.log3(R0.T @ R1)
+                for R0, R1 in zip(samples.rotation[:-1], samples.rotation[1:], strict=True)
+            ]
+        )
+        self.path = self._polyline_path()
+        if samples.q is not None:
+            seed = samples.q[0]
+        else:
+            seed = robot.q_seed
+        res = robot.ik(pin.SE3(samples.rotation[0], samples.position[0]), seed)
+        if not res.converged:
+            raise UnreachablePoseError(
+                f"{name}: first setpoint", res.position_error_m, res.angle_error_rad
+            )
+        self.q_start = res.q
+
+    def _interval(self, gamma: float) -> tuple[int, float, float]:
+        g = self.samples.gamma
+        i = int(np.clip(np.searchsorted(g, gamma, side="right") - 1, 0, len(g) - 2))
+        h = g[i + 1] - g[i]
+        return i, min(max((gamma - g[i]) / h, 0.0), 1.0), h
+
+    def setpoint(self, gamma: float) -> Setpoint:
+        g = min(max(gamma, 0.0), self.t_end)
+        i, s, h = self._interval(g)
+        p, m = self.samples.position, self._tangents
+        s2, s3 = s * s, s * s * s
+        h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+        d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
+        e00, e10, e01, e11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
+        position = h00 * p[i] + h10 * h * m[i] + h01 * p[i + 1] + h11 * h * m[i + 1]
+        dpos = (d00 * p[i] + d10 * h * m[i] + d01 * p[i + 1] + d11 * h * m[i + 1]) / h
+        ddpos = (e00 * p[i] + e10 * h * m[i] + e01 * p[i + 1] + e11 * h * m[i + 1]) / h**2
+        R0 = self.samples.rotation[i]
+        xi = self._log_rot[i]
+        return Setpoint(
+            gamma=g,
+            position=position,
+            rotation=R0 @ pin.exp3(s * xi),
+            dpos=dpos,
+            omega=R0 @ xi / h,
+            ddpos=ddpos,
+            domega=np.zeros(3),
+        )
+
+    def _polyline_path(self) -> Path:
+        g = self.samples.gamma
+        fine = np.concatenate(
+            [
+                np.linspace(a, b, self.SUBSAMPLES, endpoint=False)
+                for a, b in zip(g[:-1], g[1:], strict=True)
+            ]
+            + [g[-1:]]
+        )
+        sps = [self.setpoint(float(x)) for x in fine]
+        pts = np.array([sp.position for sp in sps])
+        keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12])
+        pts = pts[keep]
+        rots = [sp.rotation for sp, k in zip(sps, keep, strict=True) if k]
+        if len(pts) < 2:
+            raise DrfctlError(f"{self.name}: the stream does not move")
+        curve = Polyline(pts)
+        orient = OrientationSpline(tuple(curve.knots), tuple(rots))
+        return Path([Move(curve, orient, "start", "end")], self.name)
+
+    @cached_property
+    def joint_trajectory(self) -> JointTrajectory:
+        if self.samples.q is not None:
+            q = self.samples.q
+            return JointTrajectory(
+                self.samples.gamma, q, np.gradient(q, self.samples.gamma, axis=0), np.zeros_like(q)
+            )
+        return nominal_joint_trajectory(self.robot, self.setpoint, self.samples.gamma, self.q_start)
+
+    def joint_setpoint(self, gamma: float) -> np.ndarray:
+        traj = self.joint_trajectory
+        return interp_rows(traj.gamma, traj.q, gamma)

@@ -31,8 +31,8 @@ class Unscaled:
 
     def step(self, state: CycleState) -> Command:
         T, a = self.T, self.a
-        q_now = self.stream.joint_setpoint(state.k)
-        feedforward = (self.stream.joint_setpoint(state.k + 1) - q_now) / T
+        q_now = self.stream.joint_setpoint(state.gamma)
+        feedforward = (self.stream.joint_setpoint(state.gamma + T) - q_now) / T
         lag = q_now - state.q
         braking = -a * T + np.sqrt((a * T) ** 2 + 2.0 * a * np.abs(lag))
         correction = np.sign(lag) * np.minimum(np.abs(lag) / T, braking)
