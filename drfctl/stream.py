@@ -6,6 +6,7 @@ A stream gives the nominal setpoint x_d(gamma) (gamma = nominal time [s]) at any
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol
@@ -143,10 +144,7 @@ class RecordedStream:
             ]
         )
         self.path = self._polyline_path()
-        if samples.q is not None:
-            seed = samples.q[0]
-        else:
-            seed = robot.q_seed
+        seed = samples.q[0] if samples.q is not None else robot.q_seed
         res = robot.ik(pin.SE3(samples.rotation[0], samples.position[0]), seed)
         if not res.converged:
             raise UnreachablePoseError(
@@ -186,10 +184,7 @@ class RecordedStream:
     def _polyline_path(self) -> Path:
         g = self.samples.gamma
         fine = np.concatenate(
-            [
-                np.linspace(a, b, self.SUBSAMPLES, endpoint=False)
-                for a, b in zip(g[:-1], g[1:], strict=True)
-            ]
+            [np.linspace(a, b, self.SUBSAMPLES, endpoint=False) for a, b in itertools.pairwise(g)]
             + [g[-1:]]
         )
         sps = [self.setpoint(float(x)) for x in fine]
