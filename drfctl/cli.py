@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -59,47 +60,26 @@ def _fmt(value: float) -> str:
     return f"{value:.3e}"
 
 
-@app.command()
-def run(
-    robot: RobotOpt = "er3a-c60",
-    task: TaskOpt = "circle",
-    scaling: ScalingOpt = "paper",
-    method: Annotated[str, typer.Option(help="Scaling method: drf, fb or none.")] = "drf",
-    t_end: Annotated[float, typer.Option(help="Nominal task duration [s].")] = 0.85,
-    set_: SetOpt = None,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON object.")] = False,
-    debug: DebugOpt = False,
-) -> None:
-    """Run the scaling of a task on the simulated RP-1 controller and print the metrics."""
-    global _debug
-    _debug = debug
-    from drfctl.runner import run_profiles
+OutOpt = Annotated[
+    str | None,
+    typer.Option("--out", "-o", help="Write every cycle to this MCAP file (or folder)."),
+]
+ForceOpt = Annotated[bool, typer.Option(help="Overwrite an existing output file.")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
+_argv: list[str] = []
+
+
+def _check_method(method: str) -> None:
     from drfctl.scaling import METHODS
 
     if method not in METHODS:
         _fail(f"--method: unknown method {method!r}; methods are {', '.join(METHODS)}")
-    if not t_end > 0:
-        _fail(f"--t-end: must be > 0, got {t_end}")
-    result = run_profiles(robot, task, scaling, list(set_ or []), method, t_end)
-    plan = result.stream.plan_check
-    out = result.metrics.as_dict() | {
-        "t_plan": plan.t_plan,
-        "lambda": t_end / plan.t_plan,
-        "nominal_peak_vel_ratio": plan.peak_vel_ratio,
-        "nominal_peak_acc_ratio": plan.peak_acc_ratio,
-    }
-    if as_json:
-        typer.echo(json.dumps(out))
-        return
-    m = result.metrics
-    typer.echo(
-        f"{m.robot} / {m.task} / {m.method}: t_end {m.t_end:.3f} s "
-        f"(planner time t_plan {plan.t_plan:.3f} s, lambda {out['lambda']:.3f}; nominal peaks "
-        f"{plan.peak_vel_ratio:.2f} x qdot_max, {plan.peak_acc_ratio:.2f} x qddot_max)"
-    )
+
+
+def _print_metrics(m, extra: str = "") -> None:
     typer.echo(
         f"  t_real {m.t_real:.3f} s   t_real/t_end {m.t_ratio:.3f}   {m.cycles} cycles "
-        f"of {m.sample_period * 1e3:g} ms"
+        f"of {m.sample_period * 1e3:g} ms{extra}"
     )
     typer.echo(
         f"  path error  translation max {_fmt(m.e_max_m)} m  mean {_fmt(m.e_mean_m)} m   "
@@ -111,11 +91,191 @@ def run(
     )
 
 
+@app.command()
+def run(
+    robot: RobotOpt = "er3a-c60",
+    task: TaskOpt = "circle",
+    scaling: ScalingOpt = "paper",
+    method: Annotated[str, typer.Option(help="Scaling method: drf, fb or none.")] = "drf",
+    t_end: Annotated[float, typer.Option(help="Nominal task duration [s].")] = 0.85,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+    force: ForceOpt = False,
+    as_json: JsonOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Run the scaling of a task on the simulated RP-1 controller and print the metrics."""
+    global _debug
+    _debug = debug
+    from drfctl.mcaplog import default_log_name, resolve_output
+    from drfctl.profiles import load_robot, load_scaling, load_task, resolve
+    from drfctl.runlog import source_from_profiles
+    from drfctl.runner import run_logged, run_stream
+    from drfctl.stream import SimulatedStream
+
+    _check_method(method)
+    if not t_end > 0:
+        _fail(f"--t-end: must be > 0, got {t_end}")
+    robot_m = load_robot(robot)
+    task_p = load_task(task)
+    params = load_scaling(scaling, list(set_ or []))
+    stream = SimulatedStream(robot_m, task_p, params, t_end)
+    log = None
+    if out is not None:
+        log = resolve_output(out, default_log_name(task_p.name, method, t_end))
+        source = source_from_profiles(
+            resolve("robot", robot), Path(task_p.source), robot_m, task_p.name
+        )
+        result = run_logged(robot_m, stream, params, method, task_p.name, log, source, _argv, force)
+    else:
+        result = run_stream(robot_m, stream, params, method, task_p.name)
+    plan = stream.plan_check
+    payload = result.metrics.as_dict() | {
+        "t_plan": plan.t_plan,
+        "lambda": t_end / plan.t_plan,
+        "nominal_peak_vel_ratio": plan.peak_vel_ratio,
+        "nominal_peak_acc_ratio": plan.peak_acc_ratio,
+        "log": str(log) if log else None,
+    }
+    if as_json:
+        typer.echo(json.dumps(payload))
+        return
+    m = result.metrics
+    typer.echo(
+        f"{m.robot} / {m.task} / {m.method}: t_end {m.t_end:.3f} s "
+        f"(planner time t_plan {plan.t_plan:.3f} s, lambda {payload['lambda']:.3f}; nominal "
+        f"peaks {plan.peak_vel_ratio:.2f} x qdot_max, {plan.peak_acc_ratio:.2f} x qddot_max)"
+    )
+    _print_metrics(m)
+    if log:
+        typer.echo(f"  log: {log}")
+
+
+@app.command()
+def record(
+    robot: RobotOpt = "er3a-c60",
+    task: TaskOpt = "circle",
+    scaling: ScalingOpt = "paper",
+    t_end: Annotated[float, typer.Option(help="Nominal task duration [s].")] = 0.85,
+    set_: SetOpt = None,
+    out: OutOpt = None,
+    force: ForceOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Record the simulated RP-1 controller stream of a task to MCAP."""
+    global _debug
+    _debug = debug
+    from drfctl.mcaplog import resolve_output
+    from drfctl.profiles import load_robot, load_scaling, load_task, resolve
+    from drfctl.recording import record_stream
+    from drfctl.runlog import source_from_profiles
+    from drfctl.stream import SimulatedStream
+
+    if not t_end > 0:
+        _fail(f"--t-end: must be > 0, got {t_end}")
+    if out is None:
+        _fail("--out: give the file to write, e.g. -o recordings/circle_0.85.mcap")
+    robot_m = load_robot(robot)
+    task_p = load_task(task)
+    params = load_scaling(scaling, list(set_ or []))
+    stream = SimulatedStream(robot_m, task_p, params, t_end)
+    path = resolve_output(out, f"{task_p.name}_{t_end:.2f}.mcap")
+    source = source_from_profiles(
+        resolve("robot", robot), Path(task_p.source), robot_m, task_p.name
+    )
+    n = record_stream(stream, source, params, path, force, _argv)
+    typer.echo(
+        f"{path}: {n} setpoints of {task_p.name} at t_end {t_end:g} s, "
+        f"every {params.T * 1e3:g} ms ({path.stat().st_size} bytes)"
+    )
+
+
+@app.command()
+def replay(
+    file: Annotated[str, typer.Argument(help="A controller stream recording or a run log.")],
+    method: Annotated[str, typer.Option(help="Scaling method for a stream: drf, fb, none.")] = (
+        "drf"
+    ),
+    robot: Annotated[
+        str | None, typer.Option(help="Robot profile (default: the one embedded).")
+    ] = None,
+    scaling: ScalingOpt = "paper",
+    set_: SetOpt = None,
+    out: OutOpt = None,
+    force: ForceOpt = False,
+    as_json: JsonOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Scale a recorded stream, or re-execute a run log and check every cycle."""
+    global _debug
+    _debug = debug
+    from drfctl.mcaplog import KIND_RUN, default_log_name, read_mcap, resolve_output
+    from drfctl.profiles import load_robot
+    from drfctl.replay import replay_stream, rerun_log
+
+    path = Path(file)
+    if read_mcap(path).kind == KIND_RUN:
+        rep = rerun_log(path)
+        if as_json:
+            typer.echo(json.dumps(rep.as_dict()))
+        elif rep.identical:
+            typer.echo(f"{path}: all {rep.cycles_logged} cycles reproduced exactly")
+        else:
+            typer.echo(f"{path}: NOT reproduced: first difference {rep.first_mismatch}")
+        if not rep.identical:
+            raise typer.Exit(1)
+        return
+    _check_method(method)
+    robot_m = load_robot(robot) if robot else None
+    log = None
+    if out is not None:
+        log = resolve_output(
+            out, default_log_name(path.stem, method, 0.0).replace("_0.00.mcap", ".mcap")
+        )
+    result, loaded = replay_stream(
+        path, method, robot_m, scaling, list(set_ or []), log, force, _argv
+    )
+    if loaded.contents.truncated:
+        print(
+            f"drfctl: warning: {path} is truncated; replayed the {loaded.messages} intact "
+            "setpoints",
+            file=sys.stderr,
+        )
+    payload = result.metrics.as_dict() | {"stream": str(path), "log": str(log) if log else None}
+    if as_json:
+        typer.echo(json.dumps(payload))
+        return
+    m = result.metrics
+    typer.echo(
+        f"{m.robot} / {path.name} / {m.method}: {loaded.messages} setpoints, t_end {m.t_end:.3f} s"
+    )
+    _print_metrics(m)
+    if log:
+        typer.echo(f"  log: {log}")
+
+
+@app.command()
+def inspect(
+    file: Annotated[str, typer.Argument(help="An MCAP file.")],
+    as_json: JsonOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Describe an MCAP run log or stream: channels, profiles, metrics, limit violations."""
+    global _debug
+    _debug = debug
+    from drfctl.inspection import format_report, inspect_file
+
+    report = inspect_file(file)
+    typer.echo(json.dumps(report) if as_json else format_report(report))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turn every error into one line and a non-zero exit code."""
+    global _argv
     args = sys.argv[1:] if argv is None else argv
     if not args:
         args = ["--help"]
+    _argv = ["drfctl", *args]
     try:
         code = app(args=args, standalone_mode=False, prog_name="drfctl")
     except DrfctlError as exc:

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import orjson
 from mcap.exceptions import McapError
 from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
@@ -31,7 +32,7 @@ FLUSH_EVERY = 100  # messages between forced flushes: 0.2 s of a 2 ms run
 
 CYCLE_TOPIC = "/drf/cycle"
 TOOL_POSE_TOPIC = "/drf/tool_pose"
-DESIRED_POSE_TOPIC = "/drf/desired_pose"
+NOMINAL_PATH_TOPIC = "/drf/nominal_path"
 SETPOINT_TOPIC = "/rp1/setpoint"
 SETPOINT_POSE_TOPIC = "/rp1/pose"
 
@@ -150,6 +151,39 @@ FOXGLOVE_POSE_SCHEMA: dict[str, Any] = {
 }
 
 
+# foxglove.PosesInFrame, JSON encoding: an array of poses, here the whole nominal path
+FOXGLOVE_POSES_SCHEMA: dict[str, Any] = {
+    "title": "foxglove.PosesInFrame",
+    "description": "An array of timestamped poses for an object or reference frame in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": FOXGLOVE_POSE_SCHEMA["properties"]["timestamp"],
+        "frame_id": {"type": "string"},
+        "poses": {"type": "array", "items": FOXGLOVE_POSE_SCHEMA["properties"]["pose"]},
+    },
+}
+
+
+def _fox_pose(position, quaternion) -> dict[str, Any]:
+    return {
+        "position": {"x": position[0], "y": position[1], "z": position[2]},
+        "orientation": {
+            "x": quaternion[0],
+            "y": quaternion[1],
+            "z": quaternion[2],
+            "w": quaternion[3],
+        },
+    }
+
+
+def foxglove_poses(t_ns: int, frame: str, positions, quaternions) -> dict[str, Any]:
+    return {
+        "timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000},
+        "frame_id": frame,
+        "poses": [_fox_pose(p, q) for p, q in zip(positions, quaternions, strict=True)],
+    }
+
+
 def foxglove_pose(t_ns: int, frame: str, position, quaternion) -> dict[str, Any]:
     return {
         "timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000},
@@ -208,7 +242,7 @@ class McapWriter:
             self._channels[topic],
             log_time=t_ns,
             publish_time=t_ns,
-            data=json.dumps(message).encode(),
+            data=orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY),
             sequence=sequence,
         )
         self._count += 1

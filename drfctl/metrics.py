@@ -9,7 +9,7 @@ import numpy as np
 
 from drfctl.path import Path
 from drfctl.robot import Robot
-from drfctl.rotations import angle_between
+from drfctl.rotations import angles_between
 from drfctl.simulate import Trace
 
 
@@ -28,21 +28,17 @@ def path_errors(robot: Robot, path: Path, q: np.ndarray) -> PathErrors:
     the time-indexed setpoint). Angle: between the tool frame and the path's frame at that
     closest point.
     """
-    poses = [robot.fk(qk) for qk in q]
-    positions = np.array([p.translation for p in poses])
-    return pose_errors(path, positions, [p.rotation for p in poses])
+    positions, rotations = robot.tool_poses(q)
+    return pose_errors(path, positions, rotations)
 
 
-def pose_errors(path: Path, positions: np.ndarray, rotations: list[np.ndarray]) -> PathErrors:
+def pose_errors(path: Path, positions: np.ndarray, rotations: np.ndarray) -> PathErrors:
     """:func:`path_errors` for tool positions (N, 3) [m] and rotation matrices."""
     dist, move, ell = path.distance(positions)
-    angles = np.array(
-        [
-            angle_between(path.moves[m].orientation.rotation(e), R)
-            for R, m, e in zip(rotations, move, ell, strict=True)
-        ]
+    on_path = np.array(
+        [path.moves[m].orientation.rotation(e) for m, e in zip(move, ell, strict=True)]
     )
-    return PathErrors(dist, angles)
+    return PathErrors(dist, angles_between(on_path, np.asarray(rotations)))
 
 
 @dataclass(frozen=True)

@@ -171,6 +171,10 @@ class OrientationSpline:
         ]
 
     @cached_property
+    def _turns(self) -> list[bool]:
+        return [bool(np.any(xi)) for xi in self._logs]
+
+    @cached_property
     def _rates(self) -> list[np.ndarray]:
         return [
             R0 @ xi / (l1 - l0)
@@ -181,6 +185,8 @@ class OrientationSpline:
 
     def rotation(self, ell: float) -> np.ndarray:
         i = self._piece(ell)
+        if not self._turns[i]:
+            return self.rotations[i]
         l0, l1 = self.ells[i], self.ells[i + 1]
         tau = min(max((ell - l0) / (l1 - l0), 0.0), 1.0)
         return self.rotations[i] @ pin.exp3(tau * self._logs[i])

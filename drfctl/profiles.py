@@ -310,7 +310,7 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
 }
 
 
-def _check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
+def check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
     t = _Table(source, values)
     kwargs: dict[str, Any] = {}
     for key, (positive, nonneg, integer) in _SCALING_RULES.items():
@@ -348,9 +348,9 @@ def load_scaling(name_or_path: str | Path = "paper", overrides: list[str] = ()) 
     """Load a scaling profile and apply ``key=value`` overrides (checked like the file)."""
     path = resolve("scaling", name_or_path)
     values = read_toml(path)
-    params = _check_scaling(path, values)  # the file alone must be valid
+    params = check_scaling(path, values)  # the file alone must be valid
     if overrides:
         merged = dict(values)
         merged.update(parse_override(o) for o in overrides)
-        params = _check_scaling("--set", merged)
+        params = check_scaling("--set", merged)
     return params

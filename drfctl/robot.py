@@ -104,6 +104,18 @@ class Robot:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.frame_id].copy()
 
+    def tool_poses(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tool positions (N, 3) [m] and rotation matrices (N, 3, 3) for configurations (N, n)."""
+        model, data, fid = self.model, self.data, self.frame_id
+        positions = np.empty((len(qs), 3))
+        rotations = np.empty((len(qs), 3, 3))
+        for i, q in enumerate(qs):
+            pin.forwardKinematics(model, data, q)
+            placement = pin.updateFramePlacement(model, data, fid)
+            positions[i] = placement.translation
+            rotations[i] = placement.rotation
+        return positions, rotations
+
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Tool-frame Jacobian (6 x n) in the base-aligned frame: rows [v (m/s); omega (rad/s)]."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, _LWA)

@@ -39,3 +39,47 @@ def slerp(R0: np.ndarray, R1: np.ndarray, tau: float) -> np.ndarray:
 def angle_between(R0: np.ndarray, R1: np.ndarray) -> float:
     """Angle [rad] of the relative rotation R0^T R1, in [0, pi]."""
     return float(np.linalg.norm(pin.log3(R0.T @ R1)))
+
+
+def angles_between(R0: np.ndarray, R1: np.ndarray) -> np.ndarray:
+    """Angles [rad] of the relative rotations R0[i]^T R1[i] for stacks (N, 3, 3).
+
+    atan2(|skew part|, (trace - 1) / 2): accurate for small angles too (arccos of the
+    trace alone loses half the digits there).
+    """
+    M = np.einsum("nji,njk->nik", R0, R1)
+    skew = 0.5 * np.stack(
+        [M[:, 2, 1] - M[:, 1, 2], M[:, 0, 2] - M[:, 2, 0], M[:, 1, 0] - M[:, 0, 1]], axis=1
+    )
+    cos = 0.5 * (np.trace(M, axis1=1, axis2=2) - 1.0)
+    return np.arctan2(np.linalg.norm(skew, axis=1), cos)
+
+
+def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (N, 4) as x, y, z, w, w >= 0, of rotation matrices (N, 3, 3).
+
+    Shepperd's method, branch per row on the largest of w, x, y, z for accuracy.
+    """
+    R = np.asarray(R, dtype=float)
+    m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
+    diag = np.stack([m00 + m11 + m22, m00 - m11 - m22, -m00 + m11 - m22, -m00 - m11 + m22], 1)
+    k = np.argmax(diag, axis=1)
+    s = np.sqrt(1.0 + diag[np.arange(len(R)), k]) * 2.0  # 4 |largest component|
+    a = R[:, 2, 1] - R[:, 1, 2]
+    b = R[:, 0, 2] - R[:, 2, 0]
+    c = R[:, 1, 0] - R[:, 0, 1]
+    d = R[:, 0, 1] + R[:, 1, 0]
+    e = R[:, 0, 2] + R[:, 2, 0]
+    f = R[:, 1, 2] + R[:, 2, 1]
+    q = np.empty((len(R), 4))
+    rows = [  # (x, y, z, w) for k = w, x, y, z largest
+        (a / s, b / s, c / s, 0.25 * s),
+        (0.25 * s, d / s, e / s, a / s),
+        (d / s, 0.25 * s, f / s, b / s),
+        (e / s, f / s, 0.25 * s, c / s),
+    ]
+    for branch, (x, y, z, w) in enumerate(rows):
+        sel = k == branch
+        q[sel] = np.stack([x[sel], y[sel], z[sel], w[sel]], axis=1)
+    q *= np.where(q[:, 3:4] < 0.0, -1.0, 1.0)
+    return q

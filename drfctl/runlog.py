@@ -15,21 +15,26 @@ from drfctl.limits import JointBox, default_limits
 from drfctl.mcaplog import (
     CYCLE_SCHEMA,
     CYCLE_TOPIC,
-    DESIRED_POSE_TOPIC,
     FOXGLOVE_POSE_SCHEMA,
+    FOXGLOVE_POSES_SCHEMA,
     KIND_RUN,
+    NOMINAL_PATH_TOPIC,
     TOOL_POSE_TOPIC,
     McapWriter,
     foxglove_pose,
+    foxglove_poses,
     seconds_to_ns,
 )
 from drfctl.metrics import RunMetrics, pose_errors
+from drfctl.planner import Setpoint
 from drfctl.profiles import ScalingParams
 from drfctl.robot import Robot
+from drfctl.rotations import quaternions_xyzw
 from drfctl.scaling.base import Command, CycleState
 from drfctl.stream import ControllerStream
 
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
+POSE_EVERY = 5  # the Foxglove tool-pose channel at every 5th cycle (100 Hz at T = 2 ms)
 
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
@@ -78,10 +83,10 @@ class RunLogger:
         self.stream = stream
         self.T = params.T
         self.box = JointBox(default_limits(robot.limits))
-        self._rows: list[tuple[CycleState, Command]] = []
+        self._rows: list[tuple[CycleState, Command, Setpoint]] = []
         writer.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
         writer.channel(TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
-        writer.channel(DESIRED_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
+        writer.channel(NOMINAL_PATH_TOPIC, FOXGLOVE_POSES_SCHEMA)
         writer.metadata(
             "drfctl",
             {
@@ -105,10 +110,24 @@ class RunLogger:
         writer.attachment(source.urdf_name, "application/xml", source.urdf)
         if source.stream_mcap:
             writer.attachment("stream.mcap", "application/x-mcap", source.stream_mcap)
+        # the nominal path once, every 10 ms of nominal time, for a 3D panel
+        gammas = np.append(np.arange(0.0, stream.t_end, 0.01), stream.t_end)
+        sps = [stream.setpoint(float(g)) for g in gammas]
+        writer.write(
+            NOMINAL_PATH_TOPIC,
+            0,
+            foxglove_poses(
+                0,
+                "base",
+                [sp.position.tolist() for sp in sps],
+                [quaternion_xyzw(sp.rotation) for sp in sps],
+            ),
+        )
         writer.flush()
 
     def on_cycle(self, state: CycleState, cmd: Command) -> None:
-        self._rows.append((state, cmd))
+        # the desired pose now, while the stream has it at hand from the controller's query
+        self._rows.append((state, cmd, self.stream.setpoint(state.gamma)))
         if len(self._rows) >= BATCH:
             self._write_batch()
 
@@ -117,21 +136,18 @@ class RunLogger:
         if not rows:
             return
         robot, T = self.robot, self.T
-        q = np.array([s.q for s, _ in rows])
-        qdot = np.array([c.qdot for _, c in rows])
-        qdot_prev = np.array([s.qdot_prev for s, _ in rows])
-        poses = [robot.fk(qk) for qk in q]
-        positions = np.array([p.translation for p in poses])
-        errors = pose_errors(self.stream.path, positions, [p.rotation for p in poses])
+        q = np.array([r[0].q for r in rows])
+        qdot = np.array([r[1].qdot for r in rows])
+        qdot_prev = np.array([r[0].qdot_prev for r in rows])
+        positions, rotations = robot.tool_poses(q)
+        errors = pose_errors(self.stream.path, positions, rotations)
+        tool_quat = quaternions_xyzw(rotations)
+        desired_quat = quaternions_xyzw(np.array([r[2].rotation for r in rows]))
         active = self.box.active(qdot, q, qdot_prev, T)
         qddot = (qdot - qdot_prev) / T
-        for i, (state, cmd) in enumerate(rows):
+        for i, (state, cmd, sp) in enumerate(rows):
             t_ns = seconds_to_ns(state.t)
-            sp = self.stream.setpoint(state.gamma)
-            tool_q = quaternion_xyzw(poses[i].rotation)
-            desired_q = quaternion_xyzw(sp.rotation)
-            tool_p = positions[i].tolist()
-            desired_p = sp.position.tolist()
+            tool_q = tool_quat[i]
             self.writer.write(
                 CYCLE_TOPIC,
                 t_ns,
@@ -145,28 +161,26 @@ class RunLogger:
                     "u": cmd.u,
                     "u_f": cmd.u_f,
                     "e_gamma": cmd.e_gamma,
-                    "q": q[i].tolist(),
-                    "qdot": qdot[i].tolist(),
-                    "qddot": qddot[i].tolist(),
-                    "tool_pose": {"position": tool_p, "quaternion": tool_q},
-                    "desired_pose": {"position": desired_p, "quaternion": desired_q},
+                    "q": q[i],
+                    "qdot": qdot[i],
+                    "qddot": qddot[i],
+                    "tool_pose": {"position": positions[i], "quaternion": tool_q},
+                    "desired_pose": {"position": sp.position, "quaternion": desired_quat[i]},
                     "e_translation_m": float(errors.translation_m[i]),
                     "e_angle_rad": float(errors.angle_rad[i]),
-                    "active": {name: mask[i].tolist() for name, mask in active.items()},
+                    "active": {name: mask[i] for name, mask in active.items()},
                     "qp_status": cmd.step.status,
                     "solve_time_us": cmd.step.solve_time_us,
                 },
                 sequence=state.k,
             )
-            self.writer.write(
-                TOOL_POSE_TOPIC, t_ns, foxglove_pose(t_ns, "base", tool_p, tool_q), sequence=state.k
-            )
-            self.writer.write(
-                DESIRED_POSE_TOPIC,
-                t_ns,
-                foxglove_pose(t_ns, "base", desired_p, desired_q),
-                sequence=state.k,
-            )
+            if state.k % POSE_EVERY == 0:
+                self.writer.write(
+                    TOOL_POSE_TOPIC,
+                    t_ns,
+                    foxglove_pose(t_ns, "base", positions[i].tolist(), tool_q.tolist()),
+                    sequence=state.k,
+                )
         self.writer.flush()
 
     def finish(

@@ -1,16 +1,28 @@
-"""One run end to end: load the profiles, build the stream and the controller, simulate, measure."""
+"""One run end to end: stream, controller, closed loop, metrics, and the run log."""
 
 from __future__ import annotations
 
+import signal
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 
+from drfctl.errors import DrfctlError
+from drfctl.mcaplog import McapWriter
 from drfctl.metrics import RunMetrics, run_metrics
 from drfctl.profiles import ScalingParams, TaskProfile, load_robot, load_scaling, load_task
 from drfctl.robot import Robot
+from drfctl.runlog import (
+    STATUS_COMPLETED,
+    STATUS_FAILED,
+    STATUS_INTERRUPTED,
+    RunLogger,
+    RunSource,
+)
 from drfctl.scaling import make_controller
 from drfctl.simulate import CycleHook, Trace, simulate
-from drfctl.stream import SimulatedStream
+from drfctl.stream import ControllerStream, SimulatedStream
 
 
 @dataclass(frozen=True)
@@ -18,12 +30,26 @@ class RunResult:
     """A finished run: its inputs, every cycle and the summary metrics."""
 
     robot: Robot
-    task: TaskProfile
     params: ScalingParams
     method: str
-    stream: SimulatedStream
+    stream: ControllerStream
     trace: Trace
     metrics: RunMetrics
+
+
+def run_stream(
+    robot: Robot,
+    stream: ControllerStream,
+    params: ScalingParams,
+    method: str,
+    task_name: str,
+    on_cycle: CycleHook | None = None,
+) -> RunResult:
+    """Scale ``stream`` with ``method`` on ``robot`` in closed loop and measure the run."""
+    controller = make_controller(method, robot, stream, params)
+    trace = simulate(robot, stream, controller, params, on_cycle)
+    metrics = run_metrics(robot, stream.path, trace, task_name, method)
+    return RunResult(robot, params, method, stream, trace, metrics)
 
 
 def run_case(
@@ -34,12 +60,9 @@ def run_case(
     t_end: float,
     on_cycle: CycleHook | None = None,
 ) -> RunResult:
-    """Scale ``task`` at nominal duration ``t_end`` [s] with ``method`` on ``robot``."""
+    """Scale ``task`` at nominal duration ``t_end`` [s] on the simulated RP-1 stream."""
     stream = SimulatedStream(robot, task, params, t_end)
-    controller = make_controller(method, robot, stream, params)
-    trace = simulate(robot, stream, controller, params, on_cycle)
-    metrics = run_metrics(robot, stream.path, trace, task.name, method)
-    return RunResult(robot, task, params, method, stream, trace, metrics)
+    return run_stream(robot, stream, params, method, task.name, on_cycle)
 
 
 def run_profiles(
@@ -54,3 +77,60 @@ def run_profiles(
     return run_case(
         load_robot(robot), load_task(task), load_scaling(scaling, list(overrides)), method, t_end
     )
+
+
+class InterruptedRunError(DrfctlError):
+    """A logged run stopped by Ctrl-C or SIGTERM; its log was finished and marked."""
+
+    def __init__(self, log: FilePath) -> None:
+        self.log = log
+        super().__init__(f"interrupted; the log {log} is complete and marked interrupted")
+
+
+@contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    def handler(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not in the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def run_logged(
+    robot: Robot,
+    stream: ControllerStream,
+    params: ScalingParams,
+    method: str,
+    task_name: str,
+    log: FilePath,
+    source: RunSource,
+    command_line: list[str],
+    force: bool = False,
+) -> RunResult:
+    """:func:`run_stream` with every cycle written to the MCAP run log ``log``.
+
+    Whatever happens the log is finished and readable: its summary says completed,
+    interrupted (Ctrl-C, SIGTERM) or failed, with the error.
+    """
+    with McapWriter(log, force) as writer:
+        logger = RunLogger(
+            writer, robot, stream, params, method, stream.t_end, source, command_line
+        )
+        try:
+            with _sigterm_as_interrupt():
+                result = run_stream(robot, stream, params, method, task_name, logger.on_cycle)
+        except KeyboardInterrupt:
+            logger.finish(STATUS_INTERRUPTED, error="interrupted by signal")
+            raise InterruptedRunError(log) from None
+        except DrfctlError as exc:
+            logger.finish(STATUS_FAILED, error=str(exc))
+            raise
+        logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+    return result

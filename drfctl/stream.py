@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import itertools
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 from typing import Protocol
 
 import numpy as np
@@ -76,9 +76,8 @@ class SimulatedStream:
         self.planner = Planner(self.path, t_end, params.planner_v_max, params.planner_a_max)
         self.t_end = self.planner.t_end
         self.q_start = start_configuration(robot, self.planner, task.start)
-
-    def setpoint(self, gamma: float) -> Setpoint:
-        return self.planner.setpoint(gamma)
+        # setpoint() is pure: the QP and the run logger ask for the same gammas in a cycle
+        self.setpoint = lru_cache(maxsize=8)(self.planner.setpoint)
 
     @property
     def n_samples(self) -> int:

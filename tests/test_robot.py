@@ -97,3 +97,12 @@ def test_joint_limit_error_keeps_the_data(robot):
     assert info.value.joint == "joint_3"
     assert info.value.value == 2.0
     assert (info.value.lower, info.value.upper) == (-1.23, 1.76)
+
+
+def test_batch_tool_poses_match_fk(robot, rng):
+    qs = np.array([random_config(robot, rng) for _ in range(5)])
+    positions, rotations = robot.tool_poses(qs)
+    for q, p, R in zip(qs, positions, rotations, strict=True):
+        X = robot.fk(q)
+        np.testing.assert_array_equal(p, X.translation)
+        np.testing.assert_array_equal(R, X.rotation)

@@ -63,17 +63,21 @@ def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarr
     g = P @ x + c
     at_lo = (x - lo <= gap) & (g >= 0.0)
     at_up = (hi - x <= gap) & (g <= 0.0) & ~at_lo
-    free = ~(at_lo | at_up)
+    fixed = at_lo | at_up
     cand = np.where(at_lo, lo, np.where(at_up, hi, x))
-    if free.any():
-        fixed = ~free
-        rhs = -(c[free] + P[np.ix_(free, fixed)] @ cand[fixed])
-        cand[free] = np.linalg.solve(P[np.ix_(free, free)], rhs)
+    free = ~fixed
+    if free.all():
+        cand = np.linalg.solve(P, -c)
+    elif free.any():
+        P_free = P[free]
+        rhs = -(c[free] + P_free[:, fixed] @ cand[fixed])
+        cand[free] = np.linalg.solve(P_free[:, free], rhs)
     g = P @ cand + c
     tol = 1e-12 * max(1.0, float(np.abs(c).max()))
-    feasible = np.all(cand >= lo - 1e-12) and np.all(cand <= hi + 1e-12)
-    signs_ok = np.all(g[at_lo] >= -tol) and np.all(g[at_up] <= tol)
-    return np.clip(cand, lo, hi) if feasible and signs_ok else x
+    ok = bool((cand >= lo - 1e-12).all() and (cand <= hi + 1e-12).all()) and bool(
+        (g[at_lo] >= -tol).all() and (g[at_up] <= tol).all()
+    )
+    return np.clip(cand, lo, hi) if ok else x
 
 
 class QPScaler:

@@ -1,0 +1,60 @@
+"""Logging overhead: wall time of `drfctl run` with and without `--out`, same process.
+
+Runs each case REPEAT times alternating logged and unlogged runs, and prints the median
+wall times and their ratio. Usage: python benchmarks/logging_overhead.py [--repeat 7]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+from drfctl.profiles import load_robot, load_scaling, load_task, resolve
+from drfctl.runlog import source_from_profiles
+from drfctl.runner import run_logged, run_stream
+from drfctl.stream import SimulatedStream
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeat", type=int, default=7)
+    args = ap.parse_args()
+    robot, params = load_robot("er3a-c60"), load_scaling("paper")
+    print(
+        f"{'case':<22} {'cycles':>6} {'plain [s]':>10} {'logged [s]':>11} {'overhead':>9} "
+        f"{'log size':>9}"
+    )
+    for task_name, method, t_end in [
+        ("circle", "drf", 0.85),
+        ("circle", "fb", 1.45),
+        ("pentagon", "drf", 1.0),
+    ]:
+        task = load_task(task_name)
+        source = source_from_profiles(
+            resolve("robot", "er3a-c60"), Path(task.source), robot, task.name
+        )
+        plain, logged = [], []
+        with tempfile.TemporaryDirectory() as tmp:
+            for i in range(args.repeat):
+                stream = SimulatedStream(robot, task, params, t_end)
+                t0 = time.perf_counter()
+                res = run_stream(robot, stream, params, method, task.name)
+                plain.append(time.perf_counter() - t0)
+                stream = SimulatedStream(robot, task, params, t_end)
+                log = Path(tmp) / f"{i}.mcap"
+                t0 = time.perf_counter()
+                run_logged(robot, stream, params, method, task.name, log, source, [])
+                logged.append(time.perf_counter() - t0)
+            size = log.stat().st_size
+        a, b = statistics.median(plain), statistics.median(logged)
+        print(
+            f"{task_name + ' ' + method + ' ' + str(t_end):<22} {res.trace.cycles:>6} "
+            f"{a:10.3f} {b:11.3f} {b / a - 1:9.1%} {size / 1024:8.0f}K"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,239 @@
+"""RP-1 controller stream recordings: write them, and load them back with every check.
+
+A recording holds one ``/rp1/setpoint`` message per controller sample (nominal time gamma,
+tool pose setpoint, joint setpoint where known), a ``foxglove.PoseInFrame`` copy of the
+pose, and metadata naming the robot, the task and the sample period, with the robot profile
+and its URDF embedded so that the stream can be replayed without any other file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pinocchio as pin
+
+from drfctl import __version__
+from drfctl.mcaplog import (
+    FOXGLOVE_POSE_SCHEMA,
+    KIND_RUN,
+    KIND_STREAM,
+    SETPOINT_POSE_TOPIC,
+    SETPOINT_SCHEMA,
+    SETPOINT_TOPIC,
+    McapContents,
+    McapFileError,
+    McapWriter,
+    foxglove_pose,
+    read_mcap,
+    seconds_to_ns,
+)
+from drfctl.profiles import ScalingParams, TaskProfile, check_scaling, load_robot, load_task
+from drfctl.robot import Robot
+from drfctl.runlog import RunSource, quaternion_xyzw
+from drfctl.stream import RecordedStream, SimulatedStream, StreamSamples
+
+
+class StreamError(McapFileError):
+    """A controller stream that cannot be replayed; names the message at fault.
+
+    Attributes: path, index (0-based message index on the setpoint channel, or None),
+    reason.
+    """
+
+    def __init__(self, path: str | Path, reason: str, index: int | None = None) -> None:
+        self.index = index
+        where = f"{SETPOINT_TOPIC} message {index}: " if index is not None else ""
+        super().__init__(path, where + reason)
+
+
+def record_stream(
+    stream: SimulatedStream,
+    source: RunSource,
+    params: ScalingParams,
+    path: Path,
+    force: bool,
+    command_line: list[str],
+) -> int:
+    """Write the stream of ``stream`` sample by sample; returns the number of samples."""
+    traj = stream.joint_trajectory
+    with McapWriter(path, force) as w:
+        w.channel(SETPOINT_TOPIC, SETPOINT_SCHEMA)
+        w.channel(SETPOINT_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
+        w.metadata(
+            "drfctl",
+            {"kind": KIND_STREAM, "version": __version__, "command_line": json.dumps(command_line)},
+        )
+        w.metadata(
+            "rp1_stream",
+            {
+                "robot": source.robot_name,
+                "task": source.task_name,
+                "sample_period": repr(params.T),
+                "t_end": repr(stream.t_end),
+                "samples": str(len(traj.gamma)),
+                "joint_names": json.dumps(stream.robot.joint_names),
+                "planner": f"trapezoidal, v_max {params.planner_v_max} m/s, "
+                f"a_max {params.planner_a_max} m/s^2, scaled to t_end",
+            },
+        )
+        w.metadata(
+            "robot_profile",
+            {"name": source.robot_name, "toml": source.robot_toml, "urdf": source.urdf_name},
+        )
+        w.metadata("task_profile", {"name": source.task_name, "toml": source.task_toml})
+        w.attachment(source.urdf_name, "application/xml", source.urdf)
+        for k, (gamma, q) in enumerate(zip(traj.gamma, traj.q, strict=True)):
+            sp = stream.setpoint(float(gamma))
+            t_ns = seconds_to_ns(float(gamma))
+            quat = quaternion_xyzw(sp.rotation)
+            pos = sp.position.tolist()
+            w.write(
+                SETPOINT_TOPIC,
+                t_ns,
+                {
+                    "sample": k,
+                    "gamma": float(gamma),
+                    "position": pos,
+                    "quaternion": quat,
+                    "q": q.tolist(),
+                },
+                sequence=k,
+            )
+            w.write(SETPOINT_POSE_TOPIC, t_ns, foxglove_pose(t_ns, "base", pos, quat), sequence=k)
+    return len(traj.gamma)
+
+
+# ------------------------------------------------------------------ embedded profiles
+
+
+def embedded_robot(contents: McapContents, folder: Path) -> Robot:
+    """The robot profile and URDF embedded in a drfctl MCAP file, written to ``folder``."""
+    meta = contents.metadata.get("robot_profile")
+    if not meta or "toml" not in meta:
+        raise McapFileError(contents.path, "no embedded robot profile; give --robot")
+    urdf_name = meta.get("urdf", "")
+    if urdf_name not in contents.attachments:
+        raise McapFileError(contents.path, f"the URDF attachment {urdf_name!r} is missing")
+    profile = folder / "robot.toml"
+    profile.write_text(meta["toml"])
+    urdf = folder / Path(urdf_name).name
+    urdf.write_bytes(contents.attachments[urdf_name])
+    return load_robot(profile, urdf_override=urdf)
+
+
+def embedded_task(contents: McapContents, folder: Path) -> TaskProfile:
+    meta = contents.metadata.get("task_profile")
+    if not meta or not meta.get("toml"):
+        raise McapFileError(contents.path, "no embedded task profile")
+    path = folder / f"{meta.get('name') or 'task'}.toml"
+    path.write_text(meta["toml"])
+    return load_task(path)
+
+
+def embedded_scaling(contents: McapContents) -> ScalingParams:
+    raw = contents.metadata.get("scaling")
+    if raw is None:
+        raise McapFileError(contents.path, "no embedded scaling parameters")
+    try:
+        values = {k: json.loads(v) for k, v in raw.items()}
+    except json.JSONDecodeError as exc:
+        raise McapFileError(contents.path, f"scaling metadata: {exc}") from None
+    return check_scaling(f"{contents.path} (scaling metadata)", values)
+
+
+# ------------------------------------------------------------------ loading
+
+
+def _vector(path: Path, index: int, msg: dict, key: str, n: int | None) -> np.ndarray:
+    value = msg.get(key)
+    if not isinstance(value, list) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in value
+    ):
+        raise StreamError(path, f"{key} must be a list of numbers, got {value!r}"[:160], index)
+    if n is not None and len(value) != n:
+        raise StreamError(path, f"{key} has {len(value)} values, expected {n}", index)
+    arr = np.asarray(value, dtype=float)
+    if not np.all(np.isfinite(arr)):
+        raise StreamError(path, f"non-finite value in {key}: {value}", index)
+    return arr
+
+
+@dataclass(frozen=True)
+class LoadedStream:
+    """A recording read back: the stream, what the file said, and how much was intact."""
+
+    stream: RecordedStream
+    contents: McapContents
+    messages: int
+
+
+def samples_from_messages(path: Path, messages: list[tuple[int, Any]], dof: int) -> StreamSamples:
+    """Check every setpoint message and turn them into :class:`StreamSamples`."""
+    if len(messages) < 2:
+        raise StreamError(path, f"{len(messages)} setpoint message(s); at least 2 are needed")
+    gammas, positions, rotations, joints = [], [], [], []
+    has_q = isinstance(messages[0][1], dict) and "q" in messages[0][1]
+    for i, (_, msg) in enumerate(messages):
+        if not isinstance(msg, dict):
+            raise StreamError(path, "not a JSON object", i)
+        g = msg.get("gamma")
+        if isinstance(g, bool) or not isinstance(g, int | float):
+            raise StreamError(path, f"gamma must be a number, got {g!r}", i)
+        if not math.isfinite(g):
+            raise StreamError(path, f"non-finite gamma: {g}", i)
+        if gammas and g <= gammas[-1]:
+            how = "duplicated" if g == gammas[-1] else "non-monotonic"
+            raise StreamError(
+                path, f"gamma {g!r} s is not after the previous {gammas[-1]!r} s ({how} time)", i
+            )
+        quat = _vector(path, i, msg, "quaternion", 4)
+        norm = float(np.linalg.norm(quat))
+        if norm < 1e-9:
+            raise StreamError(path, "quaternion has zero norm", i)
+        x, y, z, w = quat / norm
+        gammas.append(float(g))
+        positions.append(_vector(path, i, msg, "position", 3))
+        rotations.append(pin.Quaternion(w, x, y, z).toRotationMatrix())
+        if has_q:
+            if "q" not in msg:
+                raise StreamError(path, "q missing (the first message has it)", i)
+            joints.append(_vector(path, i, msg, "q", None))
+            if len(joints[-1]) != dof:
+                raise StreamError(
+                    path, f"q has {len(joints[-1])} values, the robot has {dof} joints", i
+                )
+    g = np.array(gammas)
+    return StreamSamples(
+        g - g[0], np.array(positions), np.array(rotations), np.array(joints) if has_q else None
+    )
+
+
+def load_stream(
+    path: str | Path, robot: Robot | None = None, folder: Path | None = None
+) -> LoadedStream:
+    """Load a controller stream recording; the robot defaults to the embedded profile."""
+    path = Path(path)
+    contents = read_mcap(path)
+    if contents.kind == KIND_RUN:
+        raise StreamError(path, "this is a run log, not a controller stream")
+    if SETPOINT_TOPIC not in contents.messages:
+        topics = sorted(contents.messages) or ["(none)"]
+        raise StreamError(path, f"no {SETPOINT_TOPIC} channel; channels are {', '.join(topics)}")
+    if robot is None:
+        with tempfile.TemporaryDirectory() as tmp:
+            robot = embedded_robot(contents, Path(folder or tmp))
+    messages = contents.messages[SETPOINT_TOPIC]
+    samples = samples_from_messages(path, messages, robot.dof)
+    meta = contents.metadata.get("rp1_stream", {})
+    try:
+        period = float(meta["sample_period"])
+    except (KeyError, ValueError):
+        period = float(np.median(np.diff(samples.gamma)))
+    name = meta.get("task") or path.stem
+    return LoadedStream(RecordedStream(robot, samples, period, name), contents, len(messages))
