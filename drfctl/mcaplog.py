@@ -238,11 +238,17 @@ class McapWriter:
         return channel_id
 
     def write(self, topic: str, t_ns: int, message: dict[str, Any], sequence: int = 0) -> None:
+        """Write one JSON message (numpy arrays allowed) at log time ``t_ns`` [ns]."""
+        data = orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY)
+        self.write_encoded(topic, t_ns, data, sequence)
+
+    def write_encoded(self, topic: str, t_ns: int, data: bytes, sequence: int = 0) -> None:
+        """Write one message already encoded for its channel."""
         self._writer.add_message(
             self._channels[topic],
             log_time=t_ns,
             publish_time=t_ns,
-            data=orjson.dumps(message, option=orjson.OPT_SERIALIZE_NUMPY),
+            data=data,
             sequence=sequence,
         )
         self._count += 1
