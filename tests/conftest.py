@@ -37,3 +37,26 @@ def circle_path(circle):
 @pytest.fixture
 def rng():
     return np.random.default_rng(7)
+
+
+def rerun_cli() -> str | None:
+    """The `rerun` CLI of this environment (installed with rerun-sdk), else from PATH."""
+    import shutil
+    import sys
+    from pathlib import Path
+
+    beside = Path(sys.executable).parent / "rerun"
+    return str(beside) if beside.exists() else shutil.which("rerun")
+
+
+def run_rerun_mcap_check(path) -> subprocess.CompletedProcess[str]:  # noqa: F821
+    import os
+    import subprocess
+
+    cli = rerun_cli()
+    if cli is None:
+        pytest.skip("rerun CLI not installed (pip install rerun-sdk)")
+    env = {"RERUN_ANALYTICS": "0", "PATH": os.environ.get("PATH", ""), "HOME": str(path.parent)}
+    return subprocess.run(
+        [cli, "mcap", "check", str(path)], capture_output=True, text=True, env=env, timeout=120
+    )

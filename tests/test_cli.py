@@ -58,3 +58,56 @@ def test_bad_input_is_one_line_and_exit_2(capsys, argv, message):
     assert err.startswith("drfctl: error: ")
     assert message in err
     assert "Traceback" not in err
+
+
+def test_run_out_record_replay_inspect(tmp_path, capsys):
+    log_dir = tmp_path / "runs"
+    assert (
+        main(["run", "--task", "pentagon", "--t-end", "2.2", "--out", f"{log_dir}/", "--json"]) == 0
+    )
+    out = json.loads(capsys.readouterr().out)
+    log = log_dir / "pentagon_drf_2.20.mcap"
+    assert out["log"] == str(log) and log.is_file()
+    # no clobbering without --force
+    assert main(["run", "--task", "pentagon", "--t-end", "2.2", "--out", str(log)]) == 2
+    assert "exists; use --force" in capsys.readouterr().err
+    assert main(["replay", str(log)]) == 0
+    assert "cycles reproduced exactly" in capsys.readouterr().out
+    assert main(["inspect", str(log), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["kind"] == "run_log" and report["metrics"]["cycles"] == out["cycles"]
+
+    rec = tmp_path / "rec.mcap"
+    assert main(["record", "--task", "pentagon", "--t-end", "2.2", "-o", str(rec)]) == 0
+    assert "1101 setpoints" in capsys.readouterr().out
+    assert main(["replay", str(rec), "--method", "fb", "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["e_max_m"] < 1e-4 and rep["stream"] == str(rec)
+    assert main(["inspect", str(rec)]) == 0
+    text = capsys.readouterr().out
+    assert "rp1_stream" in text and "1101 samples" in text
+
+
+def test_inspect_says_truncated(tmp_path, capsys):
+    rec = tmp_path / "rec.mcap"
+    assert main(["record", "--task", "circle", "--t-end", "1.45", "-o", str(rec)]) == 0
+    data = rec.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    capsys.readouterr()
+    assert main(["inspect", str(cut)]) == 0
+    out = capsys.readouterr().out
+    assert "TRUNCATED" in out and "messages recovered" in out
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [(b"", "empty file"), (b"hello world, not mcap" * 20, "not an MCAP file")],
+)
+def test_bad_files_are_one_line_errors(tmp_path, capsys, content, message):
+    f = tmp_path / "f.mcap"
+    f.write_bytes(content)
+    for cmd in (["inspect", str(f)], ["replay", str(f)]):
+        assert main(cmd) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err and str(f) in err

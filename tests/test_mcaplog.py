@@ -1,8 +1,7 @@
 import json
-import shutil
-import subprocess
 
 import pytest
+from conftest import run_rerun_mcap_check
 
 from drfctl.mcaplog import (
     CYCLE_SCHEMA,
@@ -83,13 +82,14 @@ def test_output_folder_gets_the_default_name(tmp_path):
     assert resolve_output(tmp_path / "f.mcap", "n.mcap") == tmp_path / "f.mcap"
 
 
-@pytest.mark.skipif(shutil.which("rerun") is None, reason="rerun CLI not installed")
 def test_rerun_mcap_check_accepts_our_files(tmp_path):
-    out = subprocess.run(
-        ["rerun", "mcap", "check", str(small_file(tmp_path / "a.mcap"))],
-        capture_output=True,
-        text=True,
-        env={"RERUN_ANALYTICS": "0", "PATH": shutil.os.environ["PATH"]},
-    )
+    out = run_rerun_mcap_check(small_file(tmp_path / "a.mcap"))
     assert out.returncode == 0, out.stdout + out.stderr
     assert "ok" in out.stdout
+
+
+def test_rerun_mcap_check_rejects_a_truncated_file(tmp_path):
+    data = small_file(tmp_path / "a.mcap", n=3000).read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) // 2])
+    assert run_rerun_mcap_check(cut).returncode != 0

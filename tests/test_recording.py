@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_rerun_mcap_check
 
 from drfctl.mcaplog import SETPOINT_SCHEMA, SETPOINT_TOPIC, McapWriter, read_mcap
 from drfctl.profiles import resolve
@@ -46,6 +47,11 @@ def test_recording_round_trip(recorded, robot):
         np.testing.assert_allclose(rs.joint_setpoint(g), stream.joint_setpoint(g), atol=1e-12)
     meta = loaded.contents.metadata["rp1_stream"]
     assert (meta["robot"], meta["task"], meta["sample_period"]) == ("er3a-c60", "pentagon", "0.002")
+
+
+def test_rerun_mcap_check_accepts_a_recording(recorded):
+    out = run_rerun_mcap_check(recorded[0])
+    assert out.returncode == 0, out.stdout + out.stderr
 
 
 def test_shipped_recordings_are_the_papers_cases():

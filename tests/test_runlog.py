@@ -2,7 +2,6 @@
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -11,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import run_rerun_mcap_check
 
 from drfctl.inspection import inspect_file
 from drfctl.mcaplog import CYCLE_SCHEMA, CYCLE_TOPIC, NOMINAL_PATH_TOPIC, TOOL_POSE_TOPIC, read_mcap
@@ -184,12 +184,6 @@ def test_killed_writer_loses_at_most_the_last_fraction_of_a_second(tmp_path):
     assert [m["cycle"] for _, m in c.messages[CYCLE_TOPIC]] == list(range(cycles))
 
 
-@pytest.mark.skipif(shutil.which("rerun") is None, reason="rerun CLI not installed")
 def test_rerun_mcap_check_accepts_a_run_log(logged):
-    out = subprocess.run(
-        ["rerun", "mcap", "check", str(logged[0])],
-        capture_output=True,
-        text=True,
-        env={"RERUN_ANALYTICS": "0", "PATH": os.environ["PATH"]},
-    )
+    out = run_rerun_mcap_check(logged[0])
     assert out.returncode == 0, out.stdout + out.stderr
