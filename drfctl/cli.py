@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
+import tempfile
 from pathlib import Path
 from typing import Annotated
 
@@ -100,6 +101,9 @@ def run(
     t_end: Annotated[float, typer.Option(help="Nominal task duration [s].")] = 0.85,
     set_: SetOpt = None,
     out: OutOpt = None,
+    rerun: Annotated[
+        str | None, typer.Option(help="Also write a Rerun recording (.rrd) of the run.")
+    ] = None,
     force: ForceOpt = False,
     as_json: JsonOpt = False,
     debug: DebugOpt = False,
@@ -107,7 +111,7 @@ def run(
     """Run the scaling of a task on the simulated RP-1 controller and print the metrics."""
     global _debug
     _debug = debug
-    from drfctl.mcaplog import default_log_name, resolve_output
+    from drfctl.mcaplog import OutputExistsError, default_log_name, resolve_output
     from drfctl.profiles import load_robot, load_scaling, load_task, resolve
     from drfctl.runlog import source_from_profiles
     from drfctl.runner import run_logged, run_stream
@@ -120,15 +124,26 @@ def run(
     task_p = load_task(task)
     params = load_scaling(scaling, list(set_ or []))
     stream = SimulatedStream(robot_m, task_p, params, t_end)
-    log = None
-    if out is not None:
-        log = resolve_output(out, default_log_name(task_p.name, method, t_end))
-        source = source_from_profiles(
-            resolve("robot", robot), Path(task_p.source), robot_m, task_p.name
-        )
-        result = run_logged(robot_m, stream, params, method, task_p.name, log, source, _argv, force)
-    else:
-        result = run_stream(robot_m, stream, params, method, task_p.name)
+    log = resolve_output(out, default_log_name(task_p.name, method, t_end)) if out else None
+    rrd = Path(rerun) if rerun else None
+    for path in (log, rrd):
+        if path is not None and path.exists() and not force:
+            raise OutputExistsError(path)
+    with tempfile.TemporaryDirectory() as tmp:
+        if log is None and rrd is None:
+            result = run_stream(robot_m, stream, params, method, task_p.name)
+        else:
+            source = source_from_profiles(
+                resolve("robot", robot), Path(task_p.source), robot_m, task_p.name
+            )
+            log_file = log or Path(tmp) / "run.mcap"
+            result = run_logged(
+                robot_m, stream, params, method, task_p.name, log_file, source, _argv, force
+            )
+            if rrd is not None:
+                from drfctl.viz import view as write_view
+
+                write_view([log_file], rrd)
     plan = stream.plan_check
     payload = result.metrics.as_dict() | {
         "t_plan": plan.t_plan,
@@ -149,6 +164,8 @@ def run(
     _print_metrics(m)
     if log:
         typer.echo(f"  log: {log}")
+    if rrd:
+        typer.echo(f"  rerun: {rrd}")
 
 
 @app.command()
@@ -252,6 +269,34 @@ def replay(
     _print_metrics(m)
     if log:
         typer.echo(f"  log: {log}")
+
+
+@app.command()
+def view(
+    files: Annotated[list[str], typer.Argument(help="Run logs and/or stream recordings.")],
+    save: Annotated[str | None, typer.Option(help="Write the Rerun recording (.rrd) here.")] = None,
+    spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer.")] = False,
+    force: ForceOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Visualise run logs (overlaid) or a stream recording in Rerun."""
+    global _debug
+    _debug = debug
+    import time
+
+    from drfctl.mcaplog import OutputExistsError
+    from drfctl.viz import view as write_view
+
+    out = Path(save) if save else (None if spawn else Path(Path(files[0]).stem + ".rrd"))
+    if out is not None and out.exists() and not force:
+        raise OutputExistsError(out)
+    t0 = time.perf_counter()
+    sources = write_view([Path(f) for f in files], out, spawn)
+    elapsed = time.perf_counter() - t0
+    cycles = sum(len(s.t) for s in sources)
+    typer.echo(
+        f"{out or 'viewer'}: {len(sources)} file(s), {cycles} cycles, written in {elapsed:.2f} s"
+    )
 
 
 @app.command()

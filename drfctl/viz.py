@@ -1,0 +1,351 @@
+"""Rerun recordings of run logs and stream recordings (``drfctl view``).
+
+Everything is logged with Rerun's columnar API (``send_columns``) on two timelines, the run
+time ``t`` and the ``cycle`` index, under a blueprint that lays out a 3D view (robot
+skeleton, nominal and performed paths), the path in its working plane, the speed ratio,
+per-joint position/velocity/acceleration with nominal trajectory and limits, and the path
+errors. Several runs share one recording under ``runs/<label>`` entity paths.
+"""
+
+from __future__ import annotations
+
+import re
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pinocchio as pin
+
+from drfctl.errors import DrfctlError
+from drfctl.mcaplog import CYCLE_TOPIC, KIND_RUN, KIND_STREAM, McapFileError, read_mcap
+from drfctl.planner import JointTrajectory
+from drfctl.recording import embedded_robot, embedded_scaling, embedded_task, load_stream
+from drfctl.robot import Robot
+from drfctl.stream import SimulatedStream
+
+PLANES = {"xy": (0, 1), "yz": (1, 2), "xz": (0, 2)}
+NOMINAL_COLOR = (40, 90, 220)  # dashed blue in the paper's figures
+LIMIT_COLOR = (90, 140, 255)
+METHOD_COLORS = {"drf": (20, 20, 20), "fb": (220, 40, 40), "none": (40, 160, 60)}
+EXTRA_COLORS = [(230, 140, 0), (150, 60, 200), (0, 150, 160), (120, 120, 120)]
+SATURATED_COLOR = (255, 120, 0)
+
+
+@dataclass
+class ViewSource:
+    """What one file contributes to a recording (a run, or just a nominal stream)."""
+
+    label: str
+    kind: str
+    robot: Robot
+    plane: str
+    nominal_path: np.ndarray  # (M, 3) [m]
+    nominal: JointTrajectory  # on the nominal time axis
+    t_end: float
+    method: str = ""
+    t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    cycle: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    qdot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    qddot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    speed_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    u: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    tool: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    e_translation: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    e_angle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+
+
+def _plane_of(task_toml: str | None) -> str:
+    match = re.search(r'^plane\s*=\s*"(\w+)"', task_toml or "", re.MULTILINE)
+    return match.group(1) if match and match.group(1) in PLANES else "xy"
+
+
+def load_source(path: Path) -> ViewSource:
+    """Read a run log or a stream recording into a :class:`ViewSource`."""
+    contents = read_mcap(path)
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        robot = embedded_robot(contents, folder)
+        task_toml = contents.metadata.get("task_profile", {}).get("toml")
+        if contents.kind == KIND_STREAM:
+            stream = load_stream(path, robot).stream
+            return ViewSource(
+                path.stem,
+                KIND_STREAM,
+                robot,
+                _plane_of(task_toml),
+                stream.path.sample_positions(2),
+                stream.joint_trajectory,
+                stream.t_end,
+            )
+        if contents.kind != KIND_RUN:
+            raise McapFileError(path, "neither a drfctl run log nor a controller stream")
+        meta = contents.metadata["drfctl"]
+        t_end = float(meta["t_end"])
+        if "stream.mcap" in contents.attachments:
+            stream_file = folder / "stream.mcap"
+            stream_file.write_bytes(contents.attachments["stream.mcap"])
+            loaded = load_stream(stream_file, robot)
+            stream, plane = (
+                loaded.stream,
+                _plane_of(loaded.contents.metadata.get("task_profile", {}).get("toml")),
+            )
+            nominal_path = stream.path.sample_positions(2)
+        else:
+            task = embedded_task(contents, folder)
+            stream = SimulatedStream(robot, task, embedded_scaling(contents), t_end)
+            plane, nominal_path = task.plane, stream.path.sample_positions(400)
+        nominal = stream.joint_trajectory
+    cycles = [m for _, m in contents.messages.get(CYCLE_TOPIC, [])]
+    if not cycles:
+        raise McapFileError(path, "the run log holds no cycles")
+
+    def col(key: str) -> np.ndarray:
+        return np.array([c[key] for c in cycles], dtype=float)
+
+    ratio = col("gamma_dot") / np.maximum(col("gamma_dot_ref"), 1e-12)
+    saturated = np.array(
+        [any(any(flags) for flags in c.get("active", {}).values()) for c in cycles]
+    )
+    return ViewSource(
+        label=path.stem,
+        kind=KIND_RUN,
+        robot=robot,
+        plane=plane,
+        nominal_path=nominal_path,
+        nominal=nominal,
+        t_end=t_end,
+        method=meta.get("method", ""),
+        t=col("t"),
+        cycle=np.array([c["cycle"] for c in cycles]),
+        q=col("q"),
+        qdot=col("qdot"),
+        qddot=col("qddot"),
+        speed_ratio=ratio,
+        u=col("u"),
+        saturated=saturated,
+        tool=np.array([c["tool_pose"]["position"] for c in cycles]),
+        e_translation=col("e_translation_m"),
+        e_angle=col("e_angle_rad"),
+    )
+
+
+def skeleton(robot: Robot, qs: np.ndarray) -> list[np.ndarray]:
+    """Kinematic skeleton per configuration: base, every joint origin, the tool frame."""
+    model, data = robot.model, robot.data
+    strips = []
+    for q in qs:
+        pin.forwardKinematics(model, data, q)
+        tool = pin.updateFramePlacement(model, data, robot.frame_id).translation
+        pts = [np.zeros(3)] + [data.oMi[i].translation.copy() for i in range(1, model.njoints)]
+        strips.append(np.array([*pts, tool]))
+    return strips
+
+
+def _dashes(points: np.ndarray, every: int = 6) -> list[np.ndarray]:
+    """A dashed line: every other run of ``every`` points."""
+    return [points[i : i + every + 1] for i in range(0, len(points) - 1, 2 * every)]
+
+
+def _labels(sources: list[ViewSource]) -> list[str]:
+    labels, seen = [], set()
+    for s in sources:
+        base = re.sub(r"[^A-Za-z0-9_]+", "_", s.method or s.label)
+        label = base if base not in seen else re.sub(r"[^A-Za-z0-9_]+", "_", s.label)
+        while label in seen:
+            label += "_"
+        seen.add(label)
+        labels.append(label)
+    return labels
+
+
+def _color(source: ViewSource, index: int) -> tuple[int, int, int]:
+    return METHOD_COLORS.get(source.method, EXTRA_COLORS[index % len(EXTRA_COLORS)])
+
+
+def blueprint(joint_names: list[str], plane: str):
+    import rerun.blueprint as rrb
+
+    joint_tabs = [
+        rrb.Vertical(
+            rrb.TimeSeriesView(origin=f"joints/{j}/q", name=f"{j} position [rad]"),
+            rrb.TimeSeriesView(origin=f"joints/{j}/qdot", name=f"{j} velocity [rad/s]"),
+            rrb.TimeSeriesView(origin=f"joints/{j}/qddot", name=f"{j} acceleration [rad/s^2]"),
+            name=j,
+        )
+        for j in joint_names
+    ]
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.Spatial3DView(origin="world", name="robot and paths"),
+                rrb.Spatial2DView(origin="plane", name=f"path in the {plane} plane"),
+            ),
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="speed", name="speed ratio gamma_dot / gamma_dot_ref"),
+                rrb.Tabs(*joint_tabs, name="joints"),
+                rrb.Horizontal(
+                    rrb.TimeSeriesView(origin="errors/translation", name="path error [m]"),
+                    rrb.TimeSeriesView(origin="errors/angle", name="angular error [rad]"),
+                ),
+                row_shares=[1, 2, 1],
+            ),
+            column_shares=[1, 1],
+        ),
+        collapse_panels=True,
+    )
+
+
+def write_recording(sources: list[ViewSource], save: Path | None, spawn: bool = False) -> None:
+    """Log ``sources`` into one Rerun recording, saved to ``save`` and/or sent to a viewer."""
+    import rerun as rr
+
+    if not sources:
+        raise DrfctlError("nothing to view")
+    robot = sources[0].robot
+    plane = sources[0].plane
+    rec = rr.RecordingStream("drfctl", recording_id=None)
+    bp = blueprint(robot.joint_names, plane)
+    if save is not None:
+        save.parent.mkdir(parents=True, exist_ok=True)
+        rec.save(save, default_blueprint=bp)
+    if spawn:
+        rec.spawn(default_blueprint=bp)
+    a, b = PLANES[plane]
+
+    # the nominal path once (static), dashed in the plane
+    nom = sources[0].nominal_path
+    rec.log(
+        "world/nominal_path",
+        rr.LineStrips3D([nom], colors=[NOMINAL_COLOR], radii=0.001),
+        static=True,
+    )
+    rec.log(
+        "plane/nominal",
+        rr.LineStrips2D(_dashes(nom[:, [a, b]]), colors=[NOMINAL_COLOR], radii=0.0006),
+        static=True,
+    )
+    _log_nominal_joints(rec, sources[0])
+    for index, (src, label) in enumerate(zip(sources, _labels(sources), strict=True)):
+        if src.kind == KIND_RUN:
+            _log_run(rec, src, label, _color(src, index), (a, b))
+    rec.disconnect()
+
+
+def _series_style(rec, path: str, color, name: str, width: float = 1.5) -> None:
+    import rerun as rr
+
+    rec.log(path, rr.SeriesLines(colors=[color], names=[name], widths=[width]), static=True)
+
+
+def _log_nominal_joints(rec, src: ViewSource) -> None:
+    """Nominal joint trajectory and limits, per joint and quantity, on the t timeline."""
+    import rerun as rr
+
+    nom, lim = src.nominal, src.robot.limits
+    t_nom = rr.TimeColumn("t", duration=nom.gamma)
+    t_span = max(src.t_end, float(src.t[-1]) if len(src.t) else 0.0) * 1.5 + 0.1
+    ends = rr.TimeColumn("t", duration=[0.0, t_span])
+    bounds = {
+        "q": (lim.q_min, lim.q_max),
+        "qdot": (-lim.qdot_max, lim.qdot_max),
+        "qddot": (-lim.qddot_max, lim.qddot_max),
+    }
+    for j, name in enumerate(src.robot.joint_names):
+        for key, values in (("q", nom.q), ("qdot", nom.qdot), ("qddot", nom.qddot)):
+            base = f"joints/{name}/{key}"
+            _series_style(rec, f"{base}/nominal", (150, 150, 150), "nominal", 1.0)
+            rr.send_columns(
+                f"{base}/nominal",
+                indexes=[t_nom],
+                columns=rr.Scalars.columns(scalars=values[:, j]),
+                recording=rec,
+            )
+            lo, hi = bounds[key]
+            for side, value in (("max", hi[j]), ("min", lo[j])):
+                _series_style(rec, f"{base}/limit_{side}", LIMIT_COLOR, f"limit {side}", 1.0)
+                rr.send_columns(
+                    f"{base}/limit_{side}",
+                    indexes=[ends],
+                    columns=rr.Scalars.columns(scalars=[value, value]),
+                    recording=rec,
+                )
+
+
+def _log_run(rec, src: ViewSource, label: str, color, plane_axes: tuple[int, int]) -> None:
+    import rerun as rr
+
+    a, b = plane_axes
+    times = [rr.TimeColumn("t", duration=src.t), rr.TimeColumn("cycle", sequence=src.cycle)]
+
+    def series(path: str, values: np.ndarray, name: str, col=color, width: float = 1.5) -> None:
+        _series_style(rec, path, col, name, width)
+        rr.send_columns(
+            path, indexes=times, columns=rr.Scalars.columns(scalars=values), recording=rec
+        )
+
+    # 3D: the robot at every cycle, the performed path, the tool as a cursor
+    rr.send_columns(
+        f"world/runs/{label}/robot",
+        indexes=times,
+        columns=rr.LineStrips3D.columns(strips=skeleton(src.robot, src.q)),
+        recording=rec,
+    )
+    rec.log(
+        f"world/runs/{label}/robot",
+        rr.LineStrips3D.from_fields(colors=[color], radii=[0.008]),
+        static=True,
+    )
+    rec.log(
+        f"world/runs/{label}/performed_path",
+        rr.LineStrips3D([src.tool], colors=[color], radii=0.0007),
+        static=True,
+    )
+    rr.send_columns(
+        f"world/runs/{label}/tool",
+        indexes=times,
+        columns=rr.Points3D.columns(positions=src.tool),
+        recording=rec,
+    )
+    rec.log(
+        f"world/runs/{label}/tool",
+        rr.Points3D.from_fields(colors=[color], radii=[0.006]),
+        static=True,
+    )
+    # the working plane: performed path and cursor
+    rec.log(
+        f"plane/runs/{label}/performed",
+        rr.LineStrips2D([src.tool[:, [a, b]]], colors=[color], radii=0.0004),
+        static=True,
+    )
+    rr.send_columns(
+        f"plane/runs/{label}/tool",
+        indexes=times,
+        columns=rr.Points2D.columns(positions=src.tool[:, [a, b]]),
+        recording=rec,
+    )
+    rec.log(
+        f"plane/runs/{label}/tool",
+        rr.Points2D.from_fields(colors=[color], radii=[0.003]),
+        static=True,
+    )
+    # speed ratio, with the cycles where a limit binds drawn over it
+    series(f"speed/{label}/ratio", src.speed_ratio, f"{label} gamma_dot/gamma_dot_ref")
+    series(f"speed/{label}/u", src.u, f"{label} u", tuple(int(0.5 * c + 110) for c in color), 1.0)
+    sat = np.where(src.saturated, src.speed_ratio, np.nan)
+    series(f"speed/{label}/saturated", sat, f"{label} limit active", SATURATED_COLOR, 3.0)
+    # joints
+    for j, name in enumerate(src.robot.joint_names):
+        for key, values in (("q", src.q), ("qdot", src.qdot), ("qddot", src.qddot)):
+            series(f"joints/{name}/{key}/{label}", values[:, j], label)
+    series(f"errors/translation/{label}", src.e_translation, f"{label} translation [m]")
+    series(f"errors/angle/{label}", src.e_angle, f"{label} angle [rad]")
+
+
+def view(paths: list[Path], save: Path | None, spawn: bool = False) -> list[ViewSource]:
+    """``drfctl view``: read the files and write one recording of all of them."""
+    sources = [load_source(Path(p)) for p in paths]
+    write_recording(sources, save, spawn)
+    return sources

@@ -1,0 +1,143 @@
+"""Rerun recordings written by drfctl view, read back."""
+
+import os
+import subprocess
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+rerun = pytest.importorskip("rerun")
+from conftest import rerun_cli  # noqa: E402
+
+from drfctl.cli import main  # noqa: E402
+
+
+def entities(rrd: Path) -> dict[str, int]:
+    """Temporal rows per entity path."""
+    from rerun.chunk import RrdReader
+
+    rows: dict[str, int] = defaultdict(int)
+    for chunk in RrdReader(rrd).stream():
+        if not chunk.is_static:
+            rows[chunk.entity_path] += chunk.num_rows
+    return rows
+
+
+def static_entities(rrd: Path) -> set[str]:
+    from rerun.chunk import RrdReader
+
+    return {c.entity_path for c in RrdReader(rrd).stream() if c.is_static}
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    d = tmp_path_factory.mktemp("view")
+    for method in ("drf", "fb"):
+        assert (
+            main(
+                [
+                    "run",
+                    "--task",
+                    "pentagon",
+                    "--method",
+                    method,
+                    "--t-end",
+                    "1.6",
+                    "--out",
+                    str(d / f"{method}.mcap"),
+                    "--json",
+                ]
+            )
+            == 0
+        )
+    rrd = d / "cmp.rrd"
+    assert main(["view", str(d / "drf.mcap"), str(d / "fb.mcap"), "--save", str(rrd)]) == 0
+    return d, rrd
+
+
+def test_recording_verifies(two_runs):
+    _, rrd = two_runs
+    env = {"RERUN_ANALYTICS": "0", "PATH": os.environ.get("PATH", ""), "HOME": str(rrd.parent)}
+    out = subprocess.run(
+        [rerun_cli(), "rrd", "verify", str(rrd)],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stdout + out.stderr
+
+
+def test_two_runs_are_kept_apart_with_every_cycle(two_runs):
+    from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
+
+    d, rrd = two_runs
+    rows = entities(rrd)
+    for method in ("drf", "fb"):
+        cycles = len(read_mcap(d / f"{method}.mcap").messages[CYCLE_TOPIC])
+        assert rows[f"/world/runs/{method}/robot"] == cycles
+        assert rows[f"/world/runs/{method}/tool"] == cycles
+        assert rows[f"/speed/{method}/ratio"] == cycles
+        assert rows[f"/errors/translation/{method}"] == cycles
+        assert rows[f"/joints/joint_3/qddot/{method}"] == cycles
+    assert rows["/world/runs/drf/robot"] != rows["/world/runs/fb/robot"]
+
+
+def test_limits_nominal_and_paths_are_there(two_runs):
+    _, rrd = two_runs
+    rows = entities(rrd)
+    for j in range(1, 7):
+        for key in ("q", "qdot", "qddot"):
+            assert rows[f"/joints/joint_{j}/{key}/limit_max"] == 2
+            assert rows[f"/joints/joint_{j}/{key}/limit_min"] == 2
+            assert rows[f"/joints/joint_{j}/{key}/nominal"] == 801  # 1.6 s every 2 ms
+    static = static_entities(rrd)
+    assert {
+        "/world/nominal_path",
+        "/plane/nominal",
+        "/plane/runs/drf/performed",
+        "/plane/runs/fb/performed",
+    } <= static
+
+
+def test_limit_line_values_are_the_profile_limits(two_runs):
+    import numpy as np
+    from rerun.chunk import RrdReader
+
+    _, rrd = two_runs
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path == "/joints/joint_2/qddot/limit_max" and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            col = batch.column(batch.schema.names.index("Scalars:scalars"))
+            values = np.concatenate([np.asarray(v) for v in col.to_pylist()])
+            np.testing.assert_array_equal(values, [20.0, 20.0])  # eq. (8)
+            return
+    raise AssertionError("limit line not found")
+
+
+def test_blueprint_is_saved(two_runs):
+    from rerun.chunk import RrdReader
+
+    _, rrd = two_runs
+    assert len(RrdReader(rrd).blueprints()) == 1
+
+
+def test_view_of_a_stream_recording(tmp_path):
+    rec = Path(__file__).parent.parent / "recordings" / "circle_0.85.mcap"
+    rrd = tmp_path / "stream.rrd"
+    assert main(["view", str(rec), "--save", str(rrd)]) == 0
+    rows = entities(rrd)
+    assert rows["/joints/joint_3/qdot/nominal"] == 426
+    assert rows["/joints/joint_3/qdot/limit_max"] == 2
+    assert "/world/nominal_path" in static_entities(rrd)
+    assert not any(path.startswith("/world/runs") for path in rows)
+
+
+def test_run_rerun_option(tmp_path, capsys):
+    rrd = tmp_path / "r.rrd"
+    assert main(["run", "--task", "pentagon", "--t-end", "2.2", "--rerun", str(rrd)]) == 0
+    assert rrd.is_file() and f"rerun: {rrd}" in capsys.readouterr().out
+    assert entities(rrd)["/speed/drf/ratio"] > 1000
+    assert main(["run", "--task", "pentagon", "--t-end", "2.2", "--rerun", str(rrd)]) == 2
+    assert "exists; use --force" in capsys.readouterr().err
