@@ -300,6 +300,75 @@ def view(
 
 
 @app.command()
+def paper(
+    out_dir: Annotated[str, typer.Option(help="Folder for tables, figures, logs.")] = "paper",
+    workers: Annotated[int, typer.Option(help="Parallel worker processes (0: auto).")] = 0,
+    robot: RobotOpt = "er3a-c60",
+    scaling: ScalingOpt = "paper",
+    rerun: Annotated[bool, typer.Option(help="Write one Rerun recording per case.")] = True,
+    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON array.")] = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Reproduce Tables I-III and the pentagon experiment, with t_opt and figures."""
+    global _debug
+    _debug = debug
+    import time
+
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    from drfctl.figures import write_figures
+    from drfctl.paper import T_BASE, default_workers, run_paper, tables_markdown
+    from drfctl.profiles import load_robot, load_scaling, load_task
+    from drfctl.stream import SimulatedStream
+
+    if workers < 0:
+        _fail(f"--workers: must be >= 0, got {workers}")
+    out = Path(out_dir)
+    t0 = time.perf_counter()
+    bars: dict[str, int] = {}
+    with Progress(
+        TextColumn("{task.description}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        console=Console(stderr=True),
+        transient=True,
+    ) as progress:
+
+        def report(stage: str, done: int, total: int) -> None:
+            if stage not in bars:
+                bars[stage] = progress.add_task(stage, total=total)
+            progress.update(bars[stage], completed=done)
+
+        results = run_paper(out, workers or default_workers(), robot, scaling, report, rerun)
+    robot_m, params = load_robot(robot), load_scaling(scaling)
+    streams = {}
+    for task_name in T_BASE:
+        task = load_task(task_name)
+        for sweep in ("relative", "absolute"):
+            r = next(
+                x
+                for x in results
+                if x.case.task == task_name
+                and x.case.sweep == sweep
+                and x.case.paper_t_end in (0.85, 1.6)
+            )
+            streams[(task_name, sweep)] = SimulatedStream(robot_m, task, params, r.case.t_end)
+    figures = write_figures(results, out, robot_m, streams)
+    elapsed = time.perf_counter() - t0
+    if as_json:
+        typer.echo(json.dumps([r.row() for r in results]))
+        return
+    typer.echo(tables_markdown(results))
+    typer.echo(
+        f"{len(results)} runs in {elapsed:.1f} s with {workers or default_workers()} "
+        f"workers; tables, CSV, {len(figures)} figures, logs"
+        + (" and Rerun recordings" if rerun else "")
+        + f" in {out}/"
+    )
+
+
+@app.command()
 def inspect(
     file: Annotated[str, typer.Argument(help="An MCAP file.")],
     as_json: JsonOpt = False,

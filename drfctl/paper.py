@@ -1,0 +1,354 @@
+"""``drfctl paper``: the paper's experiments on this model, with the paper's values beside.
+
+Circle task (10) at the t_end of Tables I-III and pentagon task (11) at the t_end of Fig. 7,
+DRF and FB, in two sweeps: ``absolute`` (the paper's t_end in seconds) and ``relative``
+(the same demand ratios lambda = t_end / t_base of eq. (9), applied to this model's own
+planner time t_plan, with t_base = 1.45 s for the circle and 2.2 s for the pentagon, the
+paper's cases that do not activate the scaling).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drfctl.profiles import load_robot, load_scaling, load_task, resolve
+from drfctl.runlog import source_from_profiles
+from drfctl.runner import run_logged
+from drfctl.stream import SimulatedStream
+
+METHODS = ("drf", "fb")
+SWEEPS = ("absolute", "relative")
+PAPER_T_END = {"circle": (1.45, 1.25, 1.05, 0.85, 0.65), "pentagon": (2.2, 1.6, 1.0)}
+T_BASE = {"circle": 1.45, "pentagon": 2.2}  # the paper's unscaled cases (Section IV)
+
+# The paper's results for the circle task, by t_end and method.
+# Table I: translation error e_max, e_mean [m]
+PAPER_TABLE_I = {
+    1.45: {"drf": (2.70e-4, 9.08e-5), "fb": (2.91e-4, 9.37e-5)},
+    1.25: {"drf": (3.68e-4, 1.19e-4), "fb": (3.77e-3, 5.59e-4)},
+    1.05: {"drf": (4.60e-4, 1.58e-4), "fb": (1.43e-2, 2.89e-3)},
+    0.85: {"drf": (5.89e-4, 2.18e-4), "fb": (2.44e-2, 6.06e-3)},
+    0.65: {"drf": (7.92e-4, 3.26e-4), "fb": (2.54e-2, 6.53e-3)},
+}
+# Table II: angular error e_max, e_mean [rad]
+PAPER_TABLE_II = {
+    1.45: {"drf": (1.65e-5, 5.68e-6), "fb": (1.72e-5, 5.92e-6)},
+    1.25: {"drf": (2.18e-5, 6.88e-6), "fb": (2.89e-4, 3.82e-4)},
+    1.05: {"drf": (2.69e-5, 7.71e-6), "fb": (1.01e-3, 2.01e-4)},
+    0.85: {"drf": (2.96e-5, 8.45e-6), "fb": (1.87e-3, 4.17e-4)},
+    0.65: {"drf": (2.96e-4, 8.81e-6), "fb": (1.99e-3, 4.45e-4)},
+}
+# Table III: t_real / t_end
+PAPER_TABLE_III = {
+    1.45: {"drf": 1.022, "fb": 1.003},
+    1.25: {"drf": 1.067, "fb": 1.009},
+    1.05: {"drf": 1.198, "fb": 1.312},
+    0.85: {"drf": 1.368, "fb": 1.868},
+    0.65: {"drf": 1.714, "fb": 2.400},
+}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One run of the sweep. paper_t_end [s] names the paper's case; t_end [s] is what runs."""
+
+    task: str
+    sweep: str
+    paper_t_end: float
+    t_end: float
+    method: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.task}_{self.sweep}_{self.paper_t_end:.2f}"
+
+
+@dataclass(frozen=True)
+class CaseResult:
+    """Metrics of one case and the signals the figures need."""
+
+    case: Case
+    metrics: dict[str, Any]
+    t_plan: float
+    t_opt: float
+    log: str
+    t: np.ndarray
+    speed_ratio: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    tool: np.ndarray
+
+    def row(self) -> dict[str, Any]:
+        m = self.metrics
+        return {
+            "task": self.case.task,
+            "method": self.case.method,
+            "sweep": self.case.sweep,
+            "paper_t_end": self.case.paper_t_end,
+            "t_end": self.case.t_end,
+            "lambda": self.case.t_end / self.t_plan,
+            "t_plan": self.t_plan,
+            "e_max_m": m["e_max_m"],
+            "e_mean_m": m["e_mean_m"],
+            "e_max_rad": m["e_max_rad"],
+            "e_mean_rad": m["e_mean_rad"],
+            "t_real": m["t_real"],
+            "t_ratio": m["t_ratio"],
+            "t_opt": self.t_opt,
+            "t_real_over_t_opt": m["t_real"] / self.t_opt,
+            "peak_vel_ratio": m["peak_vel_ratio"],
+            "peak_acc_ratio": m["peak_acc_ratio"],
+            "cycles": m["cycles"],
+            "log": self.log,
+        }
+
+
+# ------------------------------------------------------------------ workers
+
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(robot: str, scaling: str) -> None:
+    _WORKER["robot"] = load_robot(robot)
+    _WORKER["robot_name"] = robot
+    _WORKER["params"] = load_scaling(scaling)
+    _WORKER["tasks"] = {name: load_task(name) for name in PAPER_T_END}
+
+
+def _plan_times(task_name: str) -> tuple[str, float, float]:
+    from drfctl.topp import time_optimal
+
+    robot, params = _WORKER["robot"], _WORKER["params"]
+    stream = SimulatedStream(robot, _WORKER["tasks"][task_name], params, T_BASE[task_name])
+    t_opt = time_optimal(robot, stream.path, stream.q_start).t_opt
+    return task_name, stream.plan_check.t_plan, t_opt
+
+
+def _run_case(case: Case, log_dir: str) -> tuple[Case, dict[str, Any], str, dict[str, Any]]:
+    robot, params = _WORKER["robot"], _WORKER["params"]
+    task = _WORKER["tasks"][case.task]
+    stream = SimulatedStream(robot, task, params, case.t_end)
+    log = Path(log_dir) / f"{case.name}_{case.method}.mcap"
+    source = source_from_profiles(
+        resolve("robot", _WORKER["robot_name"]), Path(task.source), robot, task.name
+    )
+    result = run_logged(
+        robot, stream, params, case.method, task.name, log, source, ["drfctl", "paper"], force=True
+    )
+    tr = result.trace
+    tool, _ = robot.tool_poses(tr.q_all)
+    signals = {
+        "t": tr.t,
+        "speed_ratio": tr.gamma_dot,
+        "q": tr.q,
+        "qdot": tr.qdot,
+        "qddot": tr.qddot,
+        "tool": tool,
+    }
+    return case, result.metrics.as_dict(), str(log), signals
+
+
+def _view_case(logs: list[str], rrd: str) -> str:
+    from drfctl.viz import view
+
+    view([Path(p) for p in logs], Path(rrd))
+    return rrd
+
+
+# ------------------------------------------------------------------ the sweep
+
+
+def cases(t_plan: dict[str, float]) -> list[Case]:
+    out = []
+    for task, t_ends in PAPER_T_END.items():
+        for paper_t in t_ends:
+            for sweep in SWEEPS:
+                t_end = paper_t if sweep == "absolute" else paper_t / T_BASE[task] * t_plan[task]
+                for method in METHODS:
+                    out.append(Case(task, sweep, paper_t, round(t_end, 6), method))
+    return out
+
+
+def run_paper(
+    out_dir: Path,
+    workers: int,
+    robot: str = "er3a-c60",
+    scaling: str = "paper",
+    progress: Callable[[str, int, int], None] | None = None,
+    rerun: bool = True,
+) -> list[CaseResult]:
+    """Run every case in parallel, write logs, tables, recordings; return the results."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    log_dir = out_dir / "logs"
+    log_dir.mkdir(exist_ok=True)
+    report = progress or (lambda stage, done, total: None)
+    with ProcessPoolExecutor(
+        max_workers=workers, initializer=_init_worker, initargs=(robot, scaling)
+    ) as pool:
+        plans = {}
+        for name, t_plan, t_opt in pool.map(_plan_times, list(PAPER_T_END)):
+            plans[name] = (t_plan, t_opt)
+        todo = cases({k: v[0] for k, v in plans.items()})
+        futures = [pool.submit(_run_case, c, str(log_dir)) for c in todo]
+        results = []
+        for i, fut in enumerate(futures):
+            case, metrics, log, sig = fut.result()
+            t_plan, t_opt = plans[case.task]
+            results.append(
+                CaseResult(
+                    case,
+                    metrics,
+                    t_plan,
+                    t_opt,
+                    log,
+                    sig["t"],
+                    sig["speed_ratio"],
+                    sig["q"],
+                    sig["qdot"],
+                    sig["qddot"],
+                    sig["tool"],
+                )
+            )
+            report("runs", i + 1, len(futures))
+        if rerun:
+            (out_dir / "rerun").mkdir(exist_ok=True)
+            pairs: dict[str, list[str]] = {}
+            for r in results:
+                pairs.setdefault(r.case.name, []).append(r.log)
+            views = [
+                pool.submit(_view_case, logs, str(out_dir / "rerun" / f"{name}.rrd"))
+                for name, logs in pairs.items()
+            ]
+            for i, fut in enumerate(views):
+                fut.result()
+                report("recordings", i + 1, len(views))
+    write_tables(results, out_dir)
+    return results
+
+
+# ------------------------------------------------------------------ tables
+
+
+def _sci(x: float) -> str:
+    return f"{x:.2e}"
+
+
+def _lookup(
+    results: list[CaseResult], task: str, sweep: str, paper_t: float, method: str
+) -> CaseResult:
+    return next(
+        r
+        for r in results
+        if (r.case.task, r.case.sweep, r.case.paper_t_end, r.case.method)
+        == (task, sweep, paper_t, method)
+    )
+
+
+def tables_markdown(results: list[CaseResult]) -> str:
+    """Tables I-III in the paper's layout, ours beside the paper's, per sweep; pentagon."""
+    lines: list[str] = []
+    for sweep in SWEEPS:
+        title = (
+            "paper's t_end in seconds"
+            if sweep == "absolute"
+            else "same lambda = t_end / 1.45 s applied to this model's t_plan"
+        )
+        r0 = _lookup(results, "circle", sweep, 1.45, "drf")
+        lines += [
+            f"### Circle task, {sweep} sweep ({title}; t_plan = {r0.t_plan:.3f} s, "
+            f"t_opt = {r0.t_opt:.3f} s)",
+            "",
+        ]
+        for label, key, paper, unit in (
+            ("Table I: translation error", "m", PAPER_TABLE_I, "m"),
+            ("Table II: angular error", "rad", PAPER_TABLE_II, "rad"),
+        ):
+            lines += [
+                f"**{label}** [{unit}]",
+                "",
+                "| paper t_end [s] | run t_end [s] | e_max DRF | e_max FB | e_mean DRF | "
+                "e_mean FB | paper e_max DRF | paper e_max FB | paper e_mean DRF | "
+                "paper e_mean FB |",
+                "|---" * 10 + "|",
+            ]
+            for t in PAPER_T_END["circle"]:
+                d = _lookup(results, "circle", sweep, t, "drf")
+                f = _lookup(results, "circle", sweep, t, "fb")
+                p = paper[t]
+                lines.append(
+                    f"| {t:.2f} | {d.case.t_end:.3f} | {_sci(d.metrics[f'e_max_{key}'])} | "
+                    f"{_sci(f.metrics[f'e_max_{key}'])} | {_sci(d.metrics[f'e_mean_{key}'])} | "
+                    f"{_sci(f.metrics[f'e_mean_{key}'])} | {_sci(p['drf'][0])} | "
+                    f"{_sci(p['fb'][0])} | {_sci(p['drf'][1])} | {_sci(p['fb'][1])} |"
+                )
+            lines.append("")
+        lines += [
+            "**Table III: t_real / t_end** (and t_real / t_opt)",
+            "",
+            "| paper t_end [s] | run t_end [s] | DRF | FB | paper DRF | paper FB | "
+            "DRF t_real/t_opt | FB t_real/t_opt |",
+            "|---" * 8 + "|",
+        ]
+        for t in PAPER_T_END["circle"]:
+            d = _lookup(results, "circle", sweep, t, "drf")
+            f = _lookup(results, "circle", sweep, t, "fb")
+            lines.append(
+                f"| {t:.2f} | {d.case.t_end:.3f} | {d.metrics['t_ratio']:.3f} | "
+                f"{f.metrics['t_ratio']:.3f} | {PAPER_TABLE_III[t]['drf']:.3f} | "
+                f"{PAPER_TABLE_III[t]['fb']:.3f} | {d.row()['t_real_over_t_opt']:.3f} | "
+                f"{f.row()['t_real_over_t_opt']:.3f} |"
+            )
+        lines.append("")
+    lines += [
+        "### Pentagon task (the paper reports it as figures only, Fig. 7)",
+        "",
+        "| sweep | paper t_end [s] | run t_end [s] | method | e_max [m] | e_mean [m] | "
+        "e_max [rad] | e_mean [rad] | t_real/t_end | t_real/t_opt |",
+        "|---" * 10 + "|",
+    ]
+    for sweep in SWEEPS:
+        for t in PAPER_T_END["pentagon"]:
+            for method in METHODS:
+                r = _lookup(results, "pentagon", sweep, t, method)
+                m = r.metrics
+                lines.append(
+                    f"| {sweep} | {t:.2f} | {r.case.t_end:.3f} | {method.upper()} | "
+                    f"{_sci(m['e_max_m'])} | {_sci(m['e_mean_m'])} | {_sci(m['e_max_rad'])} | "
+                    f"{_sci(m['e_mean_rad'])} | {m['t_ratio']:.3f} | "
+                    f"{r.row()['t_real_over_t_opt']:.3f} |"
+                )
+    return "\n".join(lines) + "\n"
+
+
+def write_tables(results: list[CaseResult], out_dir: Path) -> None:
+    rows = [r.row() for r in results]
+    with (out_dir / "results.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    paper_rows = [
+        {"table": table, "t_end": t, "method": m, "value": ",".join(map(str, np.atleast_1d(v)))}
+        for table, data in (("I", PAPER_TABLE_I), ("II", PAPER_TABLE_II), ("III", PAPER_TABLE_III))
+        for t, by_method in data.items()
+        for m, v in by_method.items()
+    ]
+    with (out_dir / "paper_values.csv").open("w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=list(paper_rows[0]))
+        writer.writeheader()
+        writer.writerows(paper_rows)
+    (out_dir / "tables.md").write_text(tables_markdown(results))
+    (out_dir / "results.json").write_text(json.dumps(rows, indent=1))
+
+
+def default_workers() -> int:
+    return max(1, min(os.cpu_count() or 1, 4))

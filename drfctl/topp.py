@@ -1,0 +1,83 @@
+"""The physical limit: minimum time of a task's path within the joint limits (TOPP-RA).
+
+Each move of the task is a joint-space path q(ell) (IK along the Cartesian path by
+continuation), executed from rest to rest, as fast as the joint velocity and acceleration
+limits allow; t_opt is the sum over the moves. Computed with toppra.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from drfctl.errors import DrfctlError, UnreachablePoseError
+from drfctl.path import Path
+from drfctl.robot import Robot
+
+SAMPLES_PER_MOVE = 200  # IK samples of each move's joint path
+GRIDPOINTS_PER_MOVE = 400  # TOPP-RA discretisation of each move
+
+
+@dataclass(frozen=True)
+class TimeOptimal:
+    """t_opt [s] of the whole task and of each move."""
+
+    t_opt: float
+    per_move: tuple[float, ...]
+
+
+def joint_path(
+    robot: Robot, path: Path, q_start: np.ndarray, samples: int = SAMPLES_PER_MOVE
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per move: arc lengths (samples,) [m] and joint configurations (samples, n) [rad]."""
+    out = []
+    q = q_start
+    for m, move in enumerate(path.moves):
+        ells = np.linspace(0.0, move.length, samples)
+        qs = np.empty((samples, robot.dof))
+        for i, ell in enumerate(ells):
+            res = robot.ik(move.pose(float(ell)), q)
+            if not res.converged:
+                raise UnreachablePoseError(
+                    f"move {m} at {ell:.4f} m", res.position_error_m, res.angle_error_rad
+                )
+            qs[i] = q = res.q
+        out.append((ells, qs))
+    return out
+
+
+def min_time_rest_to_rest(
+    ss: np.ndarray,
+    qs: np.ndarray,
+    qdot_max: np.ndarray,
+    qddot_max: np.ndarray,
+    gridpoints: int = GRIDPOINTS_PER_MOVE,
+) -> float:
+    """Minimum duration [s] of the joint path qs(ss) from rest to rest (TOPP-RA)."""
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    toppra.setup_logging("WARNING")
+    spline = toppra.SplineInterpolator(ss, qs)
+    vel = toppra.constraint.JointVelocityConstraint(np.column_stack([-qdot_max, qdot_max]))
+    acc = toppra.constraint.JointAccelerationConstraint(np.column_stack([-qddot_max, qddot_max]))
+    grid = np.linspace(ss[0], ss[-1], gridpoints)
+    instance = toppra.algorithm.TOPPRA(
+        [vel, acc], spline, gridpoints=grid, parametrizer="ParametrizeConstAccel"
+    )
+    traj = instance.compute_trajectory(0.0, 0.0)
+    if traj is None:
+        raise DrfctlError("TOPP-RA found no feasible parametrisation")
+    return float(traj.duration)
+
+
+def time_optimal(robot: Robot, path: Path, q_start: np.ndarray) -> TimeOptimal:
+    """t_opt of the task: every move from rest to rest within qdot_max and qddot_max."""
+    lim = robot.limits
+    per_move = tuple(
+        min_time_rest_to_rest(ss, qs, lim.qdot_max, lim.qddot_max)
+        for ss, qs in joint_path(robot, path, q_start)
+    )
+    return TimeOptimal(sum(per_move), per_move)
