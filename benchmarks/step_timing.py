@@ -1,0 +1,174 @@
+"""Per-cycle wall time of the scaling step (kinematics + QP + outer loop), FB vs DRF.
+
+Circle task at t_end = 0.85 s. Each method runs RUNS times, interleaved, in this process;
+every controller step is timed, and within it the time spent in piqp (update + solve
+calls) and in pinocchio (the pose-error and Jacobian calls). Prints median, p99 and max
+[us], the DRF/FB ratios, the real-time factor T / p99, and the shares of the step.
+Usage: python benchmarks/step_timing.py [--runs 5] [--t-end 0.85]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+
+import numpy as np
+
+from drfctl.profiles import load_robot, load_scaling, load_task
+from drfctl.scaling import make_controller
+from drfctl.simulate import simulate
+from drfctl.stream import SimulatedStream
+
+
+class Clock:
+    """Accumulates the time spent in wrapped callables during one controller step."""
+
+    def __init__(self) -> None:
+        self.spent: dict[str, float] = defaultdict(float)
+
+    def wrap(self, label: str, fn):
+        def timed(*args, **kwargs):
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.spent[label] += time.perf_counter() - t0
+
+        return timed
+
+
+class TimedSolver:
+    """piqp's DenseSolver with its setup, update and solve calls timed."""
+
+    def __init__(self, solver, clock: Clock) -> None:
+        self._solver = solver
+        self.settings = solver.settings
+        self.setup = clock.wrap("piqp", solver.setup)
+        self.update = clock.wrap("piqp", solver.update)
+        self.solve = clock.wrap("piqp", solver.solve)
+
+    @property
+    def result(self):
+        return self._solver.result
+
+
+class TimedRobot:
+    """The robot as the scaler sees it, with its pinocchio calls timed."""
+
+    def __init__(self, robot, clock: Clock) -> None:
+        self.dof = robot.dof
+        self.pose_error = clock.wrap("pinocchio", robot.pose_error)
+        self.jacobian = clock.wrap("pinocchio", robot.jacobian)
+
+
+class TimedScaler:
+    """The QP scaler with its step timed (the rest of a controller step is the outer loop)."""
+
+    def __init__(self, scaler, clock: Clock) -> None:
+        self.step = clock.wrap("scaler", scaler.step)
+
+
+class TimedController:
+    """The controller of a run, with every step and its parts timed."""
+
+    def __init__(self, inner, clock: Clock) -> None:
+        self.inner, self.clock = inner, clock
+        self.rows: list[tuple[float, float, float]] = []
+
+    def step(self, state):
+        self.clock.spent.clear()
+        t0 = time.perf_counter()
+        cmd = self.inner.step(state)
+        total = time.perf_counter() - t0
+        spent = self.clock.spent
+        self.rows.append(
+            (total, spent["piqp"], spent["pinocchio"], total - spent["scaler"], spent["setpoint"])
+        )
+        return cmd
+
+
+def plain_run(robot, task, params, method: str, t_end: float) -> np.ndarray:
+    """Only the whole step timed: the figures without the parts' timer overhead."""
+    stream = SimulatedStream(robot, task, params, t_end)
+    timed = TimedController(make_controller(method, robot, stream, params), Clock())
+    simulate(robot, stream, timed, params)
+    return np.array(timed.rows[1:])[:, 0] * 1e6
+
+
+def instrumented_run(robot, task, params, method: str, t_end: float) -> np.ndarray:
+    stream = SimulatedStream(robot, task, params, t_end)
+    clock = Clock()
+    controller = make_controller(method, robot, stream, params)
+    scaler = controller.scaler
+    solver = scaler.solver
+    # time the piqp calls and the pinocchio calls made by this run's scaler only
+    scaler.solver = TimedSolver(solver, clock)
+    scaler.robot = TimedRobot(robot, clock)
+    stream.setpoint = clock.wrap("setpoint", stream.setpoint)
+    controller.scaler = TimedScaler(scaler, clock)
+    timed = TimedController(controller, clock)
+    simulate(robot, stream, timed, params)
+    return np.array(timed.rows[1:]) * 1e6  # [us]; cycle 0 includes the solver setup
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--t-end", type=float, default=0.85)
+    args = ap.parse_args()
+    robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
+    plain: dict[str, list[np.ndarray]] = {"fb": [], "drf": []}
+    samples: dict[str, list[np.ndarray]] = {"fb": [], "drf": []}
+    for _ in range(args.runs):
+        for method in ("fb", "drf"):
+            plain[method].append(plain_run(robot, task, params, method, args.t_end))
+            samples[method].append(instrumented_run(robot, task, params, method, args.t_end))
+    print(
+        f"circle, t_end {args.t_end} s, T = {params.T * 1e3:g} ms, {args.runs} runs per "
+        "method, interleaved"
+    )
+    print("whole step only (no part timers):")
+    print(f"{'method':<6} {'cycles':>7} {'median':>8} {'p99':>8} {'max':>8} {'T/p99':>7}")
+    plain_stats = {}
+    for method, runs in plain.items():
+        total = np.concatenate(runs)
+        med, p99 = np.median(total), np.percentile(total, 99)
+        plain_stats[method] = (med, p99)
+        print(
+            f"{method.upper():<6} {len(total):>7} {med:8.1f} {p99:8.1f} {total.max():8.1f} "
+            f"{params.T * 1e6 / p99:7.1f}"
+        )
+    print(
+        f"DRF / FB: median {plain_stats['drf'][0] / plain_stats['fb'][0]:.3f}, "
+        f"p99 {plain_stats['drf'][1] / plain_stats['fb'][1]:.3f}"
+    )
+    print("with part timers (their overhead included):")
+    print(
+        f"{'method':<6} {'cycles':>7} {'median':>8} {'p99':>8} {'max':>8} {'T/p99':>7} "
+        f"{'piqp':>6} {'pinocchio':>9} {'glue':>6} {'outer loop':>10} {'setpoints':>9}"
+    )
+    stats = {}
+    for method, runs in samples.items():
+        rows = np.vstack(runs)
+        total, piqp, pino, outer, setp = (rows[:, i] for i in range(5))
+        med, p99, mx = np.median(total), np.percentile(total, 99), total.max()
+        share_q = np.median(piqp / total)
+        share_p = np.median(pino / total)
+        stats[method] = (med, p99)
+        print(
+            f"{method.upper():<6} {len(total):>7} {med:8.1f} {p99:8.1f} {mx:8.1f} "
+            f"{params.T * 1e6 / p99:7.1f} {share_q:6.0%} {share_p:9.0%} "
+            f"{1 - share_q - share_p:6.0%} {np.median(outer):8.1f}us "
+            f"{np.median(setp):7.1f}us"
+        )
+    (m_fb, p_fb), (m_drf, p_drf) = stats["fb"], stats["drf"]
+    print(f"DRF / FB: median {m_drf / m_fb:.3f}, p99 {p_drf / p_fb:.3f}")
+    print("columns: step time [us]; T/p99 = real-time factor; piqp (update + solve calls),")
+    print("pinocchio (pose error, Jacobian) and the rest as shares of each step (median);")
+    print("outer loop = step minus the QP scaler's step (DRF's (6)-(7) or FB's feed-forward);")
+    print("setpoints = time in the stream's x_d(gamma) queries (memoised per gamma)")
+
+
+if __name__ == "__main__":
+    main()
