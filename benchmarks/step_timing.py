@@ -100,13 +100,14 @@ def instrumented_run(robot, task, params, method: str, t_end: float) -> np.ndarr
     stream = SimulatedStream(robot, task, params, t_end)
     clock = Clock()
     controller = make_controller(method, robot, stream, params)
-    scaler = controller.scaler
+    safe = controller.scaler  # the solver-fault fallback around the QP scaler
+    scaler = safe.inner
     solver = scaler.solver
     # time the piqp calls and the pinocchio calls made by this run's scaler only
     scaler.solver = TimedSolver(solver, clock)
     scaler.robot = TimedRobot(robot, clock)
     stream.setpoint = clock.wrap("setpoint", stream.setpoint)
-    controller.scaler = TimedScaler(scaler, clock)
+    safe.inner = TimedScaler(scaler, clock)
     timed = TimedController(controller, clock)
     simulate(robot, stream, timed, params)
     return np.array(timed.rows[1:]) * 1e6  # [us]; cycle 0 includes the solver setup

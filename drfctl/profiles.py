@@ -261,6 +261,7 @@ class ScalingParams:
     Q_rot [1/rad^2]; R [-]; damping [s^2/rad^2]; gamma_dot_min/max [-];
     gamma_dot_below_u: 1 to bound gamma_dot by u (Fig. 2), 0 by gamma_dot_max only;
     K [1/s]; Ki [1/s^2]; Kd [-]; Kf [1/s]; Ff [samples]; rest_qdot [rad/s];
+    solve_budget_us [us]: a QP solve slower than this is not used (0: no budget);
     timeout_factor [-].
     """
 
@@ -281,6 +282,7 @@ class ScalingParams:
     Kf: float = 100.0  # Section IV
     Ff: int = 125  # Section IV
     rest_qdot: float = 1.0e-4
+    solve_budget_us: float = 0.0
     timeout_factor: float = 10.0
 
     def as_dict(self) -> dict[str, float | int]:
@@ -306,6 +308,7 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
     "Kf": (False, True, False),
     "Ff": (True, False, True),
     "rest_qdot": (True, False, False),
+    "solve_budget_us": (False, True, False),
     "timeout_factor": (True, False, False),
 }
 

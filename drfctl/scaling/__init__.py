@@ -11,6 +11,7 @@ from drfctl.scaling.base import Command, Controller, CycleState, Scaler, ScalerS
 from drfctl.scaling.drf import PID, DelayRecovery, FlyWheel
 from drfctl.scaling.feedforward import Feedforward
 from drfctl.scaling.qp import QPProblem, QPScaler
+from drfctl.scaling.safe import SafeScaler
 from drfctl.scaling.unscaled import Unscaled
 from drfctl.stream import ControllerStream
 
@@ -25,6 +26,7 @@ __all__ = [
     "FlyWheel",
     "QPProblem",
     "QPScaler",
+    "SafeScaler",
     "Scaler",
     "ScalerStep",
     "Unscaled",
@@ -32,12 +34,18 @@ __all__ = [
 ]
 
 
+def safe_qp(robot: Robot, stream: ControllerStream, p: ScalingParams) -> SafeScaler:
+    """The QP scaler behind the solver-fault fallback: what FB and DRF scale with."""
+    box = JointBox(default_limits(robot.limits))
+    return SafeScaler(QPScaler(robot, stream, p, box), box, robot.limits.qddot_max, p.T)
+
+
 def _drf(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
-    return DelayRecovery(QPScaler(robot, stream, p), p.K, p.Ki, p.Kd, p.Kf, p.Ff, p.T)
+    return DelayRecovery(safe_qp(robot, stream, p), p.K, p.Ki, p.Kd, p.Kf, p.Ff, p.T)
 
 
 def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
-    return Feedforward(QPScaler(robot, stream, p))
+    return Feedforward(safe_qp(robot, stream, p))
 
 
 def _none(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:

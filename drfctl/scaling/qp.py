@@ -102,6 +102,7 @@ class QPScaler:
         self.gamma_dot_min = params.gamma_dot_min
         self.gamma_dot_max = params.gamma_dot_max
         self.kappa = min(params.K_track * params.T, 1.0)
+        self.budget_us = params.solve_budget_us  # 0: no budget
         self.saturate = bool(params.gamma_dot_below_u)
         self.solver = piqp.DenseSolver()
         self.solver.settings.verbose = False
@@ -155,8 +156,16 @@ class QPScaler:
             self._is_setup = True
         status = self.solver.solve()
         elapsed_us = (time.perf_counter() - t0) * 1e6
-        if status != piqp.PIQP_SOLVED or not np.all(np.isfinite(self.solver.result.x)):
+        if status != piqp.PIQP_SOLVED:
+            self._is_setup = False  # set the solver up afresh next cycle
             raise SolverError(cycle, str(status).removeprefix("Status."))
+        if not np.all(np.isfinite(self.solver.result.x)):
+            self._is_setup = False
+            raise SolverError(cycle, "non-finite solution")
+        if self.budget_us and elapsed_us > self.budget_us:
+            raise SolverError(
+                cycle, f"time budget exceeded ({elapsed_us:.0f} us > {self.budget_us:.0f} us)"
+            )
         x = polish(problem, self.solver.result.x)
         return x, "solved", elapsed_us
 

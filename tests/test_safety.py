@@ -1,0 +1,151 @@
+"""Solver faults: a failed or late QP is never emitted; the robot decelerates safely."""
+
+import numpy as np
+import piqp
+import pytest
+
+from drfctl.errors import SolverError
+from drfctl.limits import JointBox, default_limits
+from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
+from drfctl.profiles import resolve
+from drfctl.runlog import source_from_profiles
+from drfctl.runner import run_stream
+from drfctl.scaling import DelayRecovery, Feedforward, QPScaler, SafeScaler
+from drfctl.simulate import simulate
+from drfctl.stream import SimulatedStream
+
+
+class FailingSolver:
+    """piqp's solver, made to fail (status, or NaN result) on chosen calls of solve()."""
+
+    def __init__(self, solver, fail_on: set[int], mode: str = "status") -> None:
+        self._solver, self.fail_on, self.mode, self.calls = solver, fail_on, mode, 0
+        self.settings = solver.settings
+        self.setup, self.update = solver.setup, solver.update
+
+    def solve(self):
+        status = self._solver.solve()
+        self.calls += 1
+        if self.calls - 1 in self.fail_on and self.mode == "status":
+            return piqp.PIQP_MAX_ITER_REACHED
+        return status
+
+    @property
+    def result(self):
+        res = self._solver.result
+        if self.calls - 1 in self.fail_on and self.mode == "nan":
+            return type("R", (), {"x": np.full_like(res.x, np.nan)})()
+        return res
+
+
+def controller(robot, stream, params, method, fail_on, mode="status"):
+    box = JointBox(default_limits(robot.limits))
+    qp = QPScaler(robot, stream, params, box)
+    qp.solver = FailingSolver(qp.solver, fail_on, mode)
+    safe = SafeScaler(qp, box, robot.limits.qddot_max, params.T)
+    if method == "fb":
+        return Feedforward(safe)
+    return DelayRecovery(safe, params.K, params.Ki, params.Kd, params.Kf, params.Ff, params.T)
+
+
+class Recorder:
+    def __init__(self):
+        self.status = []
+
+    def __call__(self, state, cmd):
+        self.status.append(cmd.step.status)
+
+
+def assert_limits(robot, trace, tol=1e-9):
+    lim = robot.limits
+    assert np.all(np.abs(trace.qdot) <= lim.qdot_max + tol)
+    assert np.all(np.abs(trace.qddot) <= lim.qddot_max + tol)
+    assert np.all(trace.q_all >= lim.q_min - tol) and np.all(trace.q_all <= lim.q_max + tol)
+
+
+@pytest.mark.parametrize("mode", ["status", "nan"])
+@pytest.mark.parametrize("method", ["drf", "fb"])
+def test_injected_faults_fall_back_and_recover(robot, circle, params, method, mode):
+    stream = SimulatedStream(robot, circle, params, 1.45)
+    fail_on = set(range(100, 130)) | {400, 401, 700}
+    rec = Recorder()
+    trace = simulate(
+        robot, stream, controller(robot, stream, params, method, fail_on, mode), params, rec
+    )
+    fallback = [k for k, s in enumerate(rec.status) if s.startswith("fallback")]
+    assert fallback == sorted(fail_on)
+    expected = "PIQP_MAX_ITER_REACHED" if mode == "status" else "non-finite solution"
+    assert all(expected in rec.status[k] for k in fallback)
+    assert_limits(robot, trace)
+    # during a fallback the path speed only goes down
+    g = trace.gamma_dot
+    assert all(g[k] <= g[k - 1] + 1e-15 for k in range(101, 130))
+    # and the run recovers: it ends at the end of the path, at rest
+    assert trace.gamma_final == stream.t_end
+    assert rec.status[-1] == "solved"
+
+
+def test_fallback_decelerates_as_fast_as_the_limits_allow(robot, circle, params):
+    stream = SimulatedStream(robot, circle, params, 1.45)
+    rec = Recorder()
+    # from cycle 200 to 269 the QP is gone: the robot stops within the acceleration limits
+    ctl = controller(robot, stream, params, "fb", set(range(200, 270)))
+    trace = simulate(robot, stream, ctl, params, rec)
+    speeds = np.abs(trace.qdot[200:260]).max(axis=1)
+    assert speeds[-1] == 0.0
+    step = robot.limits.qddot_max * params.T
+    ratios = np.abs(trace.qdot[200:260] - trace.qdot[199:259]) / step
+    assert ratios.max() <= 1 + 1e-9
+    assert np.isclose(ratios.max(axis=1)[:5], 1.0).all()  # the binding joint brakes at a_max
+    assert_limits(robot, trace)
+    assert rec.status[270] == "solved" and trace.gamma_final == stream.t_end  # recovered
+
+
+def test_a_solver_that_never_recovers_ends_the_run_clearly(robot, circle, params, tmp_path):
+    stream = SimulatedStream(robot, circle, params, 1.45)
+    with pytest.raises(SolverError, match="still failing with the robot stopped"):
+        simulate(
+            robot, stream, controller(robot, stream, params, "drf", set(range(50, 10**6))), params
+        )
+
+
+def test_a_run_that_fails_part_way_leaves_a_finished_log_marked_failed(
+    robot, circle, params, tmp_path, monkeypatch
+):
+    import drfctl.runner as runner
+
+    def failing(robot_, stream_, params_, method, task_name, on_cycle=None):
+        ctl = controller(robot_, stream_, params_, method, set(range(50, 10**6)))
+        trace = simulate(robot_, stream_, ctl, params_, on_cycle)
+        raise AssertionError(f"should have failed, ran {trace.cycles} cycles")
+
+    monkeypatch.setattr(runner, "run_stream", failing)
+    stream = SimulatedStream(robot, circle, params, 1.45)
+    log = tmp_path / "failed.mcap"
+    source = source_from_profiles(
+        resolve("robot", "er3a-c60"), __import__("pathlib").Path(circle.source), robot, circle.name
+    )
+    with pytest.raises(SolverError):
+        runner.run_logged(robot, stream, params, "drf", "circle", log, source, [])
+    c = read_mcap(log)
+    assert not c.truncated
+    assert c.metadata["summary"]["status"] == "failed"
+    assert "still failing" in c.metadata["summary"]["error"]
+    statuses = [m["qp_status"] for _, m in c.messages[CYCLE_TOPIC]]
+    assert statuses[:50] == ["solved"] * 50 and all(s.startswith("fallback") for s in statuses[50:])
+
+
+def test_time_budget_rejects_slow_solutions(robot, pentagon, params):
+    from dataclasses import replace
+
+    tight = replace(params, solve_budget_us=1e-3)  # every solve is slower than 1 ns
+    stream = SimulatedStream(robot, pentagon, tight, 2.2)
+    with pytest.raises(SolverError, match="time budget exceeded"):
+        run_stream(robot, stream, tight, "fb", "pentagon")
+
+
+def test_default_runs_never_fall_back(robot, circle, params):
+    rec = Recorder()
+    stream = SimulatedStream(robot, circle, params, 0.65)
+    run_stream(robot, stream, params, "drf", "circle", rec)
+    assert set(rec.status) == {"solved"}
