@@ -1,0 +1,95 @@
+"""Limit safety searched for counter-examples: random tasks, speeds, gains, periods.
+
+Every commanded joint position, velocity and acceleration stays within the limits (1e-9)
+at every cycle, for every method, and every run terminates. Method ``none`` is included:
+it is unscaled by design, but its commands are clipped into the same limit box.
+
+The default run tries a few examples; DRFCTL_LONG=1 selects the long profile
+(``pytest tests/test_invariants.py -p no:cacheprovider`` with DRFCTL_LONG=1 and,
+optionally, DRFCTL_EXAMPLES=N).
+"""
+
+import itertools
+import os
+from dataclasses import replace
+
+import numpy as np
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from drfctl.errors import DrfctlError, RunTimeoutError
+from drfctl.profiles import MoveSpec, Pose, TaskProfile
+from drfctl.rotations import euler_xyz_deg
+from drfctl.runner import run_stream
+from drfctl.stream import SimulatedStream
+
+LONG = os.environ.get("DRFCTL_LONG") == "1"
+EXAMPLES = int(os.environ.get("DRFCTL_EXAMPLES", "300" if LONG else "6"))
+TOL = 1e-9
+
+coord = st.tuples(st.floats(0.30, 0.50), st.floats(-0.15, 0.15), st.floats(0.37, 0.55))
+tilt = st.tuples(st.floats(-10, 10), st.floats(-10, 10), st.floats(-20, 20))
+
+
+@st.composite
+def tasks(draw):
+    n = draw(st.integers(1, 4))
+    points = [np.array(draw(coord)) for _ in range(n + 1)]
+    for a, b in itertools.pairwise(points):
+        assume(np.linalg.norm(b - a) > 0.02)
+    poses, moves = {}, []
+    for i, p in enumerate(points):
+        d = np.array(draw(tilt))
+        poses[f"P{i}"] = Pose(f"P{i}", p, euler_xyz_deg(np.array([5.0, -175.0, 5.0]) + d))
+    for i in range(n):
+        if draw(st.booleans()):
+            moves.append(MoveSpec("line", f"P{i + 1}"))
+        else:  # an arc through a point pushed off the chord
+            a, b = points[i], points[i + 1]
+            normal = np.cross(b - a, [0.0, 0.0, 1.0])
+            normal /= np.linalg.norm(normal) or 1.0
+            via = (a + b) / 2 + draw(st.floats(0.01, 0.06)) * draw(
+                st.sampled_from([-1, 1])
+            ) * normal
+            poses[f"V{i}"] = Pose(f"V{i}", via, poses[f"P{i + 1}"].rotation)
+            moves.append(MoveSpec("arc", f"P{i + 1}", f"V{i}"))
+    return TaskProfile("random", "", "er3a-c60", "xy", "P0", poses, tuple(moves), "<random>")
+
+
+@settings(
+    max_examples=EXAMPLES,
+    deadline=None,
+    derandomize=not LONG,
+    suppress_health_check=[
+        HealthCheck.too_slow,
+        HealthCheck.filter_too_much,
+        HealthCheck.data_too_large,
+    ],
+)
+@given(
+    task=tasks(),
+    t_end=st.floats(0.15, 4.0),
+    method=st.sampled_from(["drf", "fb", "none"]),
+    K=st.floats(0.0, 2.0),
+    Kf=st.floats(0.0, 200.0),
+    Ff=st.integers(1, 300),
+    T=st.sampled_from([0.001, 0.002, 0.004, 0.008]),
+)
+def test_limits_hold_and_runs_terminate(robot, params, task, t_end, method, K, Kf, Ff, T):
+    p = replace(params, K=K, Kf=Kf, Ff=Ff, T=T)
+    try:
+        stream = SimulatedStream(robot, task, p, t_end)
+        if method == "none":
+            stream.joint_trajectory  # noqa: B018  (the nominal joints must exist)
+    except DrfctlError:
+        assume(False)  # a random task outside the workspace or the joint limits
+    try:
+        result = run_stream(robot, stream, p, method, task.name)
+    except RunTimeoutError as exc:  # pragma: no cover - this is the failure being searched
+        raise AssertionError(f"run did not terminate: {exc}") from None
+    tr, lim = result.trace, robot.limits
+    assert np.all(np.abs(tr.qdot) <= lim.qdot_max + TOL)
+    assert np.all(np.abs(tr.qddot) <= lim.qddot_max + TOL)
+    assert np.all(tr.q_all >= lim.q_min - TOL) and np.all(tr.q_all <= lim.q_max + TOL)
+    assert tr.gamma_final == stream.t_end
+    assert np.max(np.abs(tr.qdot[-1])) <= p.rest_qdot
