@@ -211,6 +211,24 @@ def nominal_joint_trajectory(
     return JointTrajectory(np.asarray(gammas, dtype=float), q, qd, qdd)
 
 
+def check_task_poses(robot: Robot, task) -> None:
+    """Every pose of the task must be reachable inside the joint limits (names the pose).
+
+    Poses are solved in task order, each seeded with the previous solution and, failing
+    that, with the robot's seed, so the check follows the arm along the task.
+    """
+    q = robot.q_seed
+    for name, pose in task.poses.items():
+        target = pin.SE3(pose.rotation, pose.position)
+        res = robot.ik(target, q)
+        if not res.converged:
+            res = robot.ik(target)
+        if not res.converged:
+            raise UnreachablePoseError(f"{name} of {task.source}", res.position_error_m,
+                                       res.angle_error_rad)
+        q = res.q
+
+
 def start_configuration(robot: Robot, planner: Planner, pose_name: str) -> np.ndarray:
     """Joint configuration at the task's start pose, from the robot's IK seed."""
     res = robot.ik(planner.setpoint(0.0).pose)

@@ -6,6 +6,7 @@ Every fault is a :class:`~drfctl.errors.ProfileError` naming the file and the ke
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass
@@ -59,9 +60,11 @@ def read_toml(path: Path) -> dict[str, Any]:
 class _Table:
     """Typed, checked access to one TOML table; :meth:`done` rejects unknown keys."""
 
-    def __init__(self, source: Path | str, table: Any, prefix: str = "") -> None:
+    def __init__(self, source: Path | str, table: Any, prefix: str = "",
+                 keys: tuple[str, ...] = ()) -> None:
         self.source = source
         self.prefix = prefix
+        self.keys = set(keys)  # the keys this table may hold, when known up front
         if not isinstance(table, dict):
             raise ProfileError(source, prefix.rstrip(".") or None, "must be a table")
         self.table = table
@@ -77,6 +80,11 @@ class _Table:
         self.used.add(key)
         if key not in self.table:
             if default is ...:
+                # a misspelt key is the fault to report, not the key it hides
+                strangers = [k for k in self.table if k not in self.used | self.keys]
+                close = difflib.get_close_matches(key, strangers, n=1)
+                if close:
+                    raise self.error(close[0], f"unknown key (did you mean {key!r}?)")
                 raise self.error(key, "missing")
             return default
         return self.table[key]
@@ -124,13 +132,15 @@ class _Table:
             raise self.error(key, f"values must be > 0, got {value!r}")
         return arr
 
-    def sub(self, key: str) -> _Table:
-        return _Table(self.source, self.raw(key), f"{self._key(key)}.")
+    def sub(self, key: str, keys: tuple[str, ...] = ()) -> _Table:
+        return _Table(self.source, self.raw(key), f"{self._key(key)}.", keys)
 
     def done(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
-            raise self.error(unknown[0], "unknown key")
+            close = difflib.get_close_matches(unknown[0], sorted(self.used), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise self.error(unknown[0], f"unknown key{hint}")
 
 
 # ---------------------------------------------------------------- robot
@@ -142,7 +152,8 @@ def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> R
     ``urdf_override`` replaces the profile's URDF file (a run log's embedded copy).
     """
     path = resolve("robot", name_or_path)
-    t = _Table(path, read_toml(path))
+    t = _Table(path, read_toml(path),
+               keys=("name", "description", "urdf", "tool_frame", "joints", "q_seed", "limits"))
     name = t.str("name")
     t.str("description", "")
     urdf = path.parent / t.str("urdf")
@@ -156,7 +167,7 @@ def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> R
         raise t.error("joints", "must be a non-empty list of joint names")
     n = len(joints)
     q_seed = t.vector("q_seed", n)
-    lt = t.sub("limits")
+    lt = t.sub("limits", ("q_min", "q_max", "qdot_max", "qddot_max"))
     limits = JointLimits(
         q_min=lt.vector("q_min", n),
         q_max=lt.vector("q_max", n),
@@ -213,7 +224,8 @@ class TaskProfile:
 def load_task(name_or_path: str | Path) -> TaskProfile:
     """Load and check a task profile (bundled name or TOML path)."""
     path = resolve("task", name_or_path)
-    t = _Table(path, read_toml(path))
+    t = _Table(path, read_toml(path),
+               keys=("name", "description", "robot", "plane", "poses", "start", "moves"))
     name = t.str("name")
     description = t.str("description", "")
     robot = t.str("robot", "")
@@ -235,7 +247,7 @@ def load_task(name_or_path: str | Path) -> TaskProfile:
         raise t.error("moves", "must be a non-empty array of tables [[moves]]")
     moves: list[MoveSpec] = []
     for i, m in enumerate(raw_moves):
-        mt = _Table(path, m, f"moves[{i}].")
+        mt = _Table(path, m, f"moves[{i}].", ("type", "to", "via"))
         kind = mt.str("type")
         if kind not in ("line", "arc"):
             raise mt.error("type", f"must be 'line' or 'arc', got {kind!r}")
@@ -314,7 +326,7 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
 
 
 def check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
-    t = _Table(source, values)
+    t = _Table(source, values, keys=tuple(_SCALING_RULES))
     kwargs: dict[str, Any] = {}
     for key, (positive, nonneg, integer) in _SCALING_RULES.items():
         if key in values:

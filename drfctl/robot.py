@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import os
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from xml.etree import ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -11,6 +16,20 @@ import pinocchio as pin
 from drfctl.errors import JointLimitError, ProfileError
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
+
+
+@contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence the C-level stderr (file descriptor 2) for the duration of the block."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as devnull:
+            os.dup2(devnull.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 @dataclass(frozen=True)
@@ -66,7 +85,12 @@ class Robot:
         source: str | Path = "robot profile",
     ) -> None:
         try:
-            model = pin.buildModelFromUrdf(str(urdf_path))
+            ElementTree.parse(urdf_path)
+        except ElementTree.ParseError as exc:
+            raise ProfileError(source, "urdf", f"{urdf_path} is not valid XML: {exc}") from None
+        try:
+            with _quiet_stderr():  # urdfdom prints its own diagnostics on fd 2
+                model = pin.buildModelFromUrdf(str(urdf_path))
         except (ValueError, RuntimeError) as exc:
             raise ProfileError(source, "urdf", f"cannot parse {urdf_path}: {exc}") from None
         model_joints = [model.names[i] for i in range(1, model.njoints)]

@@ -22,6 +22,7 @@ from drfctl.planner import (
     Planner,
     Setpoint,
     check_plan,
+    check_task_poses,
     nominal_joint_trajectory,
     start_configuration,
 )
@@ -68,6 +69,7 @@ class SimulatedStream:
     def __init__(
         self, robot: Robot, task: TaskProfile, params: ScalingParams, t_end: float
     ) -> None:
+        check_task_poses(robot, task)
         self.robot = robot
         self.task = task
         self.name = task.name
