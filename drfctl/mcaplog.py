@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -104,6 +105,14 @@ CYCLE_SCHEMA: dict[str, Any] = {
         },
         "qp_status": {"type": "string"},
         "solve_time_us": {**_NUM, "description": "QP solve time [us]"},
+        "sigma_min": {
+            "type": ["number", "null"],
+            "description": "smallest singular value of the tool Jacobian",
+        },
+        "near_singular": {
+            "type": "boolean",
+            "description": "sigma_min below singular_sigma: extra damping",
+        },
     },
     "required": ["cycle", "t", "gamma", "gamma_dot", "u", "q", "qdot", "qddot"],
 }
@@ -372,7 +381,7 @@ def read_mcap(path: str | Path) -> McapContents:
         if not out.schemas and not out.channels and not out.profile:
             raise McapFileError(path, f"not an MCAP file ({exc})") from None
         out.truncated, out.error = True, f"{type(exc).__name__}: {exc}"
-    except (ValueError, EOFError, OSError) as exc:  # a chunk cut in the middle
+    except (ValueError, EOFError, OSError, struct.error) as exc:  # a record cut short
         if not out.profile and not out.channels:
             raise McapFileError(path, f"not an MCAP file ({exc})") from None
         out.truncated, out.error = True, f"{type(exc).__name__}: {exc}"

@@ -48,7 +48,8 @@ class RunMetrics:
     t_end, t_real [s]; t_ratio = t_real / t_end (Table III); e_max_m, e_mean_m [m]
     (Table I); e_max_rad, e_mean_rad [rad] (Table II); peak_vel_ratio, peak_acc_ratio:
     max over cycles and joints of |qdot| / qdot_max and |qddot| / qddot_max; cycles;
-    sample_period [s]; max_delay_s [s]: largest t - gamma; qp_solve_us_median [us].
+    sample_period [s]; max_delay_s [s]: largest t - gamma; qp_solve_us_median [us];
+    near_singular_cycles: cycles with sigma_min(J) below singular_sigma.
     """
 
     robot: str
@@ -67,12 +68,15 @@ class RunMetrics:
     sample_period: float
     max_delay_s: float
     qp_solve_us_median: float
+    near_singular_cycles: int
 
     def as_dict(self) -> dict[str, float | int | str]:
         return dataclasses.asdict(self)
 
 
-def run_metrics(robot: Robot, path: Path, trace: Trace, task: str, method: str) -> RunMetrics:
+def run_metrics(
+    robot: Robot, path: Path, trace: Trace, task: str, method: str, singular_sigma: float = 0.02
+) -> RunMetrics:
     """Metrics of a run over all its configurations q_0 .. q_N."""
     err = path_errors(robot, path, trace.q_all)
     lim = robot.limits
@@ -93,4 +97,5 @@ def run_metrics(robot: Robot, path: Path, trace: Trace, task: str, method: str) 
         sample_period=trace.T,
         max_delay_s=float(np.max(trace.e_gamma)),
         qp_solve_us_median=float(np.median(trace.solve_us)),
+        near_singular_cycles=int(np.sum(trace.sigma_min < singular_sigma)),
     )

@@ -224,8 +224,9 @@ def check_task_poses(robot: Robot, task) -> None:
         if not res.converged:
             res = robot.ik(target)
         if not res.converged:
-            raise UnreachablePoseError(f"{name} of {task.source}", res.position_error_m,
-                                       res.angle_error_rad)
+            raise UnreachablePoseError(
+                f"{name} of {task.source}", res.position_error_m, res.angle_error_rad
+            )
         q = res.q
 
 

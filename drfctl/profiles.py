@@ -60,8 +60,9 @@ def read_toml(path: Path) -> dict[str, Any]:
 class _Table:
     """Typed, checked access to one TOML table; :meth:`done` rejects unknown keys."""
 
-    def __init__(self, source: Path | str, table: Any, prefix: str = "",
-                 keys: tuple[str, ...] = ()) -> None:
+    def __init__(
+        self, source: Path | str, table: Any, prefix: str = "", keys: tuple[str, ...] = ()
+    ) -> None:
         self.source = source
         self.prefix = prefix
         self.keys = set(keys)  # the keys this table may hold, when known up front
@@ -152,8 +153,11 @@ def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> R
     ``urdf_override`` replaces the profile's URDF file (a run log's embedded copy).
     """
     path = resolve("robot", name_or_path)
-    t = _Table(path, read_toml(path),
-               keys=("name", "description", "urdf", "tool_frame", "joints", "q_seed", "limits"))
+    t = _Table(
+        path,
+        read_toml(path),
+        keys=("name", "description", "urdf", "tool_frame", "joints", "q_seed", "limits"),
+    )
     name = t.str("name")
     t.str("description", "")
     urdf = path.parent / t.str("urdf")
@@ -224,8 +228,11 @@ class TaskProfile:
 def load_task(name_or_path: str | Path) -> TaskProfile:
     """Load and check a task profile (bundled name or TOML path)."""
     path = resolve("task", name_or_path)
-    t = _Table(path, read_toml(path),
-               keys=("name", "description", "robot", "plane", "poses", "start", "moves"))
+    t = _Table(
+        path,
+        read_toml(path),
+        keys=("name", "description", "robot", "plane", "poses", "start", "moves"),
+    )
     name = t.str("name")
     description = t.str("description", "")
     robot = t.str("robot", "")
@@ -274,6 +281,8 @@ class ScalingParams:
     gamma_dot_below_u: 1 to bound gamma_dot by u (Fig. 2), 0 by gamma_dot_max only;
     K [1/s]; Ki [1/s^2]; Kd [-]; Kf [1/s]; Ff [samples]; rest_qdot [rad/s];
     solve_budget_us [us]: a QP solve slower than this is not used (0: no budget);
+    singular_sigma [-]: below this smallest singular value of J a cycle is near singular
+    and damped up to singular_damping [s^2/rad^2] more;
     timeout_factor [-].
     """
 
@@ -295,6 +304,8 @@ class ScalingParams:
     Ff: int = 125  # Section IV
     rest_qdot: float = 1.0e-4
     solve_budget_us: float = 0.0
+    singular_sigma: float = 0.02
+    singular_damping: float = 10.0
     timeout_factor: float = 10.0
 
     def as_dict(self) -> dict[str, float | int]:
@@ -321,6 +332,8 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
     "Ff": (True, False, True),
     "rest_qdot": (True, False, False),
     "solve_budget_us": (False, True, False),
+    "singular_sigma": (True, False, False),
+    "singular_damping": (False, True, False),
     "timeout_factor": (True, False, False),
 }
 

@@ -82,6 +82,7 @@ class RunLogger:
         self.robot = robot
         self.stream = stream
         self.T = params.T
+        self.singular_sigma = params.singular_sigma
         self.box = JointBox(default_limits(robot.limits))
         self._rows: list[tuple[CycleState, Command, Setpoint]] = []
         writer.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
@@ -171,6 +172,8 @@ class RunLogger:
                     "active": {name: mask[i] for name, mask in active.items()},
                     "qp_status": cmd.step.status,
                     "solve_time_us": cmd.step.solve_time_us,
+                    "sigma_min": cmd.step.sigma_min,
+                    "near_singular": bool(cmd.step.sigma_min < self.singular_sigma),
                 },
                 sequence=state.k,
             )

@@ -48,7 +48,7 @@ def run_stream(
     """Scale ``stream`` with ``method`` on ``robot`` in closed loop and measure the run."""
     controller = make_controller(method, robot, stream, params)
     trace = simulate(robot, stream, controller, params, on_cycle)
-    metrics = run_metrics(robot, stream.path, trace, task_name, method)
+    metrics = run_metrics(robot, stream.path, trace, task_name, method, params.singular_sigma)
     return RunResult(robot, params, method, stream, trace, metrics)
 
 

@@ -27,7 +27,8 @@ class Trace:
 
     t [s], gamma [s] and q [rad] are the state at the start of the cycle; qdot [rad/s],
     gamma_dot [-], u, u_f [-] the command of the cycle; qddot [rad/s^2] = (qdot_k -
-    qdot_{k-1}) / T; e_gamma [s] = t - gamma; solve_us [us] the solver time.
+    qdot_{k-1}) / T; e_gamma [s] = t - gamma; solve_us [us] the solver time; sigma_min the
+    smallest singular value of the tool Jacobian (NaN where the method does not compute it).
     q_final [rad] and gamma_final [s] are the state after the last cycle; t_real [s] = N T.
     """
 
@@ -43,6 +44,7 @@ class Trace:
     qdot: np.ndarray
     qddot: np.ndarray
     solve_us: np.ndarray
+    sigma_min: np.ndarray
     q_final: np.ndarray
     gamma_final: float
 
@@ -82,7 +84,16 @@ def simulate(
         if on_cycle is not None:
             on_cycle(state, cmd)
         rows.append(
-            (state.t, gamma, cmd.gamma_dot, cmd.u, cmd.u_f, cmd.e_gamma, cmd.step.solve_time_us)
+            (
+                state.t,
+                gamma,
+                cmd.gamma_dot,
+                cmd.u,
+                cmd.u_f,
+                cmd.e_gamma,
+                cmd.step.solve_time_us,
+                cmd.step.sigma_min,
+            )
         )
         qs.append(q)
         qdots.append(cmd.qdot)
@@ -110,6 +121,7 @@ def simulate(
         qdot=qdot_arr,
         qddot=qddot,
         solve_us=cols[:, 6],
+        sigma_min=cols[:, 7],
         q_final=q,
         gamma_final=gamma,
     )

@@ -1,5 +1,6 @@
 import json
 
+import numpy as np
 import pytest
 from conftest import run_rerun_mcap_check
 
@@ -44,7 +45,7 @@ def test_truncated_file_is_read_up_to_its_last_complete_chunk(tmp_path):
     full = small_file(tmp_path / "a.mcap", n=3000)
     data = full.read_bytes()
     counts = []
-    for frac in (0.3, 0.6, 0.9):
+    for frac in (0.3, 0.6, 0.9, *np.linspace(0.05, 0.95, 37)):
         cut = tmp_path / f"cut{frac}.mcap"
         cut.write_bytes(data[: int(len(data) * frac)])
         c = read_mcap(cut)
@@ -54,6 +55,7 @@ def test_truncated_file_is_read_up_to_its_last_complete_chunk(tmp_path):
         assert [m["cycle"] for _, m in c.messages["/drf/cycle"]] == list(range(n))
         counts.append(n)
     assert 0 < counts[0] < counts[1] < counts[2] < 3000
+    assert counts[3:] == sorted(counts[3:])  # a longer prefix never recovers less
 
 
 def test_not_mcap_and_empty_files(tmp_path):

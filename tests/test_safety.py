@@ -149,3 +149,78 @@ def test_default_runs_never_fall_back(robot, circle, params):
     stream = SimulatedStream(robot, circle, params, 0.65)
     run_stream(robot, stream, params, "drf", "circle", rec)
     assert set(rec.status) == {"solved"}
+
+
+def test_step_stays_bounded_at_a_singular_configuration(robot, circle, params):
+    # wrist singularity: q5 = 0 aligns the axes of joints 4 and 6 (the elbow singularity,
+    # the arm stretched, lies outside joint 3's limits on this robot)
+    q = np.array([0.0, 0.4, 0.3, 0.0, 0.0, 0.0])
+    sigma = np.linalg.svd(robot.jacobian(q), compute_uv=False)
+    assert sigma[-1] < 1e-6
+    stream = SimulatedStream(robot, circle, params, 1.45)
+    qp = QPScaler(robot, stream, params)
+    # the path is far from this configuration: the QP is asked for a large correction
+    from drfctl.scaling.base import CycleState
+
+    state = CycleState(10, 0.02, q, np.zeros(robot.dof), 0.3, 1.0)
+    problem = qp.build(state, 1.0)
+    n = robot.dof
+    assert np.linalg.eigvalsh(problem.P[:n, :n]).min() >= 0.99 * params.singular_damping
+    step = qp.step(state, 1.0)
+    assert step.sigma_min < params.singular_sigma
+    assert np.all(np.isfinite(step.qdot))
+    box = JointBox(default_limits(robot.limits)).velocity_box(q, state.qdot_prev, params.T)
+    assert np.all(step.qdot >= box.lower - 1e-12) and np.all(step.qdot <= box.upper + 1e-12)
+
+
+def test_damping_is_unchanged_away_from_singularities(robot, circle, params):
+    stream = SimulatedStream(robot, circle, params, 1.45)
+    qp = QPScaler(robot, stream, params)
+    from drfctl.scaling.base import CycleState
+
+    state = CycleState(0, 0.0, stream.q_start, np.zeros(robot.dof), 0.0, 0.0)
+    step = qp.step(state, 1.0)
+    assert step.sigma_min > params.singular_sigma  # the circle stays well conditioned
+    assert qp.build(state, 1.0).P[0, 0] == pytest.approx(
+        qp.build(state, 1.0).A[:, 0] @ qp.W @ qp.build(state, 1.0).A[:, 0] + params.damping
+    )
+
+
+def test_near_singular_cycles_are_logged(robot, params, tmp_path):
+    from pathlib import Path as P
+
+    from drfctl.profiles import MoveSpec, Pose, TaskProfile
+
+    # a line in the forearm's plane through the wrist singularity (q5 crosses 0 on the way)
+    X = robot.fk(np.array([0.0, 0.4, 0.3, 0.0, 0.0, 0.0]))
+    a, b = X.translation - [0.04, 0.0, 0.0], X.translation + [0.04, 0.0, 0.0]
+    task = TaskProfile(
+        "wrist",
+        "",
+        "er3a-c60",
+        "xz",
+        "A",
+        {"A": Pose("A", a, X.rotation), "B": Pose("B", b, X.rotation)},
+        (MoveSpec("line", "B"),),
+        "<wrist>",
+    )
+    stream = SimulatedStream(robot, task, params, 3.0)
+    log = tmp_path / "wrist.mcap"
+    source = source_from_profiles(
+        resolve("robot", "er3a-c60"),
+        P("profiles/tasks/circle.toml")
+        if P("profiles/tasks/circle.toml").exists()
+        else P(__file__).parent.parent / "profiles/tasks/circle.toml",
+        robot,
+        "wrist",
+    )
+    result = runner_logged(robot, stream, params, "fb", "wrist", log, source)
+    flags = [m["near_singular"] for _, m in read_mcap(log).messages[CYCLE_TOPIC]]
+    assert any(flags) and result.metrics.near_singular_cycles == sum(flags)
+    assert_limits(robot, result.trace)
+
+
+def runner_logged(robot, stream, params, method, name, log, source):
+    from drfctl.runner import run_logged
+
+    return run_logged(robot, stream, params, method, name, log, source, [])

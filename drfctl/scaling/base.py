@@ -29,13 +29,15 @@ class ScalerStep:
     """What a scaler commands for one cycle.
 
     qdot [rad/s]: joint velocity for the cycle; gamma_dot [-]: the scaling variable v of (2);
-    status: solver status text ("solved" when usable); solve_time_us [us]: solver time.
+    status: solver status text ("solved" when usable); solve_time_us [us]: solver time;
+    sigma_min: smallest singular value of the tool Jacobian at the cycle's configuration.
     """
 
     qdot: np.ndarray
     gamma_dot: float
     status: str
     solve_time_us: float
+    sigma_min: float = float("nan")  # smallest singular value of the tool Jacobian, if known
 
 
 class Scaler(Protocol):

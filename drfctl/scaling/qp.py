@@ -103,6 +103,9 @@ class QPScaler:
         self.gamma_dot_max = params.gamma_dot_max
         self.kappa = min(params.K_track * params.T, 1.0)
         self.budget_us = params.solve_budget_us  # 0: no budget
+        self.singular_sigma = params.singular_sigma
+        self.singular_damping = params.singular_damping
+        self.sigma_min = float("nan")
         self.saturate = bool(params.gamma_dot_below_u)
         self.solver = piqp.DenseSolver()
         self.solver.settings.verbose = False
@@ -119,6 +122,7 @@ class QPScaler:
         sp = self.stream.setpoint(min(state.gamma + v0 * T, t_end))
         e0 = self.robot.pose_error(state.q, sp.pose)
         J = self.robot.jacobian(state.q)
+        self.sigma_min = float(np.linalg.svd(J, compute_uv=False)[-1])
         d = sp.velocity
         A = np.empty((6, n + 1))
         A[:, :n] = -T * J
@@ -131,10 +135,16 @@ class QPScaler:
         WA = self.W @ A
         P = A.T @ WA
         P[n, n] += self.R
-        P[np.arange(n), np.arange(n)] += self.damping
+        # damped least squares near singular configurations: extra damping grows as
+        # sigma_min falls below singular_sigma, keeping the step bounded and well posed
+        ratio = self.sigma_min / self.singular_sigma
+        damping = self.damping + (
+            self.singular_damping * (1.0 - ratio * ratio) if ratio < 1.0 else 0.0
+        )
+        P[np.arange(n), np.arange(n)] += damping
         c = WA.T @ b
         c[n] -= self.R * u
-        c[:n] -= self.damping * state.qdot_prev
+        c[:n] -= damping * state.qdot_prev
         box = self.box.velocity_box(state.q, state.qdot_prev, T)
         v_up = min(self.gamma_dot_max, max((t_end - state.gamma) / T, 0.0))
         if self.saturate:
@@ -172,4 +182,4 @@ class QPScaler:
     def step(self, state: CycleState, u: float) -> ScalerStep:
         problem = self.build(state, u)
         x, status, us = self.solve(problem, state.k)
-        return ScalerStep(x[: self.n].copy(), float(x[self.n]), status, us)
+        return ScalerStep(x[: self.n].copy(), float(x[self.n]), status, us, self.sigma_min)
