@@ -276,7 +276,8 @@ def load_task(name_or_path: str | Path) -> TaskProfile:
 class ScalingParams:
     """Parameters of the planner, the QP (2)-(5) and the DRF loop (6)-(7).
 
-    Units: T [s]; planner_v_max [m/s]; planner_a_max [m/s^2]; K_track [1/s]; Q_pos [1/m^2];
+    Units: T [s]; planner_v_max [m/s]; planner_a_max [m/s^2]; K_track [1/s];
+    track_accel [m/s^2]; track_alpha [rad/s^2]; Q_pos [1/m^2];
     Q_rot [1/rad^2]; R [-]; damping [s^2/rad^2]; gamma_dot_min/max [-];
     gamma_dot_below_u: 1 to bound gamma_dot by u (Fig. 2), 0 by gamma_dot_max only;
     K [1/s]; Ki [1/s^2]; Kd [-]; Kf [1/s]; Ff [samples]; rest_qdot [rad/s];
@@ -290,6 +291,8 @@ class ScalingParams:
     planner_v_max: float = 0.5
     planner_a_max: float = 2.5
     K_track: float = 50.0
+    track_accel: float = 2.0
+    track_alpha: float = 20.0
     Q_pos: float = 1.0e8
     Q_rot: float = 1.0e6
     R: float = 1.0
@@ -318,6 +321,8 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
     "planner_v_max": (True, False, False),
     "planner_a_max": (True, False, False),
     "K_track": (True, False, False),
+    "track_accel": (True, False, False),
+    "track_alpha": (True, False, False),
     "Q_pos": (True, False, False),
     "Q_rot": (False, True, False),
     "R": (True, False, False),

@@ -187,13 +187,12 @@ def test_damping_is_unchanged_away_from_singularities(robot, circle, params):
 
 
 def test_near_singular_cycles_are_logged(robot, params, tmp_path):
-    from pathlib import Path as P
-
-    from drfctl.profiles import MoveSpec, Pose, TaskProfile
+    from drfctl.profiles import MoveSpec, Pose, TaskProfile, profiles_dir
 
     # a line in the forearm's plane through the wrist singularity (q5 crosses 0 on the way)
     X = robot.fk(np.array([0.0, 0.4, 0.3, 0.0, 0.0, 0.0]))
-    a, b = X.translation - [0.04, 0.0, 0.0], X.translation + [0.04, 0.0, 0.0]
+    dx = np.array([0.04, 0.0, 0.0])
+    a, b = X.translation - dx, X.translation + dx
     task = TaskProfile(
         "wrist",
         "",
@@ -206,13 +205,9 @@ def test_near_singular_cycles_are_logged(robot, params, tmp_path):
     )
     stream = SimulatedStream(robot, task, params, 3.0)
     log = tmp_path / "wrist.mcap"
+    # the log embeds some task profile text; the run itself uses the in-memory task
     source = source_from_profiles(
-        resolve("robot", "er3a-c60"),
-        P("profiles/tasks/circle.toml")
-        if P("profiles/tasks/circle.toml").exists()
-        else P(__file__).parent.parent / "profiles/tasks/circle.toml",
-        robot,
-        "wrist",
+        resolve("robot", "er3a-c60"), profiles_dir() / "tasks" / "circle.toml", robot, "wrist"
     )
     result = runner_logged(robot, stream, params, "fb", "wrist", log, source)
     flags = [m["near_singular"] for _, m in read_mcap(log).messages[CYCLE_TOPIC]]

@@ -102,6 +102,8 @@ class QPScaler:
         self.gamma_dot_min = params.gamma_dot_min
         self.gamma_dot_max = params.gamma_dot_max
         self.kappa = min(params.K_track * params.T, 1.0)
+        self.track_accel = params.track_accel
+        self.track_alpha = params.track_alpha
         self.budget_us = params.solve_budget_us  # 0: no budget
         self.singular_sigma = params.singular_sigma
         self.singular_damping = params.singular_damping
@@ -128,10 +130,17 @@ class QPScaler:
         A[:, :n] = -T * J
         A[:, n] = T * d
         b = e0 - T * d * v0
-        if self.kappa < 1.0:
-            # ask for (1 - kappa) of the present error to remain one cycle ahead
-            e_now = self.robot.pose_error(state.q, self.stream.setpoint(state.gamma).pose)
-            b -= (1.0 - self.kappa) * e_now
+        e_now = self.robot.pose_error(state.q, self.stream.setpoint(state.gamma).pose)
+        # ask for (1 - kappa) of the present error to remain one cycle ahead, kappa capped by
+        # the braking curve: closing at most sqrt(2 a |e|), a speed that can still stop at
+        # the path (a proportional correction alone overshoots and cycles once the joints'
+        # acceleration limits bind on a large error)
+        kappa = np.full(6, self.kappa)
+        for rows, accel in ((slice(0, 3), self.track_accel), (slice(3, 6), self.track_alpha)):
+            size = float(np.linalg.norm(e_now[rows]))
+            if size > 0.0:
+                kappa[rows] = min(self.kappa, T * np.sqrt(2.0 * accel / size))
+        b -= (1.0 - kappa) * e_now
         WA = self.W @ A
         P = A.T @ WA
         P[n, n] += self.R
