@@ -21,7 +21,6 @@ app = typer.Typer(
 )
 
 EXIT_ERROR = 2
-_debug = False
 
 RobotOpt = Annotated[str, typer.Option(help="Bundled robot profile name or TOML path.")]
 TaskOpt = Annotated[str, typer.Option(help="Bundled task profile name or TOML path.")]
@@ -30,6 +29,7 @@ SetOpt = Annotated[
     list[str] | None,
     typer.Option("--set", help="Override a scaling parameter, e.g. --set K=0.2 (repeatable)."),
 ]
+# every command takes --debug; main() reads it from the arguments, before parsing
 DebugOpt = Annotated[bool, typer.Option(help="Show tracebacks on errors.")]
 
 
@@ -109,8 +109,6 @@ def run(
     debug: DebugOpt = False,
 ) -> None:
     """Run the scaling of a task on the simulated RP-1 controller and print the metrics."""
-    global _debug
-    _debug = debug
     from drfctl.mcaplog import OutputExistsError, default_log_name, resolve_output
     from drfctl.profiles import load_robot, load_scaling, load_task, resolve
     from drfctl.runlog import source_from_profiles
@@ -180,8 +178,6 @@ def record(
     debug: DebugOpt = False,
 ) -> None:
     """Record the simulated RP-1 controller stream of a task to MCAP."""
-    global _debug
-    _debug = debug
     from drfctl.mcaplog import resolve_output
     from drfctl.profiles import load_robot, load_scaling, load_task, resolve
     from drfctl.recording import record_stream
@@ -224,8 +220,6 @@ def replay(
     debug: DebugOpt = False,
 ) -> None:
     """Scale a recorded stream, or re-execute a run log and check every cycle."""
-    global _debug
-    _debug = debug
     from drfctl.mcaplog import KIND_RUN, default_log_name, read_mcap, resolve_output
     from drfctl.profiles import load_robot
     from drfctl.replay import replay_stream, rerun_log
@@ -280,8 +274,6 @@ def view(
     debug: DebugOpt = False,
 ) -> None:
     """Visualise run logs (overlaid) or a stream recording in Rerun."""
-    global _debug
-    _debug = debug
     import time
 
     from drfctl.mcaplog import OutputExistsError
@@ -310,8 +302,6 @@ def paper(
     debug: DebugOpt = False,
 ) -> None:
     """Reproduce Tables I-III and the pentagon experiment, with t_opt and figures."""
-    global _debug
-    _debug = debug
     import time
 
     from rich.console import Console
@@ -375,8 +365,6 @@ def inspect(
     debug: DebugOpt = False,
 ) -> None:
     """Describe an MCAP run log or stream: channels, profiles, metrics, limit violations."""
-    global _debug
-    _debug = debug
     from drfctl.inspection import format_report, inspect_file
 
     report = inspect_file(file)
@@ -393,7 +381,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         code = app(args=args, standalone_mode=False, prog_name="drfctl")
     except DrfctlError as exc:
-        if _debug:
+        if "--debug" in args:
             raise
         print(f"drfctl: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
