@@ -298,6 +298,7 @@ def paper(
     robot: RobotOpt = "er3a-c60",
     scaling: ScalingOpt = "paper",
     rerun: Annotated[bool, typer.Option(help="Write one Rerun recording per case.")] = True,
+    force: ForceOpt = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON array.")] = False,
     debug: DebugOpt = False,
 ) -> None:
@@ -315,6 +316,10 @@ def paper(
     if workers < 0:
         _fail(f"--workers: must be >= 0, got {workers}")
     out = Path(out_dir)
+    if (out / "results.csv").exists() and not force:
+        from drfctl.mcaplog import OutputExistsError
+
+        raise OutputExistsError(out / "results.csv")
     t0 = time.perf_counter()
     bars: dict[str, int] = {}
     with Progress(

@@ -62,6 +62,12 @@ def test_json_rows_and_files(sweep):
     assert "2.70e-04" in md  # the paper's value beside ours
 
 
+def test_a_second_sweep_into_the_same_folder_needs_force(sweep, capsys):
+    out, _ = sweep
+    assert main(["paper", "--out-dir", str(out)]) == 2
+    assert "results.csv: exists; use --force" in capsys.readouterr().err
+
+
 def test_no_run_beats_the_time_optimal_bound_nor_the_limits(sweep):
     _, rows = sweep
     for r in rows:
