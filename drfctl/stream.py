@@ -202,10 +202,10 @@ class RecordedStream:
     @cached_property
     def joint_trajectory(self) -> JointTrajectory:
         if self.samples.q is not None:
-            q = self.samples.q
-            return JointTrajectory(
-                self.samples.gamma, q, np.gradient(q, self.samples.gamma, axis=0), np.zeros_like(q)
-            )
+            # recorded joint setpoints: velocities and accelerations by finite differences
+            g, q = self.samples.gamma, self.samples.q
+            qdot = np.gradient(q, g, axis=0)
+            return JointTrajectory(g, q, qdot, np.gradient(qdot, g, axis=0))
         return nominal_joint_trajectory(self.robot, self.setpoint, self.samples.gamma, self.q_start)
 
     def joint_setpoint(self, gamma: float) -> np.ndarray:

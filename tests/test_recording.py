@@ -180,3 +180,16 @@ def test_replay_agrees_with_run(robot, params, circle, pentagon, task, t_end, me
     rep = replay_stream(rec, method, robot, "paper", [], None, False, [])[0].metrics
     for key in ("e_max_m", "e_mean_m", "t_ratio"):
         assert getattr(rep, key) == pytest.approx(getattr(run, key), rel=0.03), key
+
+
+def test_recorded_joint_setpoints_give_the_nominal_derivatives(recorded):
+    path, stream, _ = recorded
+    rec = load_stream(path).stream.joint_trajectory
+    sim = stream.joint_trajectory
+    # central differences of the 2 ms samples against the analytic J^-1 derivatives: tight
+    # almost everywhere, within |qddot| h where the trapezoid's acceleration jumps
+    h = 0.002
+    err = np.abs(rec.qdot - sim.qdot)
+    assert np.median(err) < 1e-5
+    assert err.max() <= np.abs(sim.qddot).max() * h
+    assert np.median(np.abs(rec.qddot - sim.qddot)) < 1e-2 * np.abs(sim.qddot).max()
