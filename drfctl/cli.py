@@ -376,6 +376,51 @@ def inspect(
     typer.echo(json.dumps(report) if as_json else format_report(report))
 
 
+profiles_app = typer.Typer(
+    help="List the bundled profiles, or show one resolved.", no_args_is_help=False
+)
+app.add_typer(profiles_app, name="profiles")
+
+
+@profiles_app.callback(invoke_without_command=True)
+def profiles_list(
+    ctx: typer.Context,
+    as_json: JsonOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """List the bundled robots, tasks and scaling profiles."""
+    if ctx.invoked_subcommand is not None:
+        return
+    from drfctl.catalog import catalog
+
+    cat = catalog()
+    if as_json:
+        typer.echo(json.dumps(cat))
+        return
+    typer.echo("robots:")
+    for r in cat["robots"]:
+        typer.echo(f"  {r['name']:<12} {r['dof']} dof  {r['description']}")
+    typer.echo("tasks:")
+    for t in cat["tasks"]:
+        typer.echo(f"  {t['name']:<12} for {t['robot'] or '-':<10} {t['description']}")
+    typer.echo("scaling:")
+    for c in cat["scaling"]:
+        typer.echo(f"  {c['name']:<12} {c['path']}")
+
+
+@profiles_app.command("show")
+def profiles_show(
+    name: Annotated[str, typer.Argument(help="A bundled profile name or a TOML path.")],
+    as_json: JsonOpt = False,
+    debug: DebugOpt = False,
+) -> None:
+    """Print a profile as drfctl resolves it (robot, task or scaling)."""
+    from drfctl.catalog import show
+
+    resolved = show(name)
+    typer.echo(json.dumps(resolved) if as_json else json.dumps(resolved, indent=2))
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turn every error into one line and a non-zero exit code."""
     global _argv
