@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from drfctl.errors import DrfctlError
 from drfctl.profiles import bundled, load_robot, load_scaling, load_task, read_toml
 
 
@@ -72,6 +73,7 @@ def show(name: str) -> dict[str, Any]:
                 "moves": [{"type": m.kind, "to": m.to, "via": m.via} for m in t.moves],
             }
         return {"kind": "scaling", "path": str(path), **load_scaling(path).as_dict()}
-    raise UnknownProfileError(
-        "robot, task or scaling", name, [*bundled("robot"), *bundled("task"), *bundled("scaling")]
+    names = [*bundled("robot"), *bundled("task"), *bundled("scaling")]
+    raise DrfctlError(
+        f"unknown profile {name!r}: not a file, and bundled profiles are {', '.join(names)}"
     )
