@@ -2,7 +2,7 @@
 
 Circle task at t_end = 0.85 s. Each method runs RUNS times, interleaved, in this process;
 every controller step is timed, and within it the time spent in piqp (update + solve
-calls) and in pinocchio (the pose-error and Jacobian calls). Prints median, p99 and max
+calls) and in pinocchio (the forward kinematics and Jacobian call). Prints median, p99 and max
 [us], the DRF/FB ratios, the real-time factor T / p99, and the shares of the step.
 Usage: python benchmarks/step_timing.py [--runs 5] [--t-end 0.85]
 """
@@ -58,8 +58,7 @@ class TimedRobot:
 
     def __init__(self, robot, clock: Clock) -> None:
         self.dof = robot.dof
-        self.pose_error = clock.wrap("pinocchio", robot.pose_error)
-        self.jacobian = clock.wrap("pinocchio", robot.jacobian)
+        self.fk_and_jacobian = clock.wrap("pinocchio", robot.fk_and_jacobian)
 
 
 class TimedScaler:
@@ -166,7 +165,7 @@ def main() -> None:
     (m_fb, p_fb), (m_drf, p_drf) = stats["fb"], stats["drf"]
     print(f"DRF / FB: median {m_drf / m_fb:.3f}, p99 {p_drf / p_fb:.3f}")
     print("columns: step time [us]; T/p99 = real-time factor; piqp (update + solve calls),")
-    print("pinocchio (pose error, Jacobian) and the rest as shares of each step (median);")
+    print("pinocchio (kinematics + Jacobian) and the rest as shares of each step (median);")
     print("outer loop = step minus the QP scaler's step (DRF's (6)-(7) or FB's feed-forward);")
     print("setpoints = time in the stream's x_d(gamma) queries (memoised per gamma)")
 

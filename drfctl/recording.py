@@ -35,7 +35,8 @@ from drfctl.mcaplog import (
 )
 from drfctl.profiles import ScalingParams, TaskProfile, check_scaling, load_robot, load_task
 from drfctl.robot import Robot
-from drfctl.runlog import RunSource, quaternion_xyzw
+from drfctl.rotations import quaternions_xyzw
+from drfctl.runlog import RunSource
 from drfctl.stream import RecordedStream, SimulatedStream, StreamSamples
 
 
@@ -88,10 +89,10 @@ def record_stream(
         )
         w.metadata("task_profile", {"name": source.task_name, "toml": source.task_toml})
         w.attachment(source.urdf_name, "application/xml", source.urdf)
-        for k, (gamma, q) in enumerate(zip(traj.gamma, traj.q, strict=True)):
-            sp = stream.setpoint(float(gamma))
+        sps = [stream.setpoint(float(g)) for g in traj.gamma]
+        quats = quaternions_xyzw(np.array([sp.rotation for sp in sps])).tolist()
+        for k, (gamma, q, sp, quat) in enumerate(zip(traj.gamma, traj.q, sps, quats, strict=True)):
             t_ns = seconds_to_ns(float(gamma))
-            quat = quaternion_xyzw(sp.rotation)
             pos = sp.position.tolist()
             w.write(
                 SETPOINT_TOPIC,

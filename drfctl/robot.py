@@ -32,6 +32,14 @@ def _quiet_stderr() -> Iterator[None]:
         os.close(saved)
 
 
+def pose_difference(current: pin.SE3, target: pin.SE3) -> np.ndarray:
+    """[p_target - p (m); log3(R_target R^T) (rad)] in the base-aligned frame."""
+    err = np.empty(6)
+    err[:3] = target.translation - current.translation
+    err[3:] = pin.log3(target.rotation @ current.rotation.T)
+    return err
+
+
 @dataclass(frozen=True)
 class JointLimits:
     """Joint limits of eq. (3)-(5).
@@ -202,8 +210,4 @@ class Robot:
         takes the current tool orientation onto the target's, expressed in the base frame.
         """
         pin.framesForwardKinematics(self.model, self.data, q)
-        current = self.data.oMf[self.frame_id]
-        err = np.empty(6)
-        err[:3] = target.translation - current.translation
-        err[3:] = pin.log3(target.rotation @ current.rotation.T)
-        return err
+        return pose_difference(self.data.oMf[self.frame_id], target)

@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from drfctl import __version__
 from drfctl.limits import JointBox, default_limits
@@ -58,10 +57,6 @@ class RunSource:
     task_toml: str
     stream_name: str = ""
     stream_mcap: bytes = b""
-
-
-def quaternion_xyzw(R: np.ndarray) -> list[float]:
-    return pin.Quaternion(R).coeffs().tolist()  # pinocchio stores x, y, z, w
 
 
 class RunLogger:
@@ -121,7 +116,7 @@ class RunLogger:
                 0,
                 "base",
                 [sp.position.tolist() for sp in sps],
-                [quaternion_xyzw(sp.rotation) for sp in sps],
+                quaternions_xyzw(np.array([sp.rotation for sp in sps])),
             ),
         )
         writer.flush()

@@ -30,7 +30,7 @@ import piqp
 from drfctl.errors import SolverError
 from drfctl.limits import JointBox, default_limits
 from drfctl.profiles import ScalingParams
-from drfctl.robot import Robot
+from drfctl.robot import Robot, pose_difference
 from drfctl.scaling.base import CycleState, ScalerStep
 from drfctl.stream import ControllerStream
 
@@ -122,15 +122,15 @@ class QPScaler:
         v0 = state.gamma_dot_prev
         t_end = self.stream.t_end
         sp = self.stream.setpoint(min(state.gamma + v0 * T, t_end))
-        e0 = self.robot.pose_error(state.q, sp.pose)
-        J = self.robot.jacobian(state.q)
+        tool, J = self.robot.fk_and_jacobian(state.q)  # one kinematics pass per cycle
+        e0 = pose_difference(tool, sp.pose)
         self.sigma_min = float(np.linalg.svd(J, compute_uv=False)[-1])
         d = sp.velocity
         A = np.empty((6, n + 1))
         A[:, :n] = -T * J
         A[:, n] = T * d
         b = e0 - T * d * v0
-        e_now = self.robot.pose_error(state.q, self.stream.setpoint(state.gamma).pose)
+        e_now = pose_difference(tool, self.stream.setpoint(state.gamma).pose)
         # ask for (1 - kappa) of the present error to remain one cycle ahead, kappa capped by
         # the braking curve: closing at most sqrt(2 a |e|), a speed that can still stop at
         # the path (a proportional correction alone overshoots and cycles once the joints'
