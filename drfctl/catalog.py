@@ -6,23 +6,24 @@ from pathlib import Path
 from typing import Any
 
 from drfctl.errors import DrfctlError
+from drfctl.override import bundled_overrides, read_profile
 from drfctl.profiles import bundled, load_robot, load_scaling, load_task, read_toml
 
 
 def catalog() -> dict[str, list[dict[str, Any]]]:
-    """Bundled robots (name, path, dof, urdf), tasks (name, path, robot) and scaling."""
+    """Bundled robots (name, path, dof, urdf), tasks (name, path, robot), scaling and
+    speed-override profiles. A robot whose URDF cannot be loaded here (its package not
+    installed) is listed with dof and urdf null and the reason in ``error``."""
     robots = []
     for name, path in bundled("robot").items():
-        robot = load_robot(path)
-        robots.append(
-            {
-                "name": name,
-                "path": str(path),
-                "dof": robot.dof,
-                "urdf": str(robot.urdf_path),
-                "description": read_toml(path).get("description", ""),
-            }
-        )
+        entry: dict[str, Any] = {"name": name, "path": str(path)}
+        try:
+            robot = load_robot(path)
+            entry |= {"dof": robot.dof, "urdf": str(robot.urdf_path)}
+        except DrfctlError as exc:
+            entry |= {"dof": None, "urdf": None, "error": str(exc)}
+        entry["description"] = read_toml(path).get("description", "")
+        robots.append(entry)
     tasks = []
     for name, path in bundled("task").items():
         task = load_task(path)
@@ -30,20 +31,30 @@ def catalog() -> dict[str, list[dict[str, Any]]]:
             {"name": name, "path": str(path), "robot": task.robot, "description": task.description}
         )
     scaling = [{"name": name, "path": str(path)} for name, path in bundled("scaling").items()]
-    return {"robots": robots, "tasks": tasks, "scaling": scaling}
+    overrides = [
+        {"name": name, "path": str(path), "description": read_toml(path).get("description", "")}
+        for name, path in bundled_overrides().items()
+    ]
+    return {"robots": robots, "tasks": tasks, "scaling": scaling, "overrides": overrides}
+
+
+def _kind_of(text: dict[str, Any]) -> str:
+    if "joints" in text:
+        return "robot"
+    if "moves" in text:
+        return "task"
+    return "override" if "points" in text else "scaling"
 
 
 def show(name: str) -> dict[str, Any]:
     """A profile as drfctl resolves it: kind, path and the values that are used."""
-    for kind in ("robot", "task", "scaling"):
-        found = bundled(kind)
-        path = found.get(name)
-        if path is None and Path(name).is_file():
-            text = read_toml(Path(name))
-            kind = "robot" if "joints" in text else "task" if "moves" in text else "scaling"
-            path = Path(name)
-        if path is None:
-            continue
+    found = {k: bundled(k) for k in ("robot", "task", "scaling")} | {
+        "override": bundled_overrides()
+    }
+    hits = [(kind, paths[name]) for kind, paths in found.items() if name in paths]
+    if not hits and Path(name).is_file():
+        hits = [(_kind_of(read_toml(Path(name))), Path(name))]
+    for kind, path in hits[:1]:
         if kind == "robot":
             r = load_robot(path)
             lim = r.limits
@@ -59,6 +70,8 @@ def show(name: str) -> dict[str, Any]:
                 "q_max": lim.q_max.tolist(),
                 "qdot_max": lim.qdot_max.tolist(),
                 "qddot_max": lim.qddot_max.tolist(),
+                "qdddot_max": None if lim.qdddot_max is None else lim.qdddot_max.tolist(),
+                "q_posture": r.q_posture.tolist(),
             }
         if kind == "task":
             t = load_task(path)
@@ -68,12 +81,16 @@ def show(name: str) -> dict[str, Any]:
                 "name": t.name,
                 "robot": t.robot,
                 "plane": t.plane,
+                "t_end": t.t_end,
                 "start": t.start,
                 "poses": {k: p.position.tolist() for k, p in t.poses.items()},
                 "moves": [{"type": m.kind, "to": m.to, "via": m.via} for m in t.moves],
             }
-        return {"kind": "scaling", "path": str(path), **load_scaling(path).as_dict()}
-    names = [*bundled("robot"), *bundled("task"), *bundled("scaling")]
+        if kind == "scaling":
+            return {"kind": "scaling", "path": str(path), **load_scaling(path).as_dict()}
+        ov = read_profile(path)
+        return {"kind": "override", "path": str(path), "name": ov.name, "points": ov.as_rows()}
+    names = [*bundled("robot"), *bundled("task"), *bundled("scaling"), *bundled_overrides()]
     raise DrfctlError(
         f"unknown profile {name!r}: not a file, and bundled profiles are {', '.join(names)}"
     )

@@ -22,7 +22,25 @@ app = typer.Typer(
 
 EXIT_ERROR = 2
 
-RobotOpt = Annotated[str, typer.Option(help="Bundled robot profile name or TOML path.")]
+RobotOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="Bundled robot profile name or TOML path (default: the task's robot, if bundled,"
+        " else er3a-c60)."
+    ),
+]
+TEndOpt = Annotated[
+    float | None,
+    typer.Option(help="Nominal task duration [s] (default: the task's t_end, else 0.85)."),
+]
+OverrideOpt = Annotated[
+    str | None,
+    typer.Option(
+        help="Speed override of the safety system: a CSV file (header time,value; run time "
+        "[s], allowed fraction of nominal speed in [0, 1], held until the next row), a TOML "
+        "override profile, or a bundled one (step-0.3, stop-and-go)."
+    ),
+]
 TaskOpt = Annotated[str, typer.Option(help="Bundled task profile name or TOML path.")]
 ScalingOpt = Annotated[str, typer.Option(help="Bundled scaling profile name or TOML path.")]
 SetOpt = Annotated[
@@ -77,6 +95,33 @@ def _check_method(method: str) -> None:
         _fail(f"--method: unknown method {method!r}; methods are {', '.join(METHODS)}")
 
 
+def _case(
+    robot: str | None,
+    task: str,
+    scaling: str,
+    set_: list[str] | None,
+    t_end: float | None,
+    override: str | None,
+):
+    """Profiles, t_end [s] and the simulated stream of a ``run`` or ``record``."""
+    from drfctl.override import load_override
+    from drfctl.profiles import bundled, load_robot, load_scaling, load_task, resolve
+    from drfctl.stream import SimulatedStream
+
+    if t_end is not None and not t_end > 0:
+        _fail(f"--t-end: must be > 0, got {t_end}")
+    task_p = load_task(task)
+    if robot is None:
+        robot = task_p.robot if task_p.robot in bundled("robot") else "er3a-c60"
+    t_end = t_end if t_end is not None else task_p.t_end or 0.85
+    robot_path = resolve("robot", robot)
+    robot_m = load_robot(robot_path)
+    params = load_scaling(scaling, list(set_ or []))
+    speed_override = load_override(override) if override else None
+    stream = SimulatedStream(robot_m, task_p, params, t_end, speed_override)
+    return robot_path, robot_m, task_p, params, t_end, stream
+
+
 def _print_metrics(m, extra: str = "") -> None:
     typer.echo(
         f"  t_real {m.t_real:.3f} s   t_real/t_end {m.t_ratio:.3f}   {m.cycles} cycles "
@@ -94,12 +139,13 @@ def _print_metrics(m, extra: str = "") -> None:
 
 @app.command()
 def run(
-    robot: RobotOpt = "er3a-c60",
+    robot: RobotOpt = None,
     task: TaskOpt = "circle",
     scaling: ScalingOpt = "paper",
     method: Annotated[str, typer.Option(help="Scaling method: drf, fb or none.")] = "drf",
-    t_end: Annotated[float, typer.Option(help="Nominal task duration [s].")] = 0.85,
+    t_end: TEndOpt = None,
     set_: SetOpt = None,
+    override: OverrideOpt = None,
     out: OutOpt = None,
     rerun: Annotated[
         str | None, typer.Option(help="Also write a Rerun recording (.rrd) of the run.")
@@ -110,18 +156,13 @@ def run(
 ) -> None:
     """Run the scaling of a task on the simulated RP-1 controller and print the metrics."""
     from drfctl.mcaplog import OutputExistsError, default_log_name, resolve_output
-    from drfctl.profiles import load_robot, load_scaling, load_task, resolve
     from drfctl.runlog import source_from_profiles
     from drfctl.runner import run_logged, run_stream
-    from drfctl.stream import SimulatedStream
 
     _check_method(method)
-    if not t_end > 0:
-        _fail(f"--t-end: must be > 0, got {t_end}")
-    robot_m = load_robot(robot)
-    task_p = load_task(task)
-    params = load_scaling(scaling, list(set_ or []))
-    stream = SimulatedStream(robot_m, task_p, params, t_end)
+    robot_path, robot_m, task_p, params, t_end, stream = _case(
+        robot, task, scaling, set_, t_end, override
+    )
     log = resolve_output(out, default_log_name(task_p.name, method, t_end)) if out else None
     rrd = Path(rerun) if rerun else None
     for path in (log, rrd):
@@ -131,9 +172,7 @@ def run(
         if log is None and rrd is None:
             result = run_stream(robot_m, stream, params, method, task_p.name)
         else:
-            source = source_from_profiles(
-                resolve("robot", robot), Path(task_p.source), robot_m, task_p.name
-            )
+            source = source_from_profiles(robot_path, Path(task_p.source), robot_m, task_p.name)
             log_file = log or Path(tmp) / "run.mcap"
             result = run_logged(
                 robot_m, stream, params, method, task_p.name, log_file, source, _argv, force
@@ -168,34 +207,28 @@ def run(
 
 @app.command()
 def record(
-    robot: RobotOpt = "er3a-c60",
+    robot: RobotOpt = None,
     task: TaskOpt = "circle",
     scaling: ScalingOpt = "paper",
-    t_end: Annotated[float, typer.Option(help="Nominal task duration [s].")] = 0.85,
+    t_end: TEndOpt = None,
     set_: SetOpt = None,
+    override: OverrideOpt = None,
     out: OutOpt = None,
     force: ForceOpt = False,
     debug: DebugOpt = False,
 ) -> None:
     """Record the simulated RP-1 controller stream of a task to MCAP."""
     from drfctl.mcaplog import resolve_output
-    from drfctl.profiles import load_robot, load_scaling, load_task, resolve
     from drfctl.recording import record_stream
     from drfctl.runlog import source_from_profiles
-    from drfctl.stream import SimulatedStream
 
-    if not t_end > 0:
-        _fail(f"--t-end: must be > 0, got {t_end}")
     if out is None:
         _fail("--out: give the file to write, e.g. -o recordings/circle_0.85.mcap")
-    robot_m = load_robot(robot)
-    task_p = load_task(task)
-    params = load_scaling(scaling, list(set_ or []))
-    stream = SimulatedStream(robot_m, task_p, params, t_end)
-    path = resolve_output(out, f"{task_p.name}_{t_end:.2f}.mcap")
-    source = source_from_profiles(
-        resolve("robot", robot), Path(task_p.source), robot_m, task_p.name
+    robot_path, robot_m, task_p, params, t_end, stream = _case(
+        robot, task, scaling, set_, t_end, override
     )
+    path = resolve_output(out, f"{task_p.name}_{t_end:.2f}.mcap")
+    source = source_from_profiles(robot_path, Path(task_p.source), robot_m, task_p.name)
     n = record_stream(stream, source, params, path, force, _argv)
     typer.echo(
         f"{path}: {n} setpoints of {task_p.name} at t_end {t_end:g} s, "
@@ -214,6 +247,10 @@ def replay(
     ] = None,
     scaling: ScalingOpt = "paper",
     set_: SetOpt = None,
+    override: Annotated[
+        str | None,
+        typer.Option(help="Speed override replacing the recording's own (as for run)."),
+    ] = None,
     out: OutOpt = None,
     force: ForceOpt = False,
     as_json: JsonOpt = False,
@@ -226,6 +263,8 @@ def replay(
 
     path = Path(file)
     if read_mcap(path).kind == KIND_RUN:
+        if override:
+            _fail("--override: a run log is re-executed with the override it was run with")
         rep = rerun_log(path)
         if as_json:
             typer.echo(json.dumps(rep.as_dict()))
@@ -243,8 +282,11 @@ def replay(
         log = resolve_output(
             out, default_log_name(path.stem, method, 0.0).replace("_0.00.mcap", ".mcap")
         )
+    from drfctl.override import load_override
+
+    speed_override = load_override(override) if override else None
     result, loaded = replay_stream(
-        path, method, robot_m, scaling, list(set_ or []), log, force, _argv
+        path, method, robot_m, scaling, list(set_ or []), log, force, _argv, speed_override
     )
     if loaded.contents.truncated:
         print(
@@ -399,13 +441,19 @@ def profiles_list(
         return
     typer.echo("robots:")
     for r in cat["robots"]:
-        typer.echo(f"  {r['name']:<12} {r['dof']} dof  {r['description']}")
+        dof = f"{r['dof']} dof" if r["dof"] else "unavailable"
+        typer.echo(f"  {r['name']:<13} {dof:<11}  {r['description']}")
+        if r.get("error"):
+            typer.echo(f"  {'':<13} {r['error']}")
     typer.echo("tasks:")
     for t in cat["tasks"]:
-        typer.echo(f"  {t['name']:<12} for {t['robot'] or '-':<10} {t['description']}")
+        typer.echo(f"  {t['name']:<13} for {t['robot'] or '-':<9} {t['description']}")
     typer.echo("scaling:")
     for c in cat["scaling"]:
-        typer.echo(f"  {c['name']:<12} {c['path']}")
+        typer.echo(f"  {c['name']:<13} {c['path']}")
+    typer.echo("overrides:")
+    for o in cat["overrides"]:
+        typer.echo(f"  {o['name']:<13} {o['description']}")
 
 
 @profiles_app.command("show")

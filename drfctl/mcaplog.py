@@ -36,6 +36,7 @@ TOOL_POSE_TOPIC = "/drf/tool_pose"
 NOMINAL_PATH_TOPIC = "/drf/nominal_path"
 SETPOINT_TOPIC = "/rp1/setpoint"
 SETPOINT_POSE_TOPIC = "/rp1/pose"
+OVERRIDE_TOPIC = "/rp1/override"
 
 KIND_RUN = "run_log"
 KIND_STREAM = "rp1_stream"
@@ -94,6 +95,17 @@ CYCLE_SCHEMA: dict[str, Any] = {
         "q": {**_VECN, "description": "joint positions [rad]"},
         "qdot": {**_VECN, "description": "commanded joint velocities [rad/s]"},
         "qddot": {**_VECN, "description": "joint accelerations of the cycle [rad/s^2]"},
+        "qdddot": {**_VECN, "description": "joint jerks of the cycle [rad/s^3]"},
+        "override": {
+            **_NUM,
+            "description": "speed override of the safety system: allowed fraction of nominal "
+            "speed [-]",
+        },
+        "gamma_dot_cap": {
+            "type": ["number", "null"],
+            "description": "upper bound on gamma_dot the scaler applied (override, u, "
+            "gamma_dot_max, end of path) [-]",
+        },
         "tool_pose": _POSE,
         "desired_pose": {**_POSE, "description": "x_d(gamma)"},
         "e_translation_m": {**_NUM, "description": "distance to the closest path point [m]"},
@@ -101,7 +113,12 @@ CYCLE_SCHEMA: dict[str, Any] = {
         "active": {
             "type": "object",
             "description": "per limit, the joints whose command is on one of its bounds",
-            "properties": {"position": _BOOLS, "velocity": _BOOLS, "acceleration": _BOOLS},
+            "properties": {
+                "position": _BOOLS,
+                "velocity": _BOOLS,
+                "acceleration": _BOOLS,
+                "jerk": _BOOLS,
+            },
         },
         "qp_status": {"type": "string"},
         "solve_time_us": {**_NUM, "description": "QP solve time [us]"},
@@ -130,6 +147,19 @@ SETPOINT_SCHEMA: dict[str, Any] = {
         "q": {**_VECN, "description": "joint setpoint [rad], where known"},
     },
     "required": ["gamma", "position", "quaternion"],
+}
+
+OVERRIDE_SCHEMA: dict[str, Any] = {
+    "$schema": "https://json-schema.org/draft/2020-12/schema",
+    "title": "drfctl.SpeedOverride",
+    "description": "The safety system's speed override from this run time on, held until the "
+    "next message.",
+    "type": "object",
+    "properties": {
+        "t": {**_NUM, "description": "run time [s]"},
+        "value": {**_NUM, "description": "allowed fraction of nominal speed, in [0, 1]"},
+    },
+    "required": ["t", "value"],
 }
 
 # foxglove.PoseInFrame, JSON encoding: shows in Foxglove's 3D panel without custom code

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib.metadata
 import math
 import tomllib
 from dataclasses import dataclass
@@ -16,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from drfctl.errors import ProfileError, UnknownProfileError
-from drfctl.robot import JointLimits, Robot
+from drfctl.robot import JointLimits, Robot, load_model
 from drfctl.rotations import euler_xyz_deg
 
 _KINDS = {"robot": ".", "task": "tasks", "scaling": "scaling"}
@@ -139,7 +140,7 @@ class _Table:
     def done(self) -> None:
         unknown = sorted(set(self.table) - self.used)
         if unknown:
-            close = difflib.get_close_matches(unknown[0], sorted(self.used), n=1)
+            close = difflib.get_close_matches(unknown[0], sorted(self.used | self.keys), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise self.error(unknown[0], f"unknown key{hint}")
 
@@ -147,22 +148,60 @@ class _Table:
 # ---------------------------------------------------------------- robot
 
 
+PACKAGE_SCHEME = "package://"
+_LIMIT_KEYS = ("q_min", "q_max", "qdot_max", "qddot_max", "qdddot_max")
+
+
+def resolve_urdf(source: Path, ref: str) -> Path:
+    """A profile's ``urdf``: a path relative to the profile, or ``package://DIST/PATH``.
+
+    ``package://DIST/PATH`` is the file PATH inside the installed Python distribution DIST
+    (e.g. ``package://example-robot-data/robots/panda_description/urdf/panda.urdf``), so a
+    URDF shipped in a wheel is found offline wherever the wheel put it.
+    """
+    if not ref.startswith(PACKAGE_SCHEME):
+        return source.parent / ref
+    dist_name, _, inner = ref.removeprefix(PACKAGE_SCHEME).partition("/")
+    try:
+        dist = importlib.metadata.distribution(dist_name)
+    except importlib.metadata.PackageNotFoundError:
+        raise ProfileError(
+            source,
+            "urdf",
+            f"{ref}: package {dist_name!r} is not installed (pip install {dist_name})",
+        ) from None
+    for f in dist.files or ():
+        if f.as_posix() == inner or f.as_posix().endswith("/" + inner):
+            return Path(str(dist.locate_file(f)))
+    raise ProfileError(source, "urdf", f"{ref}: no file {inner!r} in package {dist_name!r}")
+
+
 def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> Robot:
     """Load a robot profile (bundled name or TOML path) into a :class:`Robot`.
 
     ``urdf_override`` replaces the profile's URDF file (a run log's embedded copy).
+    Position and velocity limits the profile leaves out are taken from the URDF.
     """
     path = resolve("robot", name_or_path)
     t = _Table(
         path,
         read_toml(path),
-        keys=("name", "description", "urdf", "tool_frame", "joints", "q_seed", "limits"),
+        keys=(
+            "name",
+            "description",
+            "urdf",
+            "tool_frame",
+            "joints",
+            "locked",
+            "q_seed",
+            "q_posture",
+            "limits",
+        ),
     )
     name = t.str("name")
     t.str("description", "")
-    urdf = path.parent / t.str("urdf")
-    if urdf_override is not None:
-        urdf = urdf_override
+    urdf_ref = t.str("urdf")
+    urdf = urdf_override if urdf_override is not None else resolve_urdf(path, urdf_ref)
     if not urdf.is_file():
         raise t.error("urdf", f"file not found: {urdf}")
     tool_frame = t.str("tool_frame")
@@ -170,23 +209,47 @@ def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> R
     if not isinstance(joints, list) or not joints or not all(isinstance(j, str) for j in joints):
         raise t.error("joints", "must be a non-empty list of joint names")
     n = len(joints)
+    locked_t = t.sub("locked") if "locked" in t.table else None
+    locked = {k: locked_t.number(k) for k in list(locked_t.table)} if locked_t else {}
+    model, stated = load_model(urdf, joints, locked, source=path)
     q_seed = t.vector("q_seed", n)
-    lt = t.sub("limits", ("q_min", "q_max", "qdot_max", "qddot_max"))
-    limits = JointLimits(
-        q_min=lt.vector("q_min", n),
-        q_max=lt.vector("q_max", n),
-        qdot_max=lt.vector("qdot_max", n, positive=True),
-        qddot_max=lt.vector("qddot_max", n, positive=True),
-    )
+    q_posture = t.vector("q_posture", n) if "q_posture" in t.table else None
+    lt = t.sub("limits", _LIMIT_KEYS) if "limits" in t.table else _Table(path, {}, "limits.")
+
+    def limit(key: str, from_urdf: np.ndarray | None, **kw: bool) -> np.ndarray | None:
+        if key in lt.table:
+            return lt.vector(key, n, **kw)
+        if from_urdf is not None and not np.isnan(from_urdf).any():
+            return from_urdf
+        missing = (
+            [j for j, v in zip(joints, from_urdf, strict=True) if np.isnan(v)]
+            if (from_urdf is not None)
+            else joints
+        )
+        where = (
+            "the URDF has none for " + ", ".join(missing)
+            if from_urdf is not None
+            else ("the URDF format has no such limit")
+        )
+        raise lt.error(key, f"missing, and {where}")
+
+    q_min = limit("q_min", stated.q_min)
+    q_max = limit("q_max", stated.q_max)
+    qdot_max = limit("qdot_max", stated.qdot_max, positive=True)
+    qddot_max = limit("qddot_max", None, positive=True)
+    jerk = lt.vector("qdddot_max", n, positive=True) if "qdddot_max" in lt.table else None
     lt.done()
+    limits = JointLimits(q_min, q_max, qdot_max, qddot_max, jerk)
     bad = np.flatnonzero(limits.q_min >= limits.q_max)
     if bad.size:
         i = int(bad[0])
         raise lt.error("q_min", f"{joints[i]}: q_min {limits.q_min[i]} >= q_max {limits.q_max[i]}")
     t.done()
-    robot = Robot(name, urdf, tool_frame, joints, limits, q_seed, source=path)
+    robot = Robot(name, model, urdf, tool_frame, limits, q_seed, q_posture, source=path)
     if not robot.within_limits(q_seed):
         raise t.error("q_seed", "outside the joint position limits")
+    if q_posture is not None and not robot.within_limits(q_posture):
+        raise t.error("q_posture", "outside the joint position limits")
     return robot
 
 
@@ -223,6 +286,7 @@ class TaskProfile:
     poses: dict[str, Pose]
     moves: tuple[MoveSpec, ...]
     source: str
+    t_end: float | None = None  # [s] default nominal duration, if the task gives one
 
 
 def load_task(name_or_path: str | Path) -> TaskProfile:
@@ -231,12 +295,13 @@ def load_task(name_or_path: str | Path) -> TaskProfile:
     t = _Table(
         path,
         read_toml(path),
-        keys=("name", "description", "robot", "plane", "poses", "start", "moves"),
+        keys=("name", "description", "robot", "plane", "poses", "start", "moves", "t_end"),
     )
     name = t.str("name")
     description = t.str("description", "")
     robot = t.str("robot", "")
     plane = t.str("plane", "xy")
+    t_end = t.number("t_end", positive=True) if "t_end" in t.table else None
     if plane not in ("xy", "yz", "xz"):
         raise t.error("plane", f"must be one of xy, yz, xz, got {plane!r}")
     pt = t.sub("poses")
@@ -266,7 +331,9 @@ def load_task(name_or_path: str | Path) -> TaskProfile:
         mt.done()
         moves.append(MoveSpec(kind, to, via))
     t.done()
-    return TaskProfile(name, description, robot, plane, start, poses, tuple(moves), str(path))
+    return TaskProfile(
+        name, description, robot, plane, start, poses, tuple(moves), str(path), t_end
+    )
 
 
 # ---------------------------------------------------------------- scaling
@@ -284,6 +351,8 @@ class ScalingParams:
     solve_budget_us [us]: a QP solve slower than this is not used (0: no budget);
     singular_sigma [-]: below this smallest singular value of J a cycle is near singular
     and damped up to singular_damping [s^2/rad^2] more;
+    posture_weight [s^2/rad^2], posture_gain [1/s]: for robots with more than six joints,
+    the weight of the null-space posture term and its gain per unit of gamma_dot;
     timeout_factor [-].
     """
 
@@ -309,6 +378,8 @@ class ScalingParams:
     solve_budget_us: float = 0.0
     singular_sigma: float = 0.02
     singular_damping: float = 10.0
+    posture_weight: float = 1.0e-2
+    posture_gain: float = 1.0
     timeout_factor: float = 10.0
 
     def as_dict(self) -> dict[str, float | int]:
@@ -339,6 +410,8 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
     "solve_budget_us": (False, True, False),
     "singular_sigma": (True, False, False),
     "singular_damping": (False, True, False),
+    "posture_weight": (False, True, False),
+    "posture_gain": (False, True, False),
     "timeout_factor": (True, False, False),
 }
 

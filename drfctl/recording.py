@@ -3,7 +3,9 @@
 A recording holds one ``/rp1/setpoint`` message per controller sample (nominal time gamma,
 tool pose setpoint, joint setpoint where known), a ``foxglove.PoseInFrame`` copy of the
 pose, and metadata naming the robot, the task and the sample period, with the robot profile
-and its URDF embedded so that the stream can be replayed without any other file.
+and its URDF embedded so that the stream can be replayed without any other file. A stream
+with a speed override also has an ``/rp1/override`` channel: one message per change of the
+safety system's allowed speed fraction, at its run time, held until the next.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from drfctl.mcaplog import (
     FOXGLOVE_POSE_SCHEMA,
     KIND_RUN,
     KIND_STREAM,
+    OVERRIDE_SCHEMA,
+    OVERRIDE_TOPIC,
     SETPOINT_POSE_TOPIC,
     SETPOINT_SCHEMA,
     SETPOINT_TOPIC,
@@ -33,6 +37,7 @@ from drfctl.mcaplog import (
     read_mcap,
     seconds_to_ns,
 )
+from drfctl.override import OverrideError, SpeedOverride, check_samples
 from drfctl.profiles import ScalingParams, TaskProfile, check_scaling, load_robot, load_task
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
@@ -89,6 +94,10 @@ def record_stream(
         )
         w.metadata("task_profile", {"name": source.task_name, "toml": source.task_toml})
         w.attachment(source.urdf_name, "application/xml", source.urdf)
+        if stream.speed_override is not None:
+            w.channel(OVERRIDE_TOPIC, OVERRIDE_SCHEMA)
+            for t, value in stream.speed_override.as_rows():
+                w.write(OVERRIDE_TOPIC, seconds_to_ns(t), {"t": t, "value": value})
         sps = [stream.setpoint(float(g)) for g in traj.gamma]
         quats = quaternions_xyzw(np.array([sp.rotation for sp in sps])).tolist()
         for k, (gamma, q, sp, quat) in enumerate(zip(traj.gamma, traj.q, sps, quats, strict=True)):
@@ -215,10 +224,32 @@ def samples_from_messages(path: Path, messages: list[tuple[int, Any]], dof: int)
     )
 
 
+def override_from_messages(path: Path, messages: list[tuple[int, Any]]) -> SpeedOverride:
+    """Check every ``/rp1/override`` message and turn them into a :class:`SpeedOverride`."""
+    rows = []
+    for i, (_, msg) in enumerate(messages):
+        values = [msg.get(k) if isinstance(msg, dict) else None for k in ("t", "value")]
+        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+            raise McapFileError(
+                path, f"{OVERRIDE_TOPIC} message {i}: needs numbers t and value, got {msg!r}"[:200]
+            )
+        rows.append((float(values[0]), float(values[1])))
+    try:
+        return check_samples(f"{path} {OVERRIDE_TOPIC}", rows, first_row=0)
+    except OverrideError as exc:
+        raise McapFileError(path, f"{OVERRIDE_TOPIC} message {exc.row}: {exc.reason}") from None
+
+
 def load_stream(
-    path: str | Path, robot: Robot | None = None, folder: Path | None = None
+    path: str | Path,
+    robot: Robot | None = None,
+    folder: Path | None = None,
+    speed_override: SpeedOverride | None = None,
 ) -> LoadedStream:
-    """Load a controller stream recording; the robot defaults to the embedded profile."""
+    """Load a controller stream recording; the robot defaults to the embedded profile.
+
+    ``speed_override`` replaces the recording's own override channel, if it has one.
+    """
     path = Path(path)
     contents = read_mcap(path)
     if contents.kind == KIND_RUN:
@@ -237,4 +268,8 @@ def load_stream(
     except (KeyError, ValueError):
         period = float(np.median(np.diff(samples.gamma)))
     name = meta.get("task") or path.stem
-    return LoadedStream(RecordedStream(robot, samples, period, name), contents, len(messages))
+    override = speed_override
+    if override is None and contents.messages.get(OVERRIDE_TOPIC):
+        override = override_from_messages(path, contents.messages[OVERRIDE_TOPIC])
+    stream = RecordedStream(robot, samples, period, name, override)
+    return LoadedStream(stream, contents, len(messages))

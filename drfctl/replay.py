@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from drfctl.mcaplog import CYCLE_TOPIC, KIND_RUN, McapFileError, read_mcap
+from drfctl.override import SpeedOverride, check_samples
 from drfctl.profiles import ScalingParams, check_scaling, load_scaling
 from drfctl.recording import (
     LoadedStream,
@@ -61,9 +62,11 @@ def replay_stream(
     out: Path | None,
     force: bool,
     command_line: list[str],
+    speed_override: SpeedOverride | None = None,
 ) -> tuple[RunResult, LoadedStream]:
-    """Run ``method`` against the recorded stream in ``path``."""
-    loaded = load_stream(path, robot)
+    """Run ``method`` against the recorded stream in ``path`` (``speed_override``, if
+    given, replaces the recording's own)."""
+    loaded = load_stream(path, robot, speed_override=speed_override)
     robot = loaded.stream.robot
     params = stream_params(loaded, scaling, overrides)
     if out is None:
@@ -125,6 +128,15 @@ def rerun_log(path: Path) -> Reproduction:
         command_line = json.loads(meta.get("command_line", "[]"))
     except (KeyError, ValueError) as exc:
         raise McapFileError(path, f"run metadata incomplete: {exc}") from None
+    override = None
+    if "speed_override" in contents.metadata:
+        ov = contents.metadata["speed_override"]
+        try:
+            rows = [tuple(r) for r in json.loads(ov.get("points", "[]"))]
+        except (ValueError, TypeError) as exc:
+            raise McapFileError(path, f"speed_override metadata: {exc}") from None
+        base = check_samples(f"{path} (speed_override metadata)", rows)
+        override = SpeedOverride(base.times, base.values, ov.get("name", ""))
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         robot = embedded_robot(contents, folder)
@@ -133,12 +145,12 @@ def rerun_log(path: Path) -> Reproduction:
         if "stream.mcap" in contents.attachments:
             stream_file = folder / "stream.mcap"
             stream_file.write_bytes(contents.attachments["stream.mcap"])
-            loaded = load_stream(stream_file, robot)
+            loaded = load_stream(stream_file, robot, speed_override=override)
             source = stream_source(loaded, robot, stream_file)
             stream, name = loaded.stream, loaded.stream.name
         else:
             task = embedded_task(contents, folder)
-            stream = SimulatedStream(robot, task, params, t_end)
+            stream = SimulatedStream(robot, task, params, t_end, override)
             urdf_name = contents.metadata["robot_profile"]["urdf"]
             source = RunSource(
                 robot.name,

@@ -42,22 +42,114 @@ def pose_difference(current: pin.SE3, target: pin.SE3) -> np.ndarray:
 
 @dataclass(frozen=True)
 class JointLimits:
-    """Joint limits of eq. (3)-(5).
+    """Joint limits of eq. (3)-(5), and an optional jerk limit.
 
     Attributes:
         q_min, q_max: position limits [rad].
         qdot_max: symmetric velocity limit [rad/s].
         qddot_max: symmetric acceleration limit [rad/s^2].
+        qdddot_max: symmetric jerk limit [rad/s^3], or None for no jerk limit.
     """
 
     q_min: np.ndarray
     q_max: np.ndarray
     qdot_max: np.ndarray
     qddot_max: np.ndarray
+    qdddot_max: np.ndarray | None = None
 
     @property
     def dof(self) -> int:
         return len(self.q_min)
+
+
+@dataclass(frozen=True)
+class UrdfLimits:
+    """The limits a URDF states for the kept joints; NaN where it states none.
+
+    q_min, q_max [rad]; qdot_max [rad/s]. URDF has no acceleration or jerk limits.
+    """
+
+    q_min: np.ndarray
+    q_max: np.ndarray
+    qdot_max: np.ndarray
+
+
+def load_model(
+    urdf_path: Path,
+    joint_names: list[str],
+    locked: dict[str, float] | None = None,
+    source: str | Path = "robot profile",
+) -> tuple[pin.Model, UrdfLimits]:
+    """The kinematic model of ``joint_names`` (in the URDF's order), other joints locked.
+
+    Movable joints not named are locked at ``locked[name]`` [rad or m] (default: their
+    neutral position, clipped into their limits). Returns the reduced model and the limits
+    the URDF states for the kept joints.
+    """
+    locked = dict(locked or {})
+    try:
+        ElementTree.parse(urdf_path)
+    except ElementTree.ParseError as exc:
+        raise ProfileError(source, "urdf", f"{urdf_path} is not valid XML: {exc}") from None
+    try:
+        with _quiet_stderr():  # urdfdom prints its own diagnostics on fd 2
+            full = pin.buildModelFromUrdf(str(urdf_path))
+    except (ValueError, RuntimeError) as exc:
+        raise ProfileError(source, "urdf", f"cannot parse {urdf_path}: {exc}") from None
+    movable = [full.names[i] for i in range(1, full.njoints)]
+    unknown = [j for j in joint_names if j not in movable]
+    if unknown:
+        raise ProfileError(
+            source,
+            "joints",
+            f"{unknown[0]!r} is not a movable joint of the URDF; they are {movable}",
+        )
+    kept_in_order = [j for j in movable if j in joint_names]
+    if kept_in_order != list(joint_names):
+        raise ProfileError(
+            source,
+            "joints",
+            f"must be in the URDF's kinematic order {kept_in_order}, got {list(joint_names)}",
+        )
+    for name in locked:
+        if name not in movable or name in joint_names:
+            others = [j for j in movable if j not in joint_names]
+            raise ProfileError(
+                source,
+                f"locked.{name}",
+                f"not a movable joint left out of 'joints'; those are {others}",
+            )
+    for name in movable:
+        jid = full.getJointId(name)
+        if full.joints[jid].nq != full.joints[jid].nv:
+            raise ProfileError(
+                source,
+                "joints" if name in joint_names else "urdf",
+                f"joint {name!r} is continuous or has several degrees of freedom; only "
+                "revolute and prismatic joints are supported (give the URDF joint limits)",
+            )
+    q_ref = pin.neutral(full)
+    lock_ids = []
+    for name in movable:
+        if name in joint_names:
+            continue
+        jid = full.getJointId(name)
+        i = full.idx_qs[jid]
+        lo, hi = full.lowerPositionLimit[i], full.upperPositionLimit[i]
+        q_ref[i] = locked.get(name, float(np.clip(q_ref[i], lo, hi)))
+        lock_ids.append(jid)
+    model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
+
+    def stated(values: np.ndarray, lo: float, hi: float) -> np.ndarray:
+        values = np.array(values, dtype=float)
+        values[~((values > lo) & (values < hi))] = np.nan  # pinocchio's stand-ins for "none"
+        return values
+
+    big = 1e10
+    q_min = stated(model.lowerPositionLimit, -big, big)
+    q_max = stated(model.upperPositionLimit, -big, big)
+    qdot_max = stated(model.velocityLimit, 0.0, big)
+    return model, UrdfLimits(q_min, q_max, qdot_max)
 
 
 @dataclass(frozen=True)
@@ -79,39 +171,24 @@ class Robot:
     """A pinocchio model with one tool frame and the limits used by the scaling.
 
     Joint order is the URDF's order of the named joints; every joint is revolute
-    or prismatic with one degree of freedom (nq == nv).
+    or prismatic with one degree of freedom (nq == nv). With more than six joints the
+    robot is redundant, and ``q_posture`` [rad] is the posture its null space is drawn to.
     """
 
     def __init__(
         self,
         name: str,
+        model: pin.Model,
         urdf_path: Path,
         tool_frame: str,
-        joint_names: list[str],
         limits: JointLimits,
         q_seed: np.ndarray,
+        q_posture: np.ndarray | None = None,
         source: str | Path = "robot profile",
     ) -> None:
-        try:
-            ElementTree.parse(urdf_path)
-        except ElementTree.ParseError as exc:
-            raise ProfileError(source, "urdf", f"{urdf_path} is not valid XML: {exc}") from None
-        try:
-            with _quiet_stderr():  # urdfdom prints its own diagnostics on fd 2
-                model = pin.buildModelFromUrdf(str(urdf_path))
-        except (ValueError, RuntimeError) as exc:
-            raise ProfileError(source, "urdf", f"cannot parse {urdf_path}: {exc}") from None
-        model_joints = [model.names[i] for i in range(1, model.njoints)]
-        if model_joints != list(joint_names):
-            raise ProfileError(
-                source,
-                "joints",
-                f"{list(joint_names)} do not match the URDF's movable joints {model_joints}",
-            )
-        if model.nq != model.nv:
-            raise ProfileError(source, "urdf", "only 1-dof joints are supported (nq != nv)")
+        joint_names = [model.names[i] for i in range(1, model.njoints)]
         if not model.existFrame(tool_frame):
-            frames = [f.name for f in model.frames if f.name not in model_joints]
+            frames = [f.name for f in model.frames if f.name not in joint_names]
             raise ProfileError(
                 source, "tool_frame", f"{tool_frame!r} not in the URDF; frames are {frames}"
             )
@@ -120,9 +197,11 @@ class Robot:
         self.name = name
         self.urdf_path = Path(urdf_path)
         self.tool_frame = tool_frame
-        self.joint_names = list(joint_names)
+        self.joint_names = joint_names
         self.limits = limits
         self.q_seed = np.asarray(q_seed, dtype=float)
+        mid = 0.5 * (limits.q_min + limits.q_max)
+        self.q_posture = mid if q_posture is None else np.asarray(q_posture, dtype=float)
         self.model = model
         self.data = model.createData()
         self.frame_id = model.getFrameId(tool_frame)

@@ -103,6 +103,14 @@ class RunLogger:
         )
         writer.metadata("task_profile", {"name": source.task_name, "toml": source.task_toml})
         writer.metadata("scaling", {k: repr(v) for k, v in params.as_dict().items()})
+        if stream.speed_override is not None:
+            writer.metadata(
+                "speed_override",
+                {
+                    "name": stream.speed_override.name,
+                    "points": json.dumps(stream.speed_override.as_rows()),
+                },
+            )
         writer.attachment(source.urdf_name, "application/xml", source.urdf)
         if source.stream_mcap:
             writer.attachment("stream.mcap", "application/x-mcap", source.stream_mcap)
@@ -135,12 +143,14 @@ class RunLogger:
         q = np.array([r[0].q for r in rows])
         qdot = np.array([r[1].qdot for r in rows])
         qdot_prev = np.array([r[0].qdot_prev for r in rows])
+        qddot_prev = np.array([r[0].qddot_prev for r in rows])
         positions, rotations = robot.tool_poses(q)
         errors = pose_errors(self.stream.path, positions, rotations)
         tool_quat = quaternions_xyzw(rotations)
         desired_quat = quaternions_xyzw(np.array([r[2].rotation for r in rows]))
-        active = self.box.active(qdot, q, qdot_prev, T)
+        active = self.box.active(qdot, q, qdot_prev, T, qddot_prev=qddot_prev)
         qddot = (qdot - qdot_prev) / T
+        qdddot = (qddot - qddot_prev) / T
         for i, (state, cmd, sp) in enumerate(rows):
             t_ns = seconds_to_ns(state.t)
             tool_q = tool_quat[i]
@@ -157,9 +167,12 @@ class RunLogger:
                     "u": cmd.u,
                     "u_f": cmd.u_f,
                     "e_gamma": cmd.e_gamma,
+                    "override": state.override,
+                    "gamma_dot_cap": cmd.step.gamma_dot_cap,
                     "q": q[i],
                     "qdot": qdot[i],
                     "qddot": qddot[i],
+                    "qdddot": qdddot[i],
                     "tool_pose": {"position": positions[i], "quaternion": tool_q},
                     "desired_pose": {"position": sp.position, "quaternion": desired_quat[i]},
                     "e_translation_m": float(errors.translation_m[i]),

@@ -28,7 +28,9 @@ class Trace:
     t [s], gamma [s] and q [rad] are the state at the start of the cycle; qdot [rad/s],
     gamma_dot [-], u, u_f [-] the command of the cycle; qddot [rad/s^2] = (qdot_k -
     qdot_{k-1}) / T; e_gamma [s] = t - gamma; solve_us [us] the solver time; sigma_min the
-    smallest singular value of the tool Jacobian (NaN where the method does not compute it).
+    smallest singular value of the tool Jacobian (NaN where the method does not compute it);
+    override [-] the stream's speed override and gamma_dot_cap [-] the scaler's upper bound
+    on gamma_dot of the cycle; qdddot [rad/s^3] = (qddot_k - qddot_{k-1}) / T.
     q_final [rad] and gamma_final [s] are the state after the last cycle; t_real [s] = N T.
     """
 
@@ -45,6 +47,8 @@ class Trace:
     qddot: np.ndarray
     solve_us: np.ndarray
     sigma_min: np.ndarray
+    override: np.ndarray
+    gamma_dot_cap: np.ndarray
     q_final: np.ndarray
     gamma_final: float
 
@@ -55,6 +59,11 @@ class Trace:
     @property
     def t_real(self) -> float:
         return self.cycles * self.T
+
+    @property
+    def qdddot(self) -> np.ndarray:
+        """Commanded joint jerk (N, n) [rad/s^3], from rest (zero acceleration) before k = 0."""
+        return np.diff(np.vstack([np.zeros(self.qddot.shape[1]), self.qddot]), axis=0) / self.T
 
     @property
     def q_all(self) -> np.ndarray:
@@ -74,12 +83,16 @@ def simulate(
     max_cycles = int(np.ceil((params.timeout_factor * t_end + 1.0) / T))
     q = stream.q_start.copy()
     qdot_prev = np.zeros(n)
+    qddot_prev = np.zeros(n)
     gamma, gamma_dot_prev = 0.0, 0.0
     rows: list[tuple] = []
     qs, qdots = [], []
     done = False
     for k in range(max_cycles):
-        state = CycleState(k, k * T, q, qdot_prev, gamma, gamma_dot_prev)
+        t = k * T
+        state = CycleState(
+            k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev, stream.override(t)
+        )
         cmd = controller.step(state)
         if on_cycle is not None:
             on_cycle(state, cmd)
@@ -93,12 +106,15 @@ def simulate(
                 cmd.e_gamma,
                 cmd.step.solve_time_us,
                 cmd.step.sigma_min,
+                state.override,
+                cmd.step.gamma_dot_cap,
             )
         )
         qs.append(q)
         qdots.append(cmd.qdot)
         q = q + cmd.qdot * T
         gamma = min(gamma + cmd.gamma_dot * T, t_end)
+        qddot_prev = (cmd.qdot - qdot_prev) / T
         qdot_prev, gamma_dot_prev = cmd.qdot, cmd.gamma_dot
         if gamma >= t_end and np.max(np.abs(cmd.qdot)) <= params.rest_qdot:
             done = True
@@ -122,6 +138,8 @@ def simulate(
         qddot=qddot,
         solve_us=cols[:, 6],
         sigma_min=cols[:, 7],
+        override=cols[:, 8],
+        gamma_dot_cap=cols[:, 9],
         q_final=q,
         gamma_final=gamma,
     )

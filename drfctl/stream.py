@@ -1,7 +1,8 @@
 """Controller streams: what the RP-1 controller sends each cycle, behind one interface.
 
 A stream gives the nominal setpoint x_d(gamma) (gamma = nominal time [s]) at any gamma in
-[0, t_end], its sample period, and where known the nominal joint setpoint.
+[0, t_end], its sample period, where known the nominal joint setpoint, and the speed
+override of the safety system at any run time t [s] (1 when it carries none).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import numpy as np
 import pinocchio as pin
 
 from drfctl.errors import DrfctlError, UnreachablePoseError
+from drfctl.override import SpeedOverride
 from drfctl.path import Move, OrientationSpline, Path, Polyline
 from drfctl.planner import (
     JointTrajectory,
@@ -39,6 +41,7 @@ class ControllerStream(Protocol):
         sample_period: the controller's sample period [s].
         path: the geometric path, for the path-error metrics.
         q_start: joint configuration at the start of the task [rad].
+        speed_override: the safety system's speed override, or None.
     """
 
     name: str
@@ -46,6 +49,7 @@ class ControllerStream(Protocol):
     sample_period: float
     path: Path
     q_start: np.ndarray
+    speed_override: SpeedOverride | None
 
     def setpoint(self, gamma: float) -> Setpoint:
         """Nominal setpoint at nominal time ``gamma`` [s] (clamped into [0, t_end])."""
@@ -55,6 +59,19 @@ class ControllerStream(Protocol):
         """Nominal joint configuration [rad] at nominal time ``gamma`` [s]."""
         ...
 
+    def override(self, t: float) -> float:
+        """Allowed fraction of nominal speed [-] at run time ``t`` [s]."""
+        ...
+
+
+class _Override:
+    """The speed-override part of a stream, shared by the implementations."""
+
+    speed_override: SpeedOverride | None = None
+
+    def override(self, t: float) -> float:
+        return 1.0 if self.speed_override is None else self.speed_override.at(t)
+
 
 def interp_rows(grid: np.ndarray, rows: np.ndarray, x: float) -> np.ndarray:
     """Linear interpolation of the rows of ``rows`` (len(grid), n) at ``x``, clamped."""
@@ -63,13 +80,20 @@ def interp_rows(grid: np.ndarray, rows: np.ndarray, x: float) -> np.ndarray:
     return rows[i] + tau * (rows[i + 1] - rows[i])
 
 
-class SimulatedStream:
-    """The simulated RP-1 controller: its planner's timing law for a task in ``t_end`` [s]."""
+class SimulatedStream(_Override):
+    """The simulated RP-1 controller: its planner's timing law for a task in ``t_end`` [s],
+    with the safety system's ``speed_override`` if one is given."""
 
     def __init__(
-        self, robot: Robot, task: TaskProfile, params: ScalingParams, t_end: float
+        self,
+        robot: Robot,
+        task: TaskProfile,
+        params: ScalingParams,
+        t_end: float,
+        speed_override: SpeedOverride | None = None,
     ) -> None:
         check_task_poses(robot, task)
+        self.speed_override = speed_override
         self.robot = robot
         self.task = task
         self.name = task.name
@@ -114,7 +138,7 @@ class StreamSamples:
     q: np.ndarray | None
 
 
-class RecordedStream:
+class RecordedStream(_Override):
     """A recorded (or external) controller stream, interpolated between its samples.
 
     Positions follow a cubic Hermite spline through the samples with central-difference
@@ -125,8 +149,14 @@ class RecordedStream:
     SUBSAMPLES = 8
 
     def __init__(
-        self, robot: Robot, samples: StreamSamples, sample_period: float, name: str
+        self,
+        robot: Robot,
+        samples: StreamSamples,
+        sample_period: float,
+        name: str,
+        speed_override: SpeedOverride | None = None,
     ) -> None:
+        self.speed_override = speed_override
         self.robot = robot
         self.samples = samples
         self.name = name

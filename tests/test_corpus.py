@@ -24,7 +24,7 @@ ROBOT_CASES = {
     "robot_lower_above_upper.toml": "limits.q_min: joint_2: q_min 1.6 >= q_max 1.57",
     "robot_urdf_missing.toml": "urdf: file not found",
     "robot_urdf_broken.toml": "broken.urdf is not valid XML: mismatched tag: line 1",
-    "robot_joint_names.toml": "'wrist_roll'] do not match the URDF's movable joints",
+    "robot_joint_names.toml": "joints: 'wrist_roll' is not a movable joint of the URDF",
 }
 TASK_CASES = {
     "task_malformed.toml": "malformed TOML: Invalid value",

@@ -16,8 +16,8 @@ from drfctl.profiles import (
 
 
 def test_bundled_profiles_are_listed():
-    assert set(bundled("robot")) == {"er3a-c60"}
-    assert {"circle", "pentagon"} <= set(bundled("task"))
+    assert set(bundled("robot")) == {"er3a-c60", "panda"}
+    assert {"circle", "pentagon", "panda-circle"} <= set(bundled("task"))
     assert "paper" in bundled("scaling")
 
 
@@ -69,7 +69,15 @@ def edit(path: Path, old: str, new: str) -> Path:
         ("qdot_max = [4.0,", "qdot_max = [-4.0,", "limits.qdot_max", "values must be > 0"),
         ("q_max = [2.91,", "q_max = [-3.0,", "limits.q_min", "joint_1: q_min -2.91 >= q_max"),
         ('urdf = "urdf/er3a-c60.urdf"', 'urdf = "urdf/nope.urdf"', "urdf", "file not found"),
-        ('"joint_6"]', '"joint_7"]', "joints", "do not match the URDF"),
+        ('"joint_6"]', '"joint_7"]', "joints", "'joint_7' is not a movable joint of the URDF"),
+        ('"joint_5", "joint_6"]', '"joint_6", "joint_5"]', "joints", "kinematic order"),
+        ("q_seed = [", "locked = { joint_9 = 0.0 }\nq_seed = [", "locked.joint_9", "not a movable"),
+        (
+            "qddot_max = [20.0, 20.0, 22.0, 28.0, 28.0, 36.0]",
+            "",
+            "limits.qddot_max",
+            "the URDF format has no such limit",
+        ),
         ('tool_frame = "tool0"', 'tool_frame = "tool9"', "tool_frame", "not in the URDF"),
         ("q_seed = [0.0,", 'q_seed = ["a",', "q_seed", "must be a list of numbers"),
         ("qddot_max = [20.0, 20.0,", "qddot_max = [20.0,", "limits.qddot_max", "must have 6"),

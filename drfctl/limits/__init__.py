@@ -6,12 +6,16 @@ import numpy as np
 
 from drfctl.limits.acceleration import AccelerationLimit
 from drfctl.limits.base import Limit, VelocityBox
+from drfctl.limits.jerk import JerkLimit, JerkPositionLimit, JerkVelocityLimit
 from drfctl.limits.position import PositionLimit
 from drfctl.limits.velocity import VelocityLimit
 from drfctl.robot import JointLimits
 
 __all__ = [
     "AccelerationLimit",
+    "JerkLimit",
+    "JerkPositionLimit",
+    "JerkVelocityLimit",
     "JointBox",
     "Limit",
     "PositionLimit",
@@ -22,11 +26,19 @@ __all__ = [
 
 
 def default_limits(limits: JointLimits) -> list[Limit]:
-    """Position (with braking), velocity and acceleration limits of a robot: (3)-(5)."""
+    """Position (with braking), velocity and acceleration limits of a robot: (3)-(5);
+    with a jerk limit, the jerk box and the jerk-aware position and velocity limits."""
+    if limits.qdddot_max is None:
+        return [
+            PositionLimit(limits.q_min, limits.q_max, limits.qddot_max),
+            VelocityLimit(limits.qdot_max),
+            AccelerationLimit(limits.qddot_max),
+        ]
     return [
-        PositionLimit(limits.q_min, limits.q_max, limits.qddot_max),
-        VelocityLimit(limits.qdot_max),
+        JerkPositionLimit(limits.q_min, limits.q_max, limits.qddot_max, limits.qdddot_max),
+        JerkVelocityLimit(limits.qdot_max, limits.qdddot_max),
         AccelerationLimit(limits.qddot_max),
+        JerkLimit(limits.qdddot_max),
     ]
 
 
@@ -36,15 +48,34 @@ class JointBox:
     def __init__(self, limits: list[Limit]) -> None:
         self.limits = limits
 
-    def boxes(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> list[VelocityBox]:
-        return [lim.velocity_box(q, qdot_prev, T) for lim in self.limits]
+    def boxes(
+        self,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        T: float,
+        qddot_prev: np.ndarray | None = None,
+    ) -> list[VelocityBox]:
+        return [lim.velocity_box(q, qdot_prev, T, qddot_prev) for lim in self.limits]
 
-    def velocity_box(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> VelocityBox:
-        boxes = self.boxes(q, qdot_prev, T)
+    def velocity_box(
+        self,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        T: float,
+        qddot_prev: np.ndarray | None = None,
+    ) -> VelocityBox:
+        boxes = self.boxes(q, qdot_prev, T, qddot_prev)
         lower = np.max([b.lower for b in boxes], axis=0)
         upper = np.min([b.upper for b in boxes], axis=0)
-        # Non-empty by construction (see PositionLimit); this only absorbs round-off, in
-        # favour of the upper bound.
+        # Non-empty by construction (see PositionLimit and limits.jerk); where round-off
+        # leaves it empty, the hard limits' box (acceleration, jerk) is kept, in favour of
+        # the upper bound.
+        hard = [b for lim, b in zip(self.limits, boxes, strict=True) if lim.hard]
+        if hard:
+            hard_lo = np.max([b.lower for b in hard], axis=0)
+            hard_hi = np.min([b.upper for b in hard], axis=0)
+            lower = np.clip(lower, hard_lo, hard_hi)
+            upper = np.clip(upper, hard_lo, hard_hi)
         return VelocityBox(np.minimum(lower, upper), upper)
 
     def active(
@@ -54,9 +85,10 @@ class JointBox:
         qdot_prev: np.ndarray,
         T: float,
         tol: float = 1e-7,
+        qddot_prev: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """Per limit, which joints have ``qdot`` on one of that limit's bounds."""
         return {
             lim.name: (np.abs(qdot - b.lower) <= tol) | (np.abs(qdot - b.upper) <= tol)
-            for lim, b in zip(self.limits, self.boxes(q, qdot_prev, T), strict=True)
+            for lim, b in zip(self.limits, self.boxes(q, qdot_prev, T, qddot_prev), strict=True)
         }

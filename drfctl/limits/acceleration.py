@@ -11,10 +11,17 @@ class AccelerationLimit:
     """-qddot_max <= (qdot - qdot_prev) / T <= qddot_max [rad/s^2]."""
 
     name = "acceleration"
+    hard = True
 
     def __init__(self, qddot_max: np.ndarray) -> None:
         self.qddot_max = qddot_max
 
-    def velocity_box(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> VelocityBox:
+    def velocity_box(
+        self,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        T: float,
+        qddot_prev: np.ndarray | None = None,
+    ) -> VelocityBox:
         step = self.qddot_max * T
         return VelocityBox(qdot_prev - step, qdot_prev + step)

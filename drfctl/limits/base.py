@@ -17,12 +17,23 @@ class VelocityBox(NamedTuple):
 class Limit(Protocol):
     """A joint limit turned into bounds on the next commanded joint velocity.
 
-    The robot model integrates q_next = q + qdot * T, and the joint acceleration of the
-    cycle is (qdot - qdot_prev) / T.
+    The robot model integrates q_next = q + qdot * T; the joint acceleration of the cycle is
+    (qdot - qdot_prev) / T and its jerk ((qdot - qdot_prev) / T - qddot_prev) / T.
+    A ``hard`` limit's box always contains a command that keeps every other limit
+    satisfiable; where the boxes of all limits do not meet (round-off), :class:`JointBox`
+    keeps the hard ones.
     """
 
     name: str
+    hard: bool
 
-    def velocity_box(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> VelocityBox:
-        """Bounds for the cycle at configuration ``q`` [rad], previous command ``qdot_prev``."""
+    def velocity_box(
+        self,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        T: float,
+        qddot_prev: np.ndarray | None = None,
+    ) -> VelocityBox:
+        """Bounds for the cycle at configuration ``q`` [rad], previous command ``qdot_prev``
+        [rad/s] and previous commanded acceleration ``qddot_prev`` [rad/s^2] (None: zero)."""
         ...

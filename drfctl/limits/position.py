@@ -18,13 +18,20 @@ class PositionLimit:
     """
 
     name = "position"
+    hard = False
 
     def __init__(self, q_min: np.ndarray, q_max: np.ndarray, qddot_max: np.ndarray) -> None:
         self.q_min = q_min
         self.q_max = q_max
         self.a = qddot_max
 
-    def velocity_box(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> VelocityBox:
+    def velocity_box(
+        self,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        T: float,
+        qddot_prev: np.ndarray | None = None,
+    ) -> VelocityBox:
         aT = self.a * T
         room_up = np.maximum(self.q_max - q, 0.0)
         room_down = np.maximum(q - self.q_min, 0.0)

@@ -11,9 +11,16 @@ class VelocityLimit:
     """-qdot_max <= qdot <= qdot_max [rad/s]."""
 
     name = "velocity"
+    hard = True  # always meets the acceleration box, since |qdot_prev| <= qdot_max
 
     def __init__(self, qdot_max: np.ndarray) -> None:
         self.qdot_max = qdot_max
 
-    def velocity_box(self, q: np.ndarray, qdot_prev: np.ndarray, T: float) -> VelocityBox:
+    def velocity_box(
+        self,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        T: float,
+        qddot_prev: np.ndarray | None = None,
+    ) -> VelocityBox:
         return VelocityBox(-self.qdot_max, self.qdot_max)

@@ -13,7 +13,9 @@ class CycleState:
     """State at the start of control cycle ``k``.
 
     t [s] = k T; q [rad]: measured configuration; qdot_prev [rad/s]: last commanded joint
-    velocity; gamma [s]: path parameter (nominal time); gamma_dot_prev [-]: last gamma_dot.
+    velocity; gamma [s]: path parameter (nominal time); gamma_dot_prev [-]: last gamma_dot;
+    qddot_prev [rad/s^2]: last commanded joint acceleration (None: zero, the robot at
+    rest); override [-]: the safety system's allowed fraction of nominal speed, in [0, 1].
     """
 
     k: int
@@ -22,6 +24,12 @@ class CycleState:
     qdot_prev: np.ndarray
     gamma: float
     gamma_dot_prev: float
+    qddot_prev: np.ndarray | None = None
+    override: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.qddot_prev is None:
+            object.__setattr__(self, "qddot_prev", np.zeros_like(self.qdot_prev))
 
 
 @dataclass(frozen=True)
@@ -30,7 +38,9 @@ class ScalerStep:
 
     qdot [rad/s]: joint velocity for the cycle; gamma_dot [-]: the scaling variable v of (2);
     status: solver status text ("solved" when usable); solve_time_us [us]: solver time;
-    sigma_min: smallest singular value of the tool Jacobian at the cycle's configuration.
+    sigma_min: smallest singular value of the tool Jacobian at the cycle's configuration;
+    gamma_dot_cap [-]: the upper bound the scaler put on gamma_dot this cycle (speed override,
+    saturation by u, gamma_dot_max, the end of the path), NaN where not known.
     """
 
     qdot: np.ndarray
@@ -38,6 +48,7 @@ class ScalerStep:
     status: str
     solve_time_us: float
     sigma_min: float = float("nan")  # smallest singular value of the tool Jacobian, if known
+    gamma_dot_cap: float = float("nan")
 
 
 class Scaler(Protocol):

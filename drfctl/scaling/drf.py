@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from drfctl.override import gamma_dot_cap
 from drfctl.scaling.base import Command, CycleState, Scaler
 from drfctl.scaling.feedforward import GAMMA_DOT_REF
 
@@ -44,6 +45,8 @@ class DelayRecovery:
 
     The reference is the nominal time: gamma_ref = t, gamma_dot_ref = 1, so e_gamma is the
     delay [s] of the scaled trajectory behind the nominal one. Knows nothing of the scaler.
+    A speed override (``state.override``) slows the path without changing the reference,
+    so the delay it causes is recovered after it is lifted.
     """
 
     def __init__(
@@ -59,5 +62,7 @@ class DelayRecovery:
         u_f = self.flywheel.value()
         u = GAMMA_DOT_REF + self.controller(e_gamma) + u_f
         step = self.scaler.step(state, u)
-        self.flywheel.push(step.gamma_dot, u)
+        # the fly-wheel winds on saturation by the limits only: the speed override is a
+        # known cap, and the delay it causes is the PID's to recover once it is lifted
+        self.flywheel.push(step.gamma_dot, min(u, gamma_dot_cap(state.override)))
         return Command(step, u, u_f, e_gamma, gamma_ref, GAMMA_DOT_REF)

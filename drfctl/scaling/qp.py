@@ -11,8 +11,10 @@ A = T [-J, d] and b = e0 - T d v0. The cost (2) plus a small damping term is
     ||A x + b||_Q^2 + R (u - v)^2 + damping ||qdot - qdot_prev||^2
 
 and the constraints (3)-(5) are the per-joint velocity box of :class:`JointBox` together
-with gamma_dot_min <= v <= min(gamma_dot_max, (t_end - gamma) / T) and, by default, v <= u
-(``gamma_dot_below_u``: the QP is the saturation block between u and gamma_dot of Fig. 2).
+with gamma_dot_min <= v <= min(gamma_dot_max, (t_end - gamma) / T, override) and, by
+default, v <= u (``gamma_dot_below_u``: the QP is the saturation block between u and
+gamma_dot of Fig. 2). The speed override of the safety system caps v inside the QP, so the
+joint limits hold while the path slows down.
 
 With ``K_track`` < 1/T the QP asks that (1 - K_track T) of the present error remain one
 cycle ahead instead of none: the literal one-step form of (2) (K_track >= 1/T) is a
@@ -29,6 +31,7 @@ import piqp
 
 from drfctl.errors import SolverError
 from drfctl.limits import JointBox, default_limits
+from drfctl.override import gamma_dot_cap
 from drfctl.profiles import ScalingParams
 from drfctl.robot import Robot, pose_difference
 from drfctl.scaling.base import CycleState, ScalerStep
@@ -108,7 +111,10 @@ class QPScaler:
         self.singular_sigma = params.singular_sigma
         self.singular_damping = params.singular_damping
         self.sigma_min = float("nan")
+        self.gamma_dot_cap = float("nan")
         self.saturate = bool(params.gamma_dot_below_u)
+        self.posture_weight = params.posture_weight
+        self.posture_gain = params.posture_gain
         self.solver = piqp.DenseSolver()
         self.solver.settings.verbose = False
         self.solver.settings.compute_timings = True
@@ -154,14 +160,36 @@ class QPScaler:
         c = WA.T @ b
         c[n] -= self.R * u
         c[:n] -= damping * state.qdot_prev
-        box = self.box.velocity_box(state.q, state.qdot_prev, T)
+        if n > 6:
+            self._add_posture(P, c, J, state)
+        box = self.box.velocity_box(state.q, state.qdot_prev, T, state.qddot_prev)
         v_up = min(self.gamma_dot_max, max((t_end - state.gamma) / T, 0.0))
         if self.saturate:
             # the QP as the saturation block of Fig. 2: it may slow the path, not run ahead
             v_up = min(v_up, max(u, 0.0))
+        v_up = min(v_up, gamma_dot_cap(state.override))  # the safety system's speed override
+        self.gamma_dot_cap = v_up
         x_l = np.append(box.lower, min(self.gamma_dot_min, v_up))
         x_u = np.append(box.upper, v_up)
         return QPProblem(np.asfortranarray(P), c, x_l, x_u, A, b)
+
+    def _add_posture(self, P: np.ndarray, c: np.ndarray, J: np.ndarray, state: CycleState) -> None:
+        """The null-space posture term of a redundant robot, added to P and c in place.
+
+        posture_weight ||N (qdot - qdot_p)||^2 with N = I - J+ J the projector onto the
+        null space of the tool Jacobian and qdot_p = posture_gain gamma_dot_prev
+        (q_posture - q): the self-motion that the pose error leaves free is drawn toward the
+        posture, in proportion to the path's progress, so that the arm comes to rest with
+        the path (a term in time alone would keep it moving once the path has stopped).
+        """
+        n = self.n
+        JJt = J @ J.T + 1e-9 * np.eye(6)
+        N = np.eye(n) - J.T @ np.linalg.solve(JJt, J)
+        NtN = self.posture_weight * (N.T @ N)
+        gain = self.posture_gain * max(state.gamma_dot_prev, 0.0)
+        qdot_p = gain * (self.robot.q_posture - state.q)
+        P[:n, :n] += NtN
+        c[:n] -= NtN @ qdot_p
 
     def solve(self, problem: QPProblem, cycle: int = -1) -> tuple[np.ndarray, str, float]:
         """Solve with piqp (set up once, updated afterwards): x, status, solve time [us]."""
@@ -191,4 +219,6 @@ class QPScaler:
     def step(self, state: CycleState, u: float) -> ScalerStep:
         problem = self.build(state, u)
         x, status, us = self.solve(problem, state.k)
-        return ScalerStep(x[: self.n].copy(), float(x[self.n]), status, us, self.sigma_min)
+        return ScalerStep(
+            x[: self.n].copy(), float(x[self.n]), status, us, self.sigma_min, self.gamma_dot_cap
+        )

@@ -15,6 +15,7 @@ import numpy as np
 
 from drfctl.errors import SolverError
 from drfctl.limits import JointBox
+from drfctl.override import gamma_dot_cap
 from drfctl.scaling.base import CycleState, Scaler, ScalerStep
 
 FALLBACK = "fallback"
@@ -58,7 +59,7 @@ class SafeScaler:
             if (moving.any())
             else 0.0
         )
-        box = self.box.velocity_box(state.q, prev, self.T)
+        box = self.box.velocity_box(state.q, prev, self.T, state.qddot_prev)
         qdot = np.clip(s * prev, box.lower, box.upper)
         if not moving.any():
             self.stopped_failures += 1
@@ -68,4 +69,7 @@ class SafeScaler:
                     f"{exc.status}; still failing with the robot "
                     f"stopped after {self.failures} cycles",
                 ) from None
-        return ScalerStep(qdot, s * state.gamma_dot_prev, f"{FALLBACK}: {exc.status}", 0.0)
+        gamma_dot = min(s * state.gamma_dot_prev, gamma_dot_cap(state.override))
+        return ScalerStep(
+            qdot, gamma_dot, f"{FALLBACK}: {exc.status}", 0.0, gamma_dot_cap=gamma_dot
+        )

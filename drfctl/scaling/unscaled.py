@@ -19,7 +19,11 @@ from drfctl.stream import ControllerStream
 
 
 class Unscaled:
-    """Joint-space tracking of the nominal trajectory with clipped velocities; gamma = t."""
+    """Joint-space tracking of the nominal trajectory with clipped velocities.
+
+    gamma advances at the nominal rate (gamma = t), or at the speed override when that is
+    lower: the nominal timing law slowed by the safety system, with no scaling.
+    """
 
     def __init__(
         self, stream: ControllerStream, box: JointBox, qddot_max: np.ndarray, T: float
@@ -36,8 +40,8 @@ class Unscaled:
         lag = q_now - state.q
         braking = -a * T + np.sqrt((a * T) ** 2 + 2.0 * a * np.abs(lag))
         correction = np.sign(lag) * np.minimum(np.abs(lag) / T, braking)
-        box = self.box.velocity_box(state.q, state.qdot_prev, T)
+        box = self.box.velocity_box(state.q, state.qdot_prev, T, state.qddot_prev)
         qdot = np.clip(feedforward + correction, box.lower, box.upper)
-        gamma_dot = min(GAMMA_DOT_REF, max(self.stream.t_end - state.gamma, 0.0) / T)
-        step = ScalerStep(qdot, gamma_dot, "unscaled", 0.0)
+        cap = min(GAMMA_DOT_REF, state.override, max(self.stream.t_end - state.gamma, 0.0) / T)
+        step = ScalerStep(qdot, cap, "unscaled", 0.0, gamma_dot_cap=cap)
         return Command(step, GAMMA_DOT_REF, 0.0, state.t - state.gamma, state.t, GAMMA_DOT_REF)
