@@ -15,6 +15,17 @@ def robot():
 
 
 @pytest.fixture(scope="session")
+def panda():
+    """The second bundled robot: 7 joints, URDF from the example-robot-data wheel, jerk limits."""
+    return load_robot("panda")
+
+
+@pytest.fixture(scope="session")
+def panda_circle():
+    return load_task("panda-circle")
+
+
+@pytest.fixture(scope="session")
 def params():
     return load_scaling("paper")
 
