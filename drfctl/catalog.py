@@ -71,7 +71,7 @@ def show(name: str) -> dict[str, Any]:
                 "qdot_max": lim.qdot_max.tolist(),
                 "qddot_max": lim.qddot_max.tolist(),
                 "qdddot_max": None if lim.qdddot_max is None else lim.qdddot_max.tolist(),
-                "q_posture": r.q_posture.tolist(),
+                "q_posture": None if r.q_posture is None else r.q_posture.tolist(),
             }
         if kind == "task":
             t = load_task(path)

@@ -3,28 +3,62 @@
 from __future__ import annotations
 
 import json
-import tomllib
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from drfctl.mcaplog import CYCLE_TOPIC, KIND_RUN, KIND_STREAM, SETPOINT_TOPIC, read_mcap
+from drfctl.errors import DrfctlError
+from drfctl.mcaplog import (
+    CYCLE_TOPIC,
+    KIND_RUN,
+    KIND_STREAM,
+    OVERRIDE_TOPIC,
+    SETPOINT_TOPIC,
+    read_mcap,
+)
 
 LIMIT_TOL = 1e-9  # relative tolerance above which a logged value exceeds a limit
 
 
 def _limits(contents) -> dict[str, np.ndarray] | None:
-    toml = contents.metadata.get("robot_profile", {}).get("toml")
-    if not toml:
+    """The joint limits of the embedded robot profile, as resolved with its embedded URDF
+    (limits a profile leaves out come from the URDF); None if they cannot be had."""
+    from drfctl.recording import embedded_robot
+
+    if not contents.metadata.get("robot_profile", {}).get("toml"):
         return None
     try:
-        lim = tomllib.loads(toml)["limits"]
-        return {
-            k: np.asarray(lim[k], dtype=float) for k in ("q_min", "q_max", "qdot_max", "qddot_max")
-        }
-    except (tomllib.TOMLDecodeError, KeyError, ValueError):
+        with tempfile.TemporaryDirectory() as tmp:
+            lim = embedded_robot(contents, Path(tmp)).limits
+    except DrfctlError:
         return None
+    out = {"q_min": lim.q_min, "q_max": lim.q_max, "qdot_max": lim.qdot_max}
+    out["qddot_max"] = lim.qddot_max
+    if lim.qdddot_max is not None:
+        out["qdddot_max"] = lim.qdddot_max
+    return out
+
+
+def override_summary(cycles: list[dict[str, Any]], T: float) -> dict[str, Any] | None:
+    """What the speed override did in a run: time under it, lowest value, delay recovered."""
+    ov = np.array([c.get("override", 1.0) for c in cycles])
+    if not np.any(ov < 1.0):
+        return None
+    e = np.array([c.get("e_gamma", 0.0) for c in cycles])
+    gd = np.array([c.get("gamma_dot", 0.0) for c in cycles])
+    last = int(np.flatnonzero(ov < 1.0)[-1])
+    after = slice(last + 1, None)
+    return {
+        "cycles_capped": int(np.sum(ov < 1.0)),
+        "time_capped_s": float(np.sum(ov < 1.0) * T),
+        "min_value": float(ov.min()),
+        "gamma_dot_over_cap_max": float(np.max((gd - ov)[ov < 1.0])),
+        "delay_at_lift_s": float(e[last]),
+        "delay_max_s": float(e.max()),
+        "max_gamma_dot_after_lift": float(gd[after].max()) if last + 1 < len(gd) else None,
+    }
 
 
 def cycle_metrics(
@@ -55,11 +89,12 @@ def cycle_metrics(
         slack = LIMIT_TOL * span
         pos_bad = (q < limits["q_min"] - slack) | (q > limits["q_max"] + slack)
         bad = (vel > 1 + LIMIT_TOL) | (acc > 1 + LIMIT_TOL) | pos_bad
-        out |= {
-            "peak_vel_ratio": float(vel.max()),
-            "peak_acc_ratio": float(acc.max()),
-            "cycles_exceeding_limits": int(np.any(bad, axis=1).sum()),
-        }
+        out |= {"peak_vel_ratio": float(vel.max()), "peak_acc_ratio": float(acc.max())}
+        if "qdddot_max" in limits and all("qdddot" in c for c in cycles):
+            jerk = np.abs(np.array([c["qdddot"] for c in cycles])) / limits["qdddot_max"]
+            bad |= jerk > 1 + LIMIT_TOL
+            out["peak_jerk_ratio"] = float(jerk.max())
+        out["cycles_exceeding_limits"] = int(np.any(bad, axis=1).sum())
     return out
 
 
@@ -104,9 +139,17 @@ def inspect_file(path: str | Path) -> dict[str, Any]:
         cycles = [m for _, m in main]
         if cycles:
             report["metrics"] = cycle_metrics(cycles, _limits(contents), T, t_end)
+            summary_ov = override_summary(cycles, T)
+            if summary_ov is not None:
+                report["override"] = summary_ov
     elif contents.kind == KIND_STREAM:
         report["samples"] = len(main)
         report["stream"] = contents.metadata.get("rp1_stream", {})
+        rows = contents.messages.get(OVERRIDE_TOPIC, [])
+        if rows:
+            report["override_points"] = [
+                [m.get("t"), m.get("value")] for _, m in rows if isinstance(m, dict)
+            ]
     return report
 
 
@@ -159,15 +202,33 @@ def format_report(report: dict[str, Any]) -> str:
             + (f", t_real/t_end {m['t_ratio']:.3f}" if "t_ratio" in m else "")
         )
         if "peak_vel_ratio" in m:
+            jerk = (
+                f", peak |qdddot|/qdddot_max {m['peak_jerk_ratio']:.4f}"
+                if "peak_jerk_ratio" in m
+                else ""
+            )
             lines.append(
                 f"  peak |qdot|/qdot_max {m['peak_vel_ratio']:.4f}, peak |qddot|/"
-                f"qddot_max {m['peak_acc_ratio']:.4f}, cycles exceeding a limit: "
+                f"qddot_max {m['peak_acc_ratio']:.4f}{jerk}, cycles exceeding a limit: "
                 f"{m['cycles_exceeding_limits']}"
             )
+    if "override" in report:
+        o = report["override"]
+        after = o["max_gamma_dot_after_lift"]
+        lines.append(
+            f"  speed override: {o['cycles_capped']} cycles ({o['time_capped_s']:.3f} s) "
+            f"capped, lowest {o['min_value']:g}, gamma_dot - cap <= "
+            f"{o['gamma_dot_over_cap_max']:.3g}; delay {o['delay_at_lift_s']:.3f} s at the "
+            f"last lift, max {o['delay_max_s']:.3f} s"
+            + (f"; gamma_dot up to {after:.3f} after it" if after is not None else "")
+        )
     if "samples" in report:
         s = report.get("stream", {})
         lines.append(
             f"  stream: {report['samples']} samples, task {s.get('task', '?')}, robot "
             f"{s.get('robot', '?')}, t_end {s.get('t_end', '?')} s"
         )
+    if "override_points" in report:
+        pts = ", ".join(f"{t:g} s: {v:g}" for t, v in report["override_points"])
+        lines.append(f"  speed override (run time: allowed fraction): {pts}")
     return "\n".join(lines)

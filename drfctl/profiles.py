@@ -378,8 +378,8 @@ class ScalingParams:
     solve_budget_us: float = 0.0
     singular_sigma: float = 0.02
     singular_damping: float = 10.0
-    posture_weight: float = 1.0e-2
-    posture_gain: float = 1.0
+    posture_weight: float = 1.0
+    posture_gain: float = 5.0
     timeout_factor: float = 10.0
 
     def as_dict(self) -> dict[str, float | int]:

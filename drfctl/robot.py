@@ -172,7 +172,8 @@ class Robot:
 
     Joint order is the URDF's order of the named joints; every joint is revolute
     or prismatic with one degree of freedom (nq == nv). With more than six joints the
-    robot is redundant, and ``q_posture`` [rad] is the posture its null space is drawn to.
+    robot is redundant, and ``q_posture`` [rad] is the posture its null space is drawn to
+    (None: the start configuration of each run).
     """
 
     def __init__(
@@ -200,8 +201,7 @@ class Robot:
         self.joint_names = joint_names
         self.limits = limits
         self.q_seed = np.asarray(q_seed, dtype=float)
-        mid = 0.5 * (limits.q_min + limits.q_max)
-        self.q_posture = mid if q_posture is None else np.asarray(q_posture, dtype=float)
+        self.q_posture = None if q_posture is None else np.asarray(q_posture, dtype=float)
         self.model = model
         self.data = model.createData()
         self.frame_id = model.getFrameId(tool_frame)

@@ -30,6 +30,7 @@ LIMIT_COLOR = (90, 140, 255)
 METHOD_COLORS = {"drf": (20, 20, 20), "fb": (220, 40, 40), "none": (40, 160, 60)}
 EXTRA_COLORS = [(230, 140, 0), (150, 60, 200), (0, 150, 160), (120, 120, 120)]
 SATURATED_COLOR = (255, 120, 0)
+OVERRIDE_COLOR = (200, 0, 200)
 
 
 @dataclass
@@ -49,7 +50,9 @@ class ViewSource:
     q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     qdot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     qddot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    qdddot: np.ndarray | None = None  # [rad/s^3], where logged
     speed_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    override: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [-] speed override
     u: np.ndarray = field(default_factory=lambda: np.zeros(0))
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     tool: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
@@ -123,7 +126,9 @@ def load_source(path: Path) -> ViewSource:
         q=col("q"),
         qdot=col("qdot"),
         qddot=col("qddot"),
+        qdddot=col("qdddot") if all("qdddot" in c for c in cycles) else None,
         speed_ratio=ratio,
+        override=np.array([c.get("override", 1.0) for c in cycles], dtype=float),
         u=col("u"),
         saturated=saturated,
         tool=np.array([c["tool_pose"]["position"] for c in cycles]),
@@ -165,18 +170,22 @@ def _color(source: ViewSource, index: int) -> tuple[int, int, int]:
     return METHOD_COLORS.get(source.method, EXTRA_COLORS[index % len(EXTRA_COLORS)])
 
 
-def blueprint(joint_names: list[str], plane: str):
+def blueprint(joint_names: list[str], plane: str, jerk: bool = False):
     import rerun.blueprint as rrb
 
-    joint_tabs = [
-        rrb.Vertical(
+    def joint_views(j: str) -> list:
+        views = [
             rrb.TimeSeriesView(origin=f"joints/{j}/q", name=f"{j} position [rad]"),
             rrb.TimeSeriesView(origin=f"joints/{j}/qdot", name=f"{j} velocity [rad/s]"),
             rrb.TimeSeriesView(origin=f"joints/{j}/qddot", name=f"{j} acceleration [rad/s^2]"),
-            name=j,
-        )
-        for j in joint_names
-    ]
+        ]
+        if jerk:
+            views.append(
+                rrb.TimeSeriesView(origin=f"joints/{j}/qdddot", name=f"{j} jerk [rad/s^3]")
+            )
+        return views
+
+    joint_tabs = [rrb.Vertical(*joint_views(j), name=j) for j in joint_names]
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Vertical(
@@ -184,7 +193,9 @@ def blueprint(joint_names: list[str], plane: str):
                 rrb.Spatial2DView(origin="plane", name=f"path in the {plane} plane"),
             ),
             rrb.Vertical(
-                rrb.TimeSeriesView(origin="speed", name="speed ratio gamma_dot / gamma_dot_ref"),
+                rrb.TimeSeriesView(
+                    origin="speed", name="speed ratio gamma_dot / gamma_dot_ref, u, speed override"
+                ),
                 rrb.Tabs(*joint_tabs, name="joints"),
                 rrb.Horizontal(
                     rrb.TimeSeriesView(origin="errors/translation", name="path error [m]"),
@@ -207,7 +218,7 @@ def write_recording(sources: list[ViewSource], save: Path | None, spawn: bool = 
     robot = sources[0].robot
     plane = sources[0].plane
     rec = rr.RecordingStream("drfctl", recording_id=None)
-    bp = blueprint(robot.joint_names, plane)
+    bp = blueprint(robot.joint_names, plane, robot.limits.qdddot_max is not None)
     if save is not None:
         save.parent.mkdir(parents=True, exist_ok=True)
         rec.save(save, default_blueprint=bp)
@@ -253,6 +264,17 @@ def _log_nominal_joints(rec, src: ViewSource) -> None:
         "qdot": (-lim.qdot_max, lim.qdot_max),
         "qddot": (-lim.qddot_max, lim.qddot_max),
     }
+    if lim.qdddot_max is not None:  # no nominal jerk (the trapezoid's is impulsive): limits
+        for j, name in enumerate(src.robot.joint_names):
+            for side, value in (("max", lim.qdddot_max[j]), ("min", -lim.qdddot_max[j])):
+                path = f"joints/{name}/qdddot/limit_{side}"
+                _series_style(rec, path, LIMIT_COLOR, f"limit {side}", 1.0)
+                rr.send_columns(
+                    path,
+                    indexes=[ends],
+                    columns=rr.Scalars.columns(scalars=[value, value]),
+                    recording=rec,
+                )
     for j, name in enumerate(src.robot.joint_names):
         for key, values in (("q", nom.q), ("qdot", nom.qdot), ("qddot", nom.qddot)):
             base = f"joints/{name}/{key}"
@@ -336,9 +358,15 @@ def _log_run(rec, src: ViewSource, label: str, color, plane_axes: tuple[int, int
     series(f"speed/{label}/u", src.u, f"{label} u", tuple(int(0.5 * c + 110) for c in color), 1.0)
     sat = np.where(src.saturated, src.speed_ratio, np.nan)
     series(f"speed/{label}/saturated", sat, f"{label} limit active", SATURATED_COLOR, 3.0)
+    if np.any(src.override < 1.0):  # the safety system's cap, where it caps
+        capped = np.where(src.override < 1.0, src.override, np.nan)
+        series(f"speed/{label}/override", capped, f"{label} speed override", OVERRIDE_COLOR, 2.5)
     # joints
+    quantities = [("q", src.q), ("qdot", src.qdot), ("qddot", src.qddot)]
+    if src.qdddot is not None and src.robot.limits.qdddot_max is not None:
+        quantities.append(("qdddot", src.qdddot))
     for j, name in enumerate(src.robot.joint_names):
-        for key, values in (("q", src.q), ("qdot", src.qdot), ("qddot", src.qddot)):
+        for key, values in quantities:
             series(f"joints/{name}/{key}/{label}", values[:, j], label)
     series(f"errors/translation/{label}", src.e_translation, f"{label} translation [m]")
     series(f"errors/angle/{label}", src.e_angle, f"{label} angle [rad]")

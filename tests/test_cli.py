@@ -111,3 +111,36 @@ def test_bad_files_are_one_line_errors(tmp_path, capsys, content, message):
         assert main(cmd) == 2
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and message in err and str(f) in err
+
+
+def test_a_users_own_urdf_robot_runs_records_replays_inspects_and_views(tmp_path, capsys):
+    """A robot profile of the user's, beside its own URDF file: every command takes it."""
+    import shutil
+
+    from drfctl.profiles import load_robot, profiles_dir
+
+    panda = load_robot("panda")
+    (tmp_path / "urdf").mkdir()
+    shutil.copy(panda.urdf_path, tmp_path / "urdf" / "my_arm.urdf")
+    text = (profiles_dir() / "panda.toml").read_text()
+    profile = tmp_path / "my_arm.toml"
+    profile.write_text(
+        text.replace(
+            "package://example-robot-data/robots/panda_description/urdf/panda.urdf",
+            "urdf/my_arm.urdf",
+        ).replace('name = "panda"', 'name = "my-arm"')
+    )
+    task = str(profiles_dir() / "tasks" / "panda-circle.toml")
+    log, rec, rrd = tmp_path / "run.mcap", tmp_path / "rec.mcap", tmp_path / "v.rrd"
+    assert main(["run", "--robot", str(profile), "--task", task, "-o", str(log), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["robot"] == "my-arm" and out["peak_vel_ratio"] <= 1 + 1e-9
+    assert main(["record", "--robot", str(profile), "--task", task, "-o", str(rec)]) == 0
+    assert main(["replay", str(rec), "--json"]) == 0  # the embedded profile and URDF
+    capsys.readouterr()
+    assert main(["replay", str(log)]) == 0
+    assert "reproduced exactly" in capsys.readouterr().out
+    assert main(["inspect", str(log)]) == 0
+    assert "robot profile: my-arm (embedded)" in capsys.readouterr().out
+    assert main(["view", str(log), str(rec), "--save", str(rrd)]) == 0
+    assert rrd.stat().st_size > 0

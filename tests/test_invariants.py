@@ -2,13 +2,16 @@
 
 Every commanded joint position, velocity and acceleration stays within the limits (1e-9)
 at every cycle, for every method, and every run terminates. Method ``none`` is included:
-it is unscaled by design, but its commands are clipped into the same limit box.
+it is unscaled by design, but its commands are clipped into the same limit box. Half the
+examples add a jerk limit (a ramp time qddot_max / qdddot_max of 1 ms to 0.1 s), which
+then holds too, and half a random speed override (steps down to 0, back up to 1).
 
 The default run tries a few examples; DRFCTL_LONG=1 selects the long profile
 (``pytest tests/test_invariants.py -p no:cacheprovider`` with DRFCTL_LONG=1 and,
 optionally, DRFCTL_EXAMPLES=N).
 """
 
+import copy
 import itertools
 import os
 from dataclasses import replace
@@ -18,6 +21,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from drfctl.errors import DrfctlError, RunTimeoutError
+from drfctl.override import SpeedOverride
 from drfctl.profiles import MoveSpec, Pose, TaskProfile
 from drfctl.rotations import euler_xyz_deg
 from drfctl.runner import run_stream
@@ -74,11 +78,30 @@ def tasks(draw):
     Kf=st.floats(0.0, 200.0),
     Ff=st.integers(1, 300),
     T=st.sampled_from([0.001, 0.002, 0.004, 0.008]),
+    ramp=st.one_of(st.none(), st.floats(0.001, 0.1)),
+    override=st.one_of(
+        st.none(),
+        st.lists(
+            st.tuples(st.floats(0.0, 3.0), st.sampled_from([0.0, 0.1, 0.3, 0.7, 1.0])),
+            min_size=1,
+            max_size=4,
+            unique_by=lambda r: r[0],
+        ),
+    ),
 )
-def test_limits_hold_and_runs_terminate(robot, params, task, t_end, method, K, Kf, Ff, T):
+def test_limits_hold_and_runs_terminate(
+    robot, params, task, t_end, method, K, Kf, Ff, T, ramp, override
+):
     p = replace(params, K=K, Kf=Kf, Ff=Ff, T=T)
+    if ramp is not None:  # the same robot with a jerk limit
+        robot = copy.copy(robot)
+        robot.limits = replace(robot.limits, qdddot_max=robot.limits.qddot_max / ramp)
+    speed = None
+    if override is not None:
+        rows = [*sorted(override), (max(r[0] for r in override) + 0.5, 1.0)]  # lifted at last
+        speed = SpeedOverride(np.array([r[0] for r in rows]), np.array([r[1] for r in rows]))
     try:
-        stream = SimulatedStream(robot, task, p, t_end)
+        stream = SimulatedStream(robot, task, p, t_end, speed)
         if method == "none":
             stream.joint_trajectory  # noqa: B018  (the nominal joints must exist)
     except DrfctlError:
@@ -91,5 +114,10 @@ def test_limits_hold_and_runs_terminate(robot, params, task, t_end, method, K, K
     assert np.all(np.abs(tr.qdot) <= lim.qdot_max + TOL)
     assert np.all(np.abs(tr.qddot) <= lim.qddot_max + TOL)
     assert np.all(tr.q_all >= lim.q_min - TOL) and np.all(tr.q_all <= lim.q_max + TOL)
+    if lim.qdddot_max is not None:
+        assert np.all(np.abs(tr.qdddot) <= lim.qdddot_max * (1 + TOL))
+    if speed is not None:
+        capped = tr.override < 1.0
+        assert np.all(tr.gamma_dot[capped] <= tr.override[capped] + 1e-12)
     assert tr.gamma_final == stream.t_end
     assert np.max(np.abs(tr.qdot[-1])) <= p.rest_qdot

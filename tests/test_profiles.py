@@ -1,6 +1,7 @@
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from drfctl.errors import ProfileError, UnknownProfileError
@@ -161,3 +162,75 @@ def test_unknown_key_in_scaling_file(tmp_path):
     with pytest.raises(ProfileError) as info:
         load_scaling(f)
     assert info.value.key == "Kff"
+
+
+def test_limits_left_out_are_taken_from_the_urdf(robot_copy, robot):
+    text = robot_copy.read_text()
+    for key in ("q_max", "q_min", "qdot_max"):
+        text = "\n".join(line for line in text.splitlines() if not line.startswith(key))
+    robot_copy.write_text(text)
+    from_urdf = load_robot(robot_copy)
+    np.testing.assert_array_equal(from_urdf.limits.q_min, robot.limits.q_min)
+    np.testing.assert_array_equal(from_urdf.limits.q_max, robot.limits.q_max)
+    np.testing.assert_array_equal(from_urdf.limits.qdot_max, robot.limits.qdot_max)
+    assert from_urdf.limits.qdddot_max is None
+
+
+def test_a_limit_neither_in_the_profile_nor_the_urdf_is_named(robot_copy):
+    urdf = robot_copy.parent / "urdf" / "er3a-c60.urdf"
+    # joint_3's velocity limit 0: urdfdom requires the attribute, 0 states no limit
+    urdf.write_text(urdf.read_text().replace(' velocity="4.3"', ' velocity="0"'))
+    edit(robot_copy, "qdot_max = [4.0, 4.0, 4.3, 5.5, 5.5, 7.3]", "")
+    with pytest.raises(ProfileError) as info:
+        load_robot(robot_copy)
+    assert info.value.key == "limits.qdot_max"
+    assert "the URDF has none for joint_3" in info.value.reason
+
+
+def test_jerk_limits_are_read_and_checked(robot_copy):
+    edit(robot_copy, "[limits]\n", "[limits]\nqdddot_max = [500, 500, 500, 500, 500, 500]\n")
+    assert load_robot(robot_copy).limits.qdddot_max.tolist() == [500.0] * 6
+    edit(robot_copy, "qdddot_max = [500,", "qdddot_max = [-500,")
+    with pytest.raises(ProfileError, match=r"limits\.qdddot_max: values must be > 0"):
+        load_robot(robot_copy)
+
+
+def test_package_urdf_is_found_inside_the_installed_wheel(panda):
+    import importlib.metadata
+
+    dist = importlib.metadata.distribution("example-robot-data")
+    assert panda.urdf_path.is_file()
+    assert panda.urdf_path.is_relative_to(Path(str(dist.locate_file(""))))
+    assert panda.urdf_path.name == "panda.urdf"
+
+
+@pytest.mark.parametrize(
+    ("ref", "reason"),
+    [
+        ("package://no-such-dist/robots/x.urdf", "package 'no-such-dist' is not installed"),
+        ("package://example-robot-data/robots/nope.urdf", "no file 'robots/nope.urdf'"),
+    ],
+)
+def test_bad_package_urdf_is_named(tmp_path, ref, reason):
+    text = (profiles_dir() / "panda.toml").read_text()
+    path = tmp_path / "arm.toml"
+    path.write_text(
+        text.replace("package://example-robot-data/robots/panda_description/urdf/panda.urdf", ref)
+    )
+    with pytest.raises(ProfileError) as info:
+        load_robot(path)
+    assert info.value.key == "urdf" and reason in info.value.reason
+
+
+def test_joints_left_out_are_locked_where_the_profile_says(tmp_path, panda):
+    text = (profiles_dir() / "panda.toml").read_text()
+    path = tmp_path / "arm.toml"
+    path.write_text(text.replace("panda_finger_joint1 = 0.0", "panda_finger_joint1 = 0.04"))
+    # the finger is not in the tool's chain: the hand TCP does not move, the model has 7 dof
+    opened = load_robot(path)
+    assert opened.dof == 7 and opened.joint_names == panda.joint_names
+    q = panda.q_seed
+    assert opened.fk(q).isApprox(panda.fk(q), 1e-12)
+    path.write_text(text.replace("panda_finger_joint1 = 0.0", "panda_joint7 = 0.0"))
+    with pytest.raises(ProfileError, match=r"locked\.panda_joint7: not a movable joint left out"):
+        load_robot(path)

@@ -11,6 +11,12 @@ QDOT_MAX = [4.0, 4.0, 4.3, 5.5, 5.5, 7.3]
 QDDOT_MAX = [20, 20, 22, 28, 28, 36]
 
 
+@pytest.fixture(params=["er3a-c60", "panda"])
+def arm(request):
+    """Both bundled robots: the paper's 6-joint arm and the 7-joint Panda."""
+    return request.getfixturevalue("robot" if request.param == "er3a-c60" else "panda")
+
+
 def test_limits_are_those_of_eq_8(robot):
     np.testing.assert_array_equal(robot.limits.q_max, Q_MAX)
     np.testing.assert_array_equal(robot.limits.q_min, Q_MIN)
@@ -39,7 +45,8 @@ def random_config(robot, rng):
     return lo + (hi - lo) * rng.uniform(0.1, 0.9, size=robot.dof)
 
 
-def test_jacobian_matches_finite_differences(robot, rng):
+def test_jacobian_matches_finite_differences(arm, rng):
+    robot = arm
     for _ in range(5):
         q = random_config(robot, rng)
         J = robot.jacobian(q)
@@ -55,7 +62,8 @@ def test_jacobian_matches_finite_differences(robot, rng):
             np.testing.assert_allclose(J[3:, i], dw, atol=1e-6)
 
 
-def test_jacobian_dot_matches_finite_differences(robot, rng):
+def test_jacobian_dot_matches_finite_differences(arm, rng):
+    robot = arm
     q = random_config(robot, rng)
     qdot = rng.normal(size=robot.dof)
     h = 1e-7
@@ -63,7 +71,8 @@ def test_jacobian_dot_matches_finite_differences(robot, rng):
     np.testing.assert_allclose(robot.jacobian_dot(q, qdot), Jd_fd, atol=1e-6)
 
 
-def test_fk_ik_round_trip(robot, rng):
+def test_fk_ik_round_trip(arm, rng):
+    robot = arm
     for _ in range(5):
         q = random_config(robot, rng)
         target = robot.fk(q)
@@ -106,3 +115,15 @@ def test_batch_tool_poses_match_fk(robot, rng):
         X = robot.fk(q)
         np.testing.assert_array_equal(p, X.translation)
         np.testing.assert_array_equal(R, X.rotation)
+
+
+def test_panda_model_keeps_the_arm_and_locks_the_fingers(panda):
+    assert panda.dof == 7 and panda.model.nq == 7
+    assert panda.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
+    assert panda.tool_frame == "panda_hand_tcp"
+    # Franka's ready pose: the hand 0.307 m in front of the base, pointing down
+    X = panda.fk(panda.q_seed)
+    np.testing.assert_allclose(X.translation, [0.307, 0.0, 0.487], atol=1e-3)
+    assert X.rotation[2, 2] == pytest.approx(-1.0, abs=1e-6)
+    # a 7-joint Jacobian has rank 6 away from singularities: one self-motion direction
+    assert np.linalg.matrix_rank(panda.jacobian(panda.q_seed)) == 6

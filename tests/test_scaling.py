@@ -134,3 +134,61 @@ def test_pid_terms():
     pid = PID(K=2.0, Ki=10.0, Kd=0.5, T=0.1)
     assert pid(1.0) == pytest.approx(2.0 + 10.0 * 0.1 + 0.0)
     assert pid(3.0) == pytest.approx(6.0 + 10.0 * 0.4 + 0.5 * 20.0)
+
+
+@pytest.fixture(scope="module")
+def panda_setup(panda, panda_circle, params):
+    """The Panda on its task slowly enough (t_end 3.5 s > t_plan 2.78 s) that nothing binds."""
+    return panda, SimulatedStream(panda, panda_circle, params, 3.5), params
+
+
+def test_posture_term_acts_only_in_the_null_space(panda_setup):
+    from dataclasses import replace
+
+    robot, stream, params = panda_setup
+    with_posture = QPScaler(robot, stream, params)
+    weak = QPScaler(robot, stream, replace(params, posture_weight=1e-9))
+    traj = stream.joint_trajectory
+    k = len(traj.q) // 3
+    # moving on the nominal trajectory, pushed 2 mrad off it along the self-motion: the
+    # posture term has something to pull at, and the pull fits in the acceleration box
+    J = robot.jacobian(traj.q[k])
+    null = np.linalg.svd(J)[2][-1]
+    q = traj.q[k] + 2e-3 * null
+    with_posture.q_posture = traj.q[k]
+    weak.q_posture = traj.q[k]
+    state = CycleState(k, k * 0.002, q, traj.qdot[k], k * 0.002, 1.0)
+    a, b = with_posture.build(state, 1.0), weak.build(state, 1.0)
+    n = robot.dof
+    added = a.P[:n, :n] - b.P[:n, :n]
+    J = robot.jacobian(q)
+    # J and the added Hessian are orthogonal: the term never weighs a tool motion
+    assert np.abs(J @ added).max() < 1e-6 * np.abs(added).max()
+    assert np.linalg.matrix_rank(added, tol=1e-9) == n - 6
+    # where nothing binds (slow u), both give the same tool motion, different self-motion
+    xa, _, _ = with_posture.solve(a)
+    xb, _, _ = weak.solve(b)
+    np.testing.assert_allclose(J @ xa[:n], J @ xb[:n], atol=1e-6)
+    assert np.abs(xa[:n] - xb[:n]).max() > 1e-3
+
+
+def test_posture_weight_zero_is_refused_for_a_redundant_robot(panda_setup):
+    from dataclasses import replace
+
+    from drfctl.errors import ProfileError
+
+    robot, stream, params = panda_setup
+    with pytest.raises(ProfileError, match="posture_weight: must be > 0 for a robot with 7"):
+        QPScaler(robot, stream, replace(params, posture_weight=0.0))
+
+
+def test_speed_override_caps_gamma_dot_in_the_qp(setup):
+    robot, stream, params = setup
+    scaler = QPScaler(robot, stream, params)
+    state = CycleState(0, 0.0, stream.q_start, np.zeros(robot.dof), 0.0, 0.0, None, 0.4)
+    problem = scaler.build(state, 1.5)
+    assert problem.x_u[-1] == 0.4
+    step = scaler.step(state, 1.5)
+    assert step.gamma_dot <= 0.4 + 1e-12 and step.gamma_dot_cap == 0.4
+    lifted = CycleState(0, 0.0, stream.q_start, np.zeros(robot.dof), 0.0, 0.0, None, 1.0)
+    assert scaler.build(lifted, 1.5).x_u[-1] == 1.5  # 1 lifts the cap: u (DRF) rules

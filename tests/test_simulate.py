@@ -73,3 +73,39 @@ def test_trace_is_consistent(easy_runs, params):
     )
     np.testing.assert_allclose(tr.e_gamma, tr.t - tr.gamma, atol=1e-15)
     assert tr.t_real == pytest.approx(tr.cycles * params.T)
+
+
+@pytest.fixture(scope="module")
+def panda_runs(panda, panda_circle, params):
+    """The second bundled robot (7 joints, jerk limits) on its task at the default t_end."""
+    return {m: run_case(panda, panda_circle, params, m, 1.0) for m in ("drf", "fb", "none")}
+
+
+@pytest.mark.parametrize("method", ["drf", "fb", "none"])
+def test_panda_keeps_every_limit_including_jerk(panda, panda_runs, method):
+    result = panda_runs[method]
+    tr, lim = result.trace, panda.limits
+    assert_within_limits(panda, tr)
+    assert np.all(np.abs(tr.qdddot) <= lim.qdddot_max * (1 + TOL))
+    assert np.max(np.abs(tr.qdddot) / lim.qdddot_max) > 0.99  # the jerk limit does bind
+    assert tr.gamma_final == result.stream.t_end
+    assert np.max(np.abs(tr.qdot[-1])) <= 1e-4
+
+
+def test_panda_scaling_follows_the_path_and_the_arm_returns_to_its_posture(panda_runs):
+    # nominal peaks are 1.7 x qdot_max and 7.7 x qddot_max: without scaling the tool
+    # leaves the path by decimetres; with it, by millimetres
+    assert panda_runs["none"].metrics.e_max_m > 0.1
+    assert panda_runs["drf"].metrics.e_max_m < 5e-3
+    assert panda_runs["fb"].metrics.e_max_m < 1.5e-2
+    # the task is closed (X5 = X1): the null-space posture term brings the 7th degree
+    # of freedom back to where it started instead of letting it drift
+    for method in ("drf", "fb"):
+        tr, q0 = panda_runs[method].trace, panda_runs[method].stream.q_start
+        assert np.max(np.abs(tr.q_final - q0)) < 0.05, method
+
+
+def test_panda_feasible_case_is_exact(panda, panda_circle, params):
+    t_plan = SimulatedStream(panda, panda_circle, params, 1.0).plan_check.t_plan
+    m = run_case(panda, panda_circle, params, "drf", 1.1 * t_plan).metrics
+    assert m.e_max_m < 5e-5 and m.t_ratio == pytest.approx(1.0, abs=0.01)

@@ -141,3 +141,38 @@ def test_run_rerun_option(tmp_path, capsys):
     assert entities(rrd)["/speed/drf/ratio"] > 1000
     assert main(["run", "--task", "pentagon", "--t-end", "2.2", "--rerun", str(rrd)]) == 2
     assert "exists; use --force" in capsys.readouterr().err
+
+
+def scalars(rrd: Path, entity: str):
+    import numpy as np
+    from rerun.chunk import RrdReader
+
+    out = []
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            col = batch.column(batch.schema.names.index("Scalars:scalars"))
+            out += [np.asarray(v, dtype=float) for v in col.to_pylist()]
+    return np.concatenate(out) if out else np.zeros(0)
+
+
+def test_speed_override_and_jerk_of_the_panda_are_shown(tmp_path):
+    import numpy as np
+
+    log, rrd = tmp_path / "p.mcap", tmp_path / "p.rrd"
+    argv = ["run", "--task", "panda-circle", "--override", "step-0.3", "--out", str(log)]
+    assert main([*argv, "--json"]) == 0
+    assert main(["view", str(log), "--save", str(rrd)]) == 0
+    rows = entities(rrd)
+    # the override is drawn in the speed-ratio plot where it caps, on every cycle
+    ov = scalars(rrd, "/speed/drf/override")
+    ratio = scalars(rrd, "/speed/drf/ratio")
+    assert len(ov) == len(ratio) == rows["/speed/drf/ratio"] > 1000
+    capped = ~np.isnan(ov)
+    assert capped.sum() == 500 and set(ov[capped]) == {0.3}  # 1 s at 2 ms
+    assert np.all(ratio[capped] <= 0.3 + 1e-12)
+    # a robot with jerk limits gets a jerk plot per joint, with its limit lines
+    assert rows["/joints/panda_joint2/qdddot/drf"] == rows["/speed/drf/ratio"]
+    np.testing.assert_array_equal(
+        scalars(rrd, "/joints/panda_joint2/qdddot/limit_max"), [3750.0, 3750.0]
+    )

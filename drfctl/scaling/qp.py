@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import piqp
 
-from drfctl.errors import SolverError
+from drfctl.errors import ProfileError, SolverError
 from drfctl.limits import JointBox, default_limits
 from drfctl.override import gamma_dot_cap
 from drfctl.profiles import ScalingParams
@@ -104,7 +104,15 @@ class QPScaler:
         self.damping = params.damping
         self.gamma_dot_min = params.gamma_dot_min
         self.gamma_dot_max = params.gamma_dot_max
-        self.kappa = min(params.K_track * params.T, 1.0)
+        lim = robot.limits
+        # with a jerk limit the joints need t_ramp [s] to reach a new acceleration; a
+        # correction faster than that overshoots and, seen in the property test, cycles
+        # for ever: the tracking gain is kept below 1 / (4 t_ramp)
+        self.t_ramp = (
+            0.0 if lim.qdddot_max is None else float(np.max(lim.qddot_max / lim.qdddot_max))
+        )
+        k_track = params.K_track if self.t_ramp == 0.0 else min(params.K_track, 0.25 / self.t_ramp)
+        self.kappa = min(k_track * params.T, 1.0)
         self.track_accel = params.track_accel
         self.track_alpha = params.track_alpha
         self.budget_us = params.solve_budget_us  # 0: no budget
@@ -115,6 +123,15 @@ class QPScaler:
         self.saturate = bool(params.gamma_dot_below_u)
         self.posture_weight = params.posture_weight
         self.posture_gain = params.posture_gain
+        posture = robot.q_posture
+        self.q_posture = stream.q_start if posture is None else posture  # [rad]
+        if n > 6 and self.posture_weight <= 0.0:
+            raise ProfileError(
+                "scaling",
+                "posture_weight",
+                f"must be > 0 for a robot with {n} joints: its self-motion would never come "
+                "to rest",
+            )
         self.solver = piqp.DenseSolver()
         self.solver.settings.verbose = False
         self.solver.settings.compute_timings = True
@@ -138,14 +155,17 @@ class QPScaler:
         b = e0 - T * d * v0
         e_now = pose_difference(tool, self.stream.setpoint(state.gamma).pose)
         # ask for (1 - kappa) of the present error to remain one cycle ahead, kappa capped by
-        # the braking curve: closing at most sqrt(2 a |e|), a speed that can still stop at
-        # the path (a proportional correction alone overshoots and cycles once the joints'
-        # acceleration limits bind on a large error)
+        # the braking curve: closing at most at the speed v that can still stop at the path,
+        # v^2 / (2 a) + v t_ramp / 2 = |e| (sqrt(2 a |e|) without a jerk limit; a
+        # proportional correction alone overshoots and cycles once the joints' acceleration
+        # limits bind on a large error)
         kappa = np.full(6, self.kappa)
+        half_ramp = 0.5 * self.t_ramp
         for rows, accel in ((slice(0, 3), self.track_accel), (slice(3, 6), self.track_alpha)):
             size = float(np.linalg.norm(e_now[rows]))
             if size > 0.0:
-                kappa[rows] = min(self.kappa, T * np.sqrt(2.0 * accel / size))
+                v = accel * (np.sqrt(half_ramp * half_ramp + 2.0 * size / accel) - half_ramp)
+                kappa[rows] = min(self.kappa, T * v / size)
         b -= (1.0 - kappa) * e_now
         WA = self.W @ A
         P = A.T @ WA
@@ -178,8 +198,9 @@ class QPScaler:
 
         posture_weight ||N (qdot - qdot_p)||^2 with N = I - J+ J the projector onto the
         null space of the tool Jacobian and qdot_p = posture_gain gamma_dot_prev
-        (q_posture - q): the self-motion that the pose error leaves free is drawn toward the
-        posture, in proportion to the path's progress, so that the arm comes to rest with
+        (q_posture - q), q_posture the robot's or else the start configuration: the
+        self-motion that the pose error leaves free is drawn toward the posture, in
+        proportion to the path's progress, so that the arm comes to rest with
         the path (a term in time alone would keep it moving once the path has stopped).
         """
         n = self.n
@@ -187,7 +208,7 @@ class QPScaler:
         N = np.eye(n) - J.T @ np.linalg.solve(JJt, J)
         NtN = self.posture_weight * (N.T @ N)
         gain = self.posture_gain * max(state.gamma_dot_prev, 0.0)
-        qdot_p = gain * (self.robot.q_posture - state.q)
+        qdot_p = gain * (self.q_posture - state.q)
         P[:n, :n] += NtN
         c[:n] -= NtN @ qdot_p
 
