@@ -131,10 +131,21 @@ def _print_metrics(m, extra: str = "") -> None:
         f"  path error  translation max {_fmt(m.e_max_m)} m  mean {_fmt(m.e_mean_m)} m   "
         f"angle max {_fmt(m.e_max_rad)} rad  mean {_fmt(m.e_mean_rad)} rad"
     )
+    jerk = (
+        f"   peak |qdddot|/qdddot_max {m.peak_jerk_ratio:.4f}"
+        if m.peak_jerk_ratio is not None
+        else ""
+    )
     typer.echo(
         f"  peak |qdot|/qdot_max {m.peak_vel_ratio:.4f}   peak |qddot|/qddot_max "
-        f"{m.peak_acc_ratio:.4f}   QP median {m.qp_solve_us_median:.0f} us"
+        f"{m.peak_acc_ratio:.4f}{jerk}   QP median {m.qp_solve_us_median:.0f} us"
     )
+    if m.override_cycles:
+        typer.echo(
+            f"  speed override: {m.override_cycles} cycles capped "
+            f"({m.override_cycles * m.sample_period:.3f} s), largest delay t - gamma "
+            f"{m.max_delay_s:.3f} s"
+        )
 
 
 @app.command()

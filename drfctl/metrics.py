@@ -49,7 +49,9 @@ class RunMetrics:
     (Table I); e_max_rad, e_mean_rad [rad] (Table II); peak_vel_ratio, peak_acc_ratio:
     max over cycles and joints of |qdot| / qdot_max and |qddot| / qddot_max; cycles;
     sample_period [s]; max_delay_s [s]: largest t - gamma; qp_solve_us_median [us];
-    near_singular_cycles: cycles with sigma_min(J) below singular_sigma.
+    near_singular_cycles: cycles with sigma_min(J) below singular_sigma;
+    peak_jerk_ratio: max |qdddot| / qdddot_max (None without jerk limits);
+    override_cycles: cycles the speed override capped (value below 1).
     """
 
     robot: str
@@ -69,6 +71,8 @@ class RunMetrics:
     max_delay_s: float
     qp_solve_us_median: float
     near_singular_cycles: int
+    peak_jerk_ratio: float | None = None
+    override_cycles: int = 0
 
     def as_dict(self) -> dict[str, float | int | str]:
         return dataclasses.asdict(self)
@@ -98,4 +102,8 @@ def run_metrics(
         max_delay_s=float(np.max(trace.e_gamma)),
         qp_solve_us_median=float(np.median(trace.solve_us)),
         near_singular_cycles=int(np.sum(trace.sigma_min < singular_sigma)),
+        peak_jerk_ratio=None
+        if lim.qdddot_max is None
+        else float(np.max(np.abs(trace.qdddot) / lim.qdddot_max)),
+        override_cycles=int(np.sum(trace.override < 1.0)),
     )

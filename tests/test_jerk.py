@@ -76,7 +76,7 @@ def test_velocity_limit_leaves_room_to_ramp_the_acceleration_down():
 def box(q_min, q_max, V, A, J):
     return JointBox(
         [
-            JerkPositionLimit(q_min, q_max, A, J),
+            JerkPositionLimit(q_min, q_max, V, A, J),
             JerkVelocityLimit(V, J),
             AccelerationLimit(A),
             JerkLimit(J),

@@ -35,7 +35,9 @@ def default_limits(limits: JointLimits) -> list[Limit]:
             AccelerationLimit(limits.qddot_max),
         ]
     return [
-        JerkPositionLimit(limits.q_min, limits.q_max, limits.qddot_max, limits.qdddot_max),
+        JerkPositionLimit(
+            limits.q_min, limits.q_max, limits.qdot_max, limits.qddot_max, limits.qdddot_max
+        ),
         JerkVelocityLimit(limits.qdot_max, limits.qdddot_max),
         AccelerationLimit(limits.qddot_max),
         JerkLimit(limits.qdddot_max),

@@ -19,8 +19,7 @@ from drfctl.limits.base import VelocityBox
 # continuous-time stop below is planned with 90 % of qddot_max and qdddot_max, leaving the
 # rest to absorb the difference between it and the sampled (zero-order hold) motion
 BRAKING_MARGIN = 0.9
-GRID = 33  # candidate commands per refinement level of the position bound
-LEVELS = 3  # refinement levels: resolution (box width) / 32^3
+BISECTIONS = 16  # halvings of the admissible command range when braking at a limit
 
 
 def _prev_accel(qdot_prev: np.ndarray, qddot_prev: np.ndarray | None) -> np.ndarray:
@@ -122,9 +121,10 @@ class JerkPositionLimit:
     A command qdot is admitted if, from the state it leads to (q + qdot T, qdot,
     a = (qdot - qdot_prev) / T), the joint can stop before the limit with the braking of
     :func:`stop_distance` at BRAKING_MARGIN of its acceleration and jerk limits. The
-    admitted commands form an interval; its end is found among the commands the
-    acceleration and jerk limits allow, on a grid refined LEVELS times (the end returned
-    is admitted, so the bound errs on the safe side by at most the grid step).
+    admitted commands form an interval; its end is found by bisection among the commands
+    the acceleration and jerk limits allow (the end returned is admitted, so the bound errs
+    on the safe side by at most (box width) / 2^BISECTIONS). Joints farther from the limit
+    than any command could take them skip the search.
     """
 
     name = "position"
@@ -134,6 +134,7 @@ class JerkPositionLimit:
         self,
         q_min: np.ndarray,
         q_max: np.ndarray,
+        qdot_max: np.ndarray,
         qddot_max: np.ndarray,
         qdddot_max: np.ndarray,
     ) -> None:
@@ -141,6 +142,8 @@ class JerkPositionLimit:
         self.q_max = q_max
         self.A = qddot_max
         self.J = qdddot_max
+        self._v_max = qdot_max
+        self._worst: dict[float, np.ndarray] = {}
 
     def velocity_box(
         self,
@@ -157,6 +160,15 @@ class JerkPositionLimit:
         lower = -self._end(-q, -qdot_prev, T, -hi, -lo, -1.0)
         return VelocityBox(lower, upper)
 
+    def _worst_travel(self, T: float) -> np.ndarray:
+        """[rad] the farthest any admitted command can still take the joint: one cycle at
+        qdot_max + qddot_max T, then the stop from there at full acceleration."""
+        if T not in self._worst:
+            A, J = BRAKING_MARGIN * self.A, BRAKING_MARGIN * self.J
+            v = np.asarray(self._v_max, dtype=float) + self.A * T
+            self._worst[T] = v * T + stop_distance(v, self.A, A, J)
+        return self._worst[T]
+
     def _end(
         self,
         q: np.ndarray,
@@ -167,21 +179,39 @@ class JerkPositionLimit:
         sign: float,
     ) -> np.ndarray:
         """Largest admitted command in [lo, hi] toward the limit on the ``sign`` side
-        (all arguments mirrored for the lower side); ``lo`` if none is admitted."""
+        (all arguments mirrored for the lower side); ``lo`` if none is admitted.
+
+        Joints farther from the limit than any command could take them keep ``hi``, and so
+        do those where ``hi`` is admitted; the others are braking against the limit and are
+        bisected (BISECTIONS halvings of [lo, hi], ending on an admitted command).
+        """
         limit = self.q_max if sign > 0 else -self.q_min
+        shape = np.broadcast(q, qdot_prev, lo, hi).shape
+        room = np.broadcast_to(limit - q, shape)
+        near = room <= np.broadcast_to(self._worst_travel(T), shape)
+        best = np.array(np.broadcast_to(hi, shape), dtype=float)
+        if not near.any():
+            return best
         A, J = BRAKING_MARGIN * self.A, BRAKING_MARGIN * self.J
-        best = np.array(lo, dtype=float)
-        a, b = best, np.asarray(hi, dtype=float)
-        frac = np.linspace(0.0, 1.0, GRID).reshape((GRID,) + (1,) * best.ndim)
-        for _ in range(LEVELS):
-            cand = a + frac * (b - a)  # (GRID, *shape)
-            acc = (cand - qdot_prev) / T
-            ok = q + cand * T + stop_distance(cand, acc, A, J) <= limit
-            # admitted commands form an interval from below: take the last admitted one
-            count = ok.sum(axis=0)
-            found = count > 0
-            idx = np.clip(count - 1, 0, GRID - 1)[None]
-            best = np.where(found, np.take_along_axis(cand, idx, 0)[0], best)
-            nxt = np.take_along_axis(cand, np.minimum(idx + 1, GRID - 1), 0)[0]
-            a, b = np.where(found, best, a), np.where(found, nxt, a)
+
+        def admitted(v, prev, q_, lim, A_, J_):
+            acc = (v - prev) / T
+            return q_ + v * T + stop_distance(v, acc, A_, J_) <= lim
+
+        args = [np.broadcast_to(x, shape) for x in (qdot_prev, q, limit, A, J)]
+        hi_ok = admitted(best, *args)
+        search = near & ~hi_ok  # braking against the limit: bisect
+        if not search.any():
+            return best
+        prev_s, q_s, lim_s, A_s, J_s = (x[search] for x in args)
+        a = np.broadcast_to(lo, shape)[search].astype(float)
+        b = best[search]
+        for _ in range(BISECTIONS):
+            mid = 0.5 * (a + b)
+            ok = admitted(mid, prev_s, q_s, lim_s, A_s, J_s)
+            a = np.where(ok, mid, a)
+            b = np.where(ok, b, mid)
+        # the largest admitted command found, or lo (the hardest braking) when none is:
+        # the admitted commands form an interval from below
+        best[search] = a
         return best

@@ -49,7 +49,8 @@ def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
 
 
 def _none(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
-    return Unscaled(stream, JointBox(default_limits(robot.limits)), robot.limits.qddot_max, p.T)
+    lim = robot.limits
+    return Unscaled(stream, JointBox(default_limits(lim)), lim.qddot_max, p.T, lim.qdddot_max)
 
 
 # method name -> (factory, one-line description)

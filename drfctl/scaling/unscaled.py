@@ -26,22 +26,47 @@ class Unscaled:
     """
 
     def __init__(
-        self, stream: ControllerStream, box: JointBox, qddot_max: np.ndarray, T: float
+        self,
+        stream: ControllerStream,
+        box: JointBox,
+        qddot_max: np.ndarray,
+        T: float,
+        qdddot_max: np.ndarray | None = None,
     ) -> None:
         self.stream = stream
         self.box = box
         self.a = qddot_max
         self.T = T
+        # with a jerk limit: t_ramp [s] per joint to reach qddot_max; the correction then
+        # closes no faster than it can stop, v^2 / (2 a) + v t_ramp / 2 <= |lag|, with a
+        # gain below 1 / (4 t_ramp) (faster, it cycles for ever: found by the property test)
+        self.t_ramp = None if qdddot_max is None else qddot_max / qdddot_max
 
     def step(self, state: CycleState) -> Command:
         T, a = self.T, self.a
         q_now = self.stream.joint_setpoint(state.gamma)
         feedforward = (self.stream.joint_setpoint(state.gamma + T) - q_now) / T
         lag = q_now - state.q
-        braking = -a * T + np.sqrt((a * T) ** 2 + 2.0 * a * np.abs(lag))
-        correction = np.sign(lag) * np.minimum(np.abs(lag) / T, braking)
+        if self.t_ramp is None:
+            braking = -a * T + np.sqrt((a * T) ** 2 + 2.0 * a * np.abs(lag))
+            gain = 1.0 / T
+        else:
+            h = 0.5 * self.t_ramp + T
+            braking = a * (np.sqrt(h * h + 2.0 * np.abs(lag) / a) - h)
+            gain = np.minimum(1.0 / T, 0.25 / self.t_ramp)
+        correction = np.sign(lag) * np.minimum(np.abs(lag) * gain, braking)
+        wanted = feedforward + correction
+        if self.t_ramp is not None:
+            # approach the wanted velocity with an acceleration that can still ramp back to
+            # zero on arrival, |a| <= sqrt(2 J |dv|): clipped into the jerk box alone, the
+            # command overshoots and cycles
+            dv = wanted - state.qdot_prev
+            accel = np.sign(dv) * np.minimum(
+                np.abs(dv) / T, np.sqrt(2.0 * self.a / self.t_ramp * np.abs(dv))
+            )
+            wanted = state.qdot_prev + T * accel
         box = self.box.velocity_box(state.q, state.qdot_prev, T, state.qddot_prev)
-        qdot = np.clip(feedforward + correction, box.lower, box.upper)
+        qdot = np.clip(wanted, box.lower, box.upper)
         cap = min(GAMMA_DOT_REF, state.override, max(self.stream.t_end - state.gamma, 0.0) / T)
         step = ScalerStep(qdot, cap, "unscaled", 0.0, gamma_dot_cap=cap)
         return Command(step, GAMMA_DOT_REF, 0.0, state.t - state.gamma, state.t, GAMMA_DOT_REF)
