@@ -17,7 +17,7 @@ import os
 from dataclasses import replace
 
 import numpy as np
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, Phase, assume, given, settings
 from hypothesis import strategies as st
 
 from drfctl.errors import DrfctlError, RunTimeoutError
@@ -64,6 +64,9 @@ def tasks(draw):
     max_examples=EXAMPLES,
     deadline=None,
     derandomize=not LONG,
+    # in the default run a failure is reported as found (shrinking it can take minutes);
+    # the long profile shrinks it to a minimal example
+    phases=list(Phase) if LONG else [Phase.explicit, Phase.reuse, Phase.generate],
     suppress_health_check=[
         HealthCheck.too_slow,
         HealthCheck.filter_too_much,

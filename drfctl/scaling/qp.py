@@ -105,6 +105,7 @@ class QPScaler:
         self.gamma_dot_min = params.gamma_dot_min
         self.gamma_dot_max = params.gamma_dot_max
         lim = robot.limits
+        self.qdddot_max = lim.qdddot_max  # [rad/s^3] or None
         # with a jerk limit the joints need t_ramp [s] to reach a new acceleration; a
         # correction faster than that overshoots and, seen in the property test, cycles
         # for ever: the tracking gain is kept below 1 / (4 t_ramp)
@@ -189,9 +190,42 @@ class QPScaler:
             v_up = min(v_up, max(u, 0.0))
         v_up = min(v_up, gamma_dot_cap(state.override))  # the safety system's speed override
         self.gamma_dot_cap = v_up
-        x_l = np.append(box.lower, min(self.gamma_dot_min, v_up))
-        x_u = np.append(box.upper, v_up)
+        lower, upper = box.lower, box.upper
+        if self.qdddot_max is not None:
+            lower, upper = self._anticipate(P, c, state, lower, upper, min(max(u, 0.0), v_up))
+        x_l = np.append(lower, min(self.gamma_dot_min, v_up))
+        x_u = np.append(upper, v_up)
         return QPProblem(np.asfortranarray(P), c, x_l, x_u, A, b)
+
+    def _anticipate(
+        self,
+        P: np.ndarray,
+        c: np.ndarray,
+        state: CycleState,
+        lower: np.ndarray,
+        upper: np.ndarray,
+        v: float,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """With a jerk limit: approach the joint velocities the tracking asks for with an
+        acceleration that can ramp back to zero on arrival, |a| <= sqrt(2 J |dv|).
+
+        The QP looks one cycle ahead: without this it heads for its velocity at full
+        acceleration and overshoots it by a^2 / (2 J), up to qddot_max t_ramp / 2, and
+        the property test found runs that kept cycling so at rest instead of stopping. The
+        velocity asked for is the QP's optimum without the joint box, at gamma_dot = v;
+        the acceleration toward it is capped (never beyond the box, which stays
+        non-empty: the cap only moves the bound on the side of the target)."""
+        n, T = self.n, self.T
+        wanted = np.linalg.solve(P[:n, :n], -(c[:n] + P[:n, n] * v))
+        dv = wanted - state.qdot_prev
+        reach = T * np.sqrt(2.0 * self.qdddot_max * np.abs(dv))  # [rad/s] this cycle
+        upper = np.where(
+            dv > 0.0, np.maximum(np.minimum(upper, state.qdot_prev + reach), lower), upper
+        )
+        lower = np.where(
+            dv < 0.0, np.minimum(np.maximum(lower, state.qdot_prev - reach), upper), lower
+        )
+        return lower, upper
 
     def _add_posture(self, P: np.ndarray, c: np.ndarray, J: np.ndarray, state: CycleState) -> None:
         """The null-space posture term of a redundant robot, added to P and c in place.
