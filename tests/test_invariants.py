@@ -107,8 +107,15 @@ def test_limits_hold_and_runs_terminate(
         stream = SimulatedStream(robot, task, p, t_end, speed)
         if method == "none":
             stream.joint_trajectory  # noqa: B018  (the nominal joints must exist)
+        t_plan = stream.plan_check.t_plan
     except DrfctlError:
         assume(False)  # a random task outside the workspace or the joint limits
+    # "terminates": within ten times the longer of t_end and t_plan (the shortest feasible
+    # nominal duration), plus the time the override may hold the path, plus 1 s. A jerk-
+    # limited robot asked for t_end = t_plan / 7 needs more than ten times t_end (seen:
+    # 2.9 s for t_end = 0.15 s, t_plan = 0.99 s).
+    held = float(speed.times[-1]) if speed is not None else 0.0
+    p = replace(p, timeout_factor=(10.0 * max(t_end, t_plan) + held) / stream.t_end)
     try:
         result = run_stream(robot, stream, p, method, task.name)
     except RunTimeoutError as exc:  # pragma: no cover - this is the failure being searched
