@@ -216,22 +216,16 @@ def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> R
     q_posture = t.vector("q_posture", n) if "q_posture" in t.table else None
     lt = t.sub("limits", _LIMIT_KEYS) if "limits" in t.table else _Table(path, {}, "limits.")
 
-    def limit(key: str, from_urdf: np.ndarray | None, **kw: bool) -> np.ndarray | None:
+    def limit(key: str, from_urdf: np.ndarray | None, **kw: bool) -> np.ndarray:
+        """The profile's value of ``key``, else the URDF's (None: URDF has no such limit)."""
         if key in lt.table:
             return lt.vector(key, n, **kw)
-        if from_urdf is not None and not np.isnan(from_urdf).any():
-            return from_urdf
-        missing = (
-            [j for j, v in zip(joints, from_urdf, strict=True) if np.isnan(v)]
-            if (from_urdf is not None)
-            else joints
-        )
-        where = (
-            "the URDF has none for " + ", ".join(missing)
-            if from_urdf is not None
-            else ("the URDF format has no such limit")
-        )
-        raise lt.error(key, f"missing, and {where}")
+        if from_urdf is None:
+            raise lt.error(key, "missing, and the URDF format has no such limit")
+        missing = [j for j, v in zip(joints, from_urdf, strict=True) if np.isnan(v)]
+        if missing:
+            raise lt.error(key, f"missing, and the URDF has none for {', '.join(missing)}")
+        return from_urdf
 
     q_min = limit("q_min", stated.q_min)
     q_max = limit("q_max", stated.q_max)

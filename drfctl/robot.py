@@ -104,6 +104,12 @@ def load_model(
             "joints",
             f"{unknown[0]!r} is not a movable joint of the URDF; they are {movable}",
         )
+    if len(joint_names) < 6:
+        raise ProfileError(
+            source,
+            "joints",
+            f"{len(joint_names)} joints: tracking a tool pose (6 directions) needs at least 6",
+        )
     kept_in_order = [j for j in movable if j in joint_names]
     if kept_in_order != list(joint_names):
         raise ProfileError(
@@ -126,7 +132,8 @@ def load_model(
                 source,
                 "joints" if name in joint_names else "urdf",
                 f"joint {name!r} is continuous or has several degrees of freedom; only "
-                "revolute and prismatic joints are supported (give the URDF joint limits)",
+                "revolute and prismatic joints are supported (a continuous joint: make it "
+                "revolute with limits in the URDF)",
             )
     q_ref = pin.neutral(full)
     lock_ids = []
@@ -136,7 +143,12 @@ def load_model(
         jid = full.getJointId(name)
         i = full.idx_qs[jid]
         lo, hi = full.lowerPositionLimit[i], full.upperPositionLimit[i]
-        q_ref[i] = locked.get(name, float(np.clip(q_ref[i], lo, hi)))
+        value = locked.get(name, float(np.clip(q_ref[i], lo, hi)))
+        if not lo <= value <= hi:
+            raise ProfileError(
+                source, f"locked.{name}", f"{value} is outside the URDF's limits [{lo}, {hi}]"
+            )
+        q_ref[i] = value
         lock_ids.append(jid)
     model = pin.buildReducedModel(full, lock_ids, q_ref) if lock_ids else full
 

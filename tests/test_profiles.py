@@ -234,3 +234,15 @@ def test_joints_left_out_are_locked_where_the_profile_says(tmp_path, panda):
     path.write_text(text.replace("panda_finger_joint1 = 0.0", "panda_joint7 = 0.0"))
     with pytest.raises(ProfileError, match=r"locked\.panda_joint7: not a movable joint left out"):
         load_robot(path)
+
+
+def test_locked_values_outside_the_urdf_limits_and_too_few_joints_are_refused(tmp_path):
+    text = (profiles_dir() / "panda.toml").read_text()
+    path = tmp_path / "arm.toml"
+    path.write_text(text.replace("panda_finger_joint1 = 0.0", "panda_finger_joint1 = 0.5"))
+    with pytest.raises(ProfileError, match=r"locked\.panda_finger_joint1: 0\.5 is outside"):
+        load_robot(path)
+    five = text.replace('"panda_joint5", "panda_joint6", "panda_joint7",', '"panda_joint5",')
+    path.write_text(five)
+    with pytest.raises(ProfileError, match="5 joints: tracking a tool pose"):
+        load_robot(path)
