@@ -19,6 +19,7 @@ import pinocchio as pin
 
 from drfctl.errors import DrfctlError
 from drfctl.mcaplog import CYCLE_TOPIC, KIND_RUN, KIND_STREAM, McapFileError, read_mcap
+from drfctl.override import SpeedOverride
 from drfctl.planner import JointTrajectory
 from drfctl.recording import embedded_robot, embedded_scaling, embedded_task, load_stream
 from drfctl.robot import Robot
@@ -58,6 +59,7 @@ class ViewSource:
     tool: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     e_translation: np.ndarray = field(default_factory=lambda: np.zeros(0))
     e_angle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    speed_override: SpeedOverride | None = None  # a recorded stream's override channel
 
 
 def _plane_of(task_toml: str | None) -> str:
@@ -82,6 +84,7 @@ def load_source(path: Path) -> ViewSource:
                 stream.path.sample_positions(2),
                 stream.joint_trajectory,
                 stream.t_end,
+                speed_override=stream.speed_override,
             )
         if contents.kind != KIND_RUN:
             raise McapFileError(path, "neither a drfctl run log nor a controller stream")
@@ -242,7 +245,28 @@ def write_recording(sources: list[ViewSource], save: Path | None, spawn: bool = 
     for index, (src, label) in enumerate(zip(sources, _labels(sources), strict=True)):
         if src.kind == KIND_RUN:
             _log_run(rec, src, label, _color(src, index), (a, b))
+        elif src.speed_override is not None:
+            _log_stream_override(rec, src, label)
     rec.disconnect()
+
+
+def _log_stream_override(rec, src: ViewSource, label: str) -> None:
+    """A recorded stream's speed override, as a step line on the run-time axis t."""
+    import rerun as rr
+
+    ov = src.speed_override
+    t_last = max(float(ov.times[-1]) + 0.5, src.t_end)
+    # a step function: 1 until the first sample, each value held until the next
+    times = np.concatenate([[0.0], np.repeat(ov.times, 2), [t_last]])
+    values = np.concatenate([[1.0, 1.0], np.repeat(ov.values, 2)])
+    path = f"speed/{label}/override"
+    _series_style(rec, path, OVERRIDE_COLOR, f"{label} speed override", 2.5)
+    rr.send_columns(
+        path,
+        indexes=[rr.TimeColumn("t", duration=times)],
+        columns=rr.Scalars.columns(scalars=values[: len(times)]),
+        recording=rec,
+    )
 
 
 def _series_style(rec, path: str, color, name: str, width: float = 1.5) -> None:

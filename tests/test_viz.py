@@ -176,3 +176,13 @@ def test_speed_override_and_jerk_of_the_panda_are_shown(tmp_path):
     np.testing.assert_array_equal(
         scalars(rrd, "/joints/panda_joint2/qdddot/limit_max"), [3750.0, 3750.0]
     )
+
+
+def test_a_recorded_override_is_drawn_as_a_step(tmp_path):
+    import numpy as np
+
+    rec, rrd = tmp_path / "rec.mcap", tmp_path / "rec.rrd"
+    assert main(["record", "--override", "step-0.3", "-o", str(rec)]) == 0
+    assert main(["view", str(rec), "--save", str(rrd)]) == 0
+    values = scalars(rrd, "/speed/rec/override")
+    np.testing.assert_array_equal(values, [1.0, 1.0, 0.3, 0.3, 1.0, 1.0])
