@@ -61,6 +61,12 @@ class JointLimits:
     def dof(self) -> int:
         return len(self.q_min)
 
+    @property
+    def ramp_time(self) -> np.ndarray | None:
+        """[s] per joint, the time the jerk limit needs to take the acceleration from 0 to
+        qddot_max; None without a jerk limit."""
+        return None if self.qdddot_max is None else self.qddot_max / self.qdddot_max
+
 
 @dataclass(frozen=True)
 class UrdfLimits:

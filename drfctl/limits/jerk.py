@@ -79,6 +79,29 @@ class JerkVelocityLimit:
         return VelocityBox(np.maximum(qdot_prev - down, -V), np.minimum(qdot_prev + up, V))
 
 
+def anticipate(
+    lower: np.ndarray,
+    upper: np.ndarray,
+    qdot_prev: np.ndarray,
+    wanted: np.ndarray,
+    qdddot_max: np.ndarray,
+    T: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A velocity box narrowed so that ``wanted`` [rad/s] is approached with an acceleration
+    that can ramp back to zero on arrival, |a| <= sqrt(2 J |dv|), dv = wanted - qdot_prev.
+
+    A command clipped into the jerk box alone heads for its velocity at full acceleration
+    and overshoots it by a^2 / (2 J); the property test found runs that kept cycling so at
+    rest. Only the bound on the side of ``wanted`` moves, and never past the other one, so
+    the box stays non-empty.
+    """
+    dv = wanted - qdot_prev
+    reach = T * np.sqrt(2.0 * qdddot_max * np.abs(dv))  # [rad/s] this cycle
+    upper = np.where(dv > 0.0, np.maximum(np.minimum(upper, qdot_prev + reach), lower), upper)
+    lower = np.where(dv < 0.0, np.minimum(np.maximum(lower, qdot_prev - reach), upper), lower)
+    return lower, upper
+
+
 def stop_distance(v: np.ndarray, a: np.ndarray, A: np.ndarray, J: np.ndarray) -> np.ndarray:
     """Distance [rad] a joint still travels in the + direction before it stops (v = 0).
 

@@ -50,7 +50,7 @@ def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
 
 def _none(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
     lim = robot.limits
-    return Unscaled(stream, JointBox(default_limits(lim)), lim.qddot_max, p.T, lim.qdddot_max)
+    return Unscaled(stream, JointBox(default_limits(lim)), lim, p.T)
 
 
 # method name -> (factory, one-line description)

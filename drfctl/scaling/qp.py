@@ -31,6 +31,7 @@ import piqp
 
 from drfctl.errors import ProfileError, SolverError
 from drfctl.limits import JointBox, default_limits
+from drfctl.limits.jerk import anticipate
 from drfctl.override import gamma_dot_cap
 from drfctl.profiles import ScalingParams
 from drfctl.robot import Robot, pose_difference
@@ -109,9 +110,7 @@ class QPScaler:
         # with a jerk limit the joints need t_ramp [s] to reach a new acceleration; a
         # correction faster than that overshoots and, seen in the property test, cycles
         # for ever: the tracking gain is kept below 1 / (4 t_ramp)
-        self.t_ramp = (
-            0.0 if lim.qdddot_max is None else float(np.max(lim.qddot_max / lim.qdddot_max))
-        )
+        self.t_ramp = 0.0 if lim.ramp_time is None else float(np.max(lim.ramp_time))
         k_track = params.K_track if self.t_ramp == 0.0 else min(params.K_track, 0.25 / self.t_ramp)
         self.kappa = min(k_track * params.T, 1.0)
         self.track_accel = params.track_accel
@@ -206,26 +205,13 @@ class QPScaler:
         upper: np.ndarray,
         v: float,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """With a jerk limit: approach the joint velocities the tracking asks for with an
-        acceleration that can ramp back to zero on arrival, |a| <= sqrt(2 J |dv|).
-
-        The QP looks one cycle ahead: without this it heads for its velocity at full
-        acceleration and overshoots it by a^2 / (2 J), up to qddot_max t_ramp / 2, and
-        the property test found runs that kept cycling so at rest instead of stopping. The
-        velocity asked for is the QP's optimum without the joint box, at gamma_dot = v;
-        the acceleration toward it is capped (never beyond the box, which stays
-        non-empty: the cap only moves the bound on the side of the target)."""
-        n, T = self.n, self.T
+        """With a jerk limit: the box narrowed by :func:`~drfctl.limits.jerk.anticipate`
+        toward the joint velocities the tracking asks for, the QP's optimum without the
+        joint box at gamma_dot = v (the QP looks one cycle ahead: without this it overshoots
+        them by up to qddot_max t_ramp / 2)."""
+        n = self.n
         wanted = np.linalg.solve(P[:n, :n], -(c[:n] + P[:n, n] * v))
-        dv = wanted - state.qdot_prev
-        reach = T * np.sqrt(2.0 * self.qdddot_max * np.abs(dv))  # [rad/s] this cycle
-        upper = np.where(
-            dv > 0.0, np.maximum(np.minimum(upper, state.qdot_prev + reach), lower), upper
-        )
-        lower = np.where(
-            dv < 0.0, np.minimum(np.maximum(lower, state.qdot_prev - reach), upper), lower
-        )
-        return lower, upper
+        return anticipate(lower, upper, state.qdot_prev, wanted, self.qdddot_max, self.T)
 
     def _add_posture(self, P: np.ndarray, c: np.ndarray, J: np.ndarray, state: CycleState) -> None:
         """The null-space posture term of a redundant robot, added to P and c in place.

@@ -13,6 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from drfctl.limits import JointBox
+from drfctl.limits.jerk import anticipate
+from drfctl.robot import JointLimits
 from drfctl.scaling.base import Command, CycleState, ScalerStep
 from drfctl.scaling.feedforward import GAMMA_DOT_REF
 from drfctl.stream import ControllerStream
@@ -29,18 +31,18 @@ class Unscaled:
         self,
         stream: ControllerStream,
         box: JointBox,
-        qddot_max: np.ndarray,
+        limits: JointLimits,
         T: float,
-        qdddot_max: np.ndarray | None = None,
     ) -> None:
         self.stream = stream
         self.box = box
-        self.a = qddot_max
+        self.a = limits.qddot_max
+        self.J = limits.qdddot_max
         self.T = T
         # with a jerk limit: t_ramp [s] per joint to reach qddot_max; the correction then
         # closes no faster than it can stop, v^2 / (2 a) + v t_ramp / 2 <= |lag|, with a
         # gain below 1 / (4 t_ramp) (faster, it cycles for ever: found by the property test)
-        self.t_ramp = None if qdddot_max is None else qddot_max / qdddot_max
+        self.t_ramp = limits.ramp_time
 
     def step(self, state: CycleState) -> Command:
         T, a = self.T, self.a
@@ -56,17 +58,10 @@ class Unscaled:
             gain = np.minimum(1.0 / T, 0.25 / self.t_ramp)
         correction = np.sign(lag) * np.minimum(np.abs(lag) * gain, braking)
         wanted = feedforward + correction
-        if self.t_ramp is not None:
-            # approach the wanted velocity with an acceleration that can still ramp back to
-            # zero on arrival, |a| <= sqrt(2 J |dv|): clipped into the jerk box alone, the
-            # command overshoots and cycles
-            dv = wanted - state.qdot_prev
-            accel = np.sign(dv) * np.minimum(
-                np.abs(dv) / T, np.sqrt(2.0 * self.a / self.t_ramp * np.abs(dv))
-            )
-            wanted = state.qdot_prev + T * accel
-        box = self.box.velocity_box(state.q, state.qdot_prev, T, state.qddot_prev)
-        qdot = np.clip(wanted, box.lower, box.upper)
+        lower, upper = self.box.velocity_box(state.q, state.qdot_prev, T, state.qddot_prev)
+        if self.J is not None:
+            lower, upper = anticipate(lower, upper, state.qdot_prev, wanted, self.J, T)
+        qdot = np.clip(wanted, lower, upper)
         cap = min(GAMMA_DOT_REF, state.override, max(self.stream.t_end - state.gamma, 0.0) / T)
         step = ScalerStep(qdot, cap, "unscaled", 0.0, gamma_dot_cap=cap)
         return Command(step, GAMMA_DOT_REF, 0.0, state.t - state.gamma, state.t, GAMMA_DOT_REF)
