@@ -215,9 +215,13 @@ def _fox_pose(position, quaternion) -> dict[str, Any]:
     }
 
 
+def _fox_stamp(t_ns: int) -> dict[str, int]:
+    return {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000}
+
+
 def foxglove_poses(t_ns: int, frame: str, positions, quaternions) -> dict[str, Any]:
     return {
-        "timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000},
+        "timestamp": _fox_stamp(t_ns),
         "frame_id": frame,
         "poses": [_fox_pose(p, q) for p, q in zip(positions, quaternions, strict=True)],
     }
@@ -225,17 +229,9 @@ def foxglove_poses(t_ns: int, frame: str, positions, quaternions) -> dict[str, A
 
 def foxglove_pose(t_ns: int, frame: str, position, quaternion) -> dict[str, Any]:
     return {
-        "timestamp": {"sec": t_ns // 1_000_000_000, "nsec": t_ns % 1_000_000_000},
+        "timestamp": _fox_stamp(t_ns),
         "frame_id": frame,
-        "pose": {
-            "position": {"x": position[0], "y": position[1], "z": position[2]},
-            "orientation": {
-                "x": quaternion[0],
-                "y": quaternion[1],
-                "z": quaternion[2],
-                "w": quaternion[3],
-            },
-        },
+        "pose": _fox_pose(position, quaternion),
     }
 
 
