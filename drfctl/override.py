@@ -64,9 +64,13 @@ class SpeedOverride:
 
 
 def check_samples(
-    source: str | Path, rows: list[tuple[float, float]], first_row: int = 1
+    source: str | Path,
+    rows: list[tuple[float, float]],
+    first_row: int = 1,
+    name: str | None = None,
 ) -> SpeedOverride:
-    """Validate (time, value) samples; errors name the row (counted from ``first_row``)."""
+    """Validate (time, value) samples into an override named ``name`` (default: the
+    source); errors name the row (counted from ``first_row``)."""
     if not rows:
         raise OverrideError(source, None, "no samples")
     prev = -math.inf
@@ -82,7 +86,8 @@ def check_samples(
             raise OverrideError(source, row, f"value must be in [0, 1], got {v}")
         prev = t
     times, values = zip(*rows, strict=True)
-    return SpeedOverride(np.array(times, float), np.array(values, float), str(source))
+    label = str(source) if name is None else name
+    return SpeedOverride(np.array(times, float), np.array(values, float), label)
 
 
 def read_csv(path: Path) -> SpeedOverride:
@@ -125,8 +130,7 @@ def read_profile(path: Path) -> SpeedOverride:
     ):
         raise ProfileError(path, "points", "must be a list of [time_s, value] pairs")
     t.done()
-    override = check_samples(f"{path}: points", [(float(a), float(b)) for a, b in points])
-    return SpeedOverride(override.times, override.values, name)
+    return check_samples(f"{path}: points", [(float(a), float(b)) for a, b in points], name=name)
 
 
 def load_override(name_or_path: str) -> SpeedOverride:

@@ -135,8 +135,8 @@ def rerun_log(path: Path) -> Reproduction:
             rows = [tuple(r) for r in json.loads(ov.get("points", "[]"))]
         except (ValueError, TypeError) as exc:
             raise McapFileError(path, f"speed_override metadata: {exc}") from None
-        base = check_samples(f"{path} (speed_override metadata)", rows)
-        override = SpeedOverride(base.times, base.values, ov.get("name", ""))
+        source = f"{path} (speed_override metadata)"
+        override = check_samples(source, rows, name=ov.get("name", ""))
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         robot = embedded_robot(contents, folder)
