@@ -21,6 +21,40 @@ from drfctl.stream import ControllerStream
 CycleHook = Callable[[CycleState, Command], None]
 
 
+#: the per-cycle scalar signals of a :class:`Trace`, in the order they are collected
+SIGNALS = (
+    "t",
+    "gamma",
+    "gamma_dot",
+    "u",
+    "u_f",
+    "e_gamma",
+    "solve_us",
+    "sigma_min",
+    "override",
+    "gamma_dot_cap",
+    "envelope_cap",
+)
+
+
+def _signals(state: CycleState, cmd: Command) -> tuple[float, ...]:
+    """One cycle's values of :data:`SIGNALS`."""
+    step = cmd.step
+    return (
+        state.t,
+        state.gamma,
+        cmd.gamma_dot,
+        cmd.u,
+        cmd.u_f,
+        cmd.e_gamma,
+        step.solve_time_us,
+        step.sigma_min,
+        state.override,
+        step.gamma_dot_cap,
+        step.envelope_cap,
+    )
+
+
 @dataclass(frozen=True)
 class Trace:
     """Every cycle of a run, as arrays over the N cycles (index k, time t = k T).
@@ -30,7 +64,8 @@ class Trace:
     qdot_{k-1}) / T; e_gamma [s] = t - gamma; solve_us [us] the solver time; sigma_min the
     smallest singular value of the tool Jacobian (NaN where the method does not compute it);
     override [-] the stream's speed override and gamma_dot_cap [-] the scaler's upper bound
-    on gamma_dot of the cycle; qdddot [rad/s^3] = (qddot_k - qddot_{k-1}) / T.
+    on gamma_dot of the cycle; envelope_cap [-] the look-ahead envelope's bound on gamma_dot
+    (NaN for methods without it); qdddot [rad/s^3] = (qddot_k - qddot_{k-1}) / T.
     q_final [rad] and gamma_final [s] are the state after the last cycle; t_real [s] = N T.
     """
 
@@ -51,6 +86,11 @@ class Trace:
     gamma_dot_cap: np.ndarray
     q_final: np.ndarray
     gamma_final: float
+    envelope_cap: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.envelope_cap is None:
+            object.__setattr__(self, "envelope_cap", np.full(len(self.t), np.nan))
 
     @property
     def cycles(self) -> int:
@@ -85,7 +125,7 @@ def simulate(
     qdot_prev = np.zeros(n)
     qddot_prev = np.zeros(n)
     gamma, gamma_dot_prev = 0.0, 0.0
-    rows: list[tuple] = []
+    rows: list[tuple[float, ...]] = []
     qs, qdots = [], []
     done = False
     for k in range(max_cycles):
@@ -96,20 +136,7 @@ def simulate(
         cmd = controller.step(state)
         if on_cycle is not None:
             on_cycle(state, cmd)
-        rows.append(
-            (
-                state.t,
-                gamma,
-                cmd.gamma_dot,
-                cmd.u,
-                cmd.u_f,
-                cmd.e_gamma,
-                cmd.step.solve_time_us,
-                cmd.step.sigma_min,
-                state.override,
-                cmd.step.gamma_dot_cap,
-            )
-        )
+        rows.append(_signals(state, cmd))
         qs.append(q)
         qdots.append(cmd.qdot)
         q = q + cmd.qdot * T
@@ -121,25 +148,16 @@ def simulate(
             break
     if not done:
         raise RunTimeoutError(max_cycles * T, gamma, t_end)
-    cols = np.array(rows)
+    columns = dict(zip(SIGNALS, np.array(rows).T, strict=True))
     qdot_arr = np.array(qdots)
     qddot = np.diff(np.vstack([np.zeros(n), qdot_arr]), axis=0) / T
     return Trace(
         T=T,
         t_end=t_end,
-        t=cols[:, 0],
-        gamma=cols[:, 1],
-        gamma_dot=cols[:, 2],
-        u=cols[:, 3],
-        u_f=cols[:, 4],
-        e_gamma=cols[:, 5],
         q=np.array(qs),
         qdot=qdot_arr,
         qddot=qddot,
-        solve_us=cols[:, 6],
-        sigma_min=cols[:, 7],
-        override=cols[:, 8],
-        gamma_dot_cap=cols[:, 9],
         q_final=q,
         gamma_final=gamma,
+        **columns,
     )

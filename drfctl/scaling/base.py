@@ -40,7 +40,9 @@ class ScalerStep:
     status: solver status text ("solved" when usable); solve_time_us [us]: solver time;
     sigma_min: smallest singular value of the tool Jacobian at the cycle's configuration;
     gamma_dot_cap [-]: the upper bound the scaler put on gamma_dot this cycle (speed override,
-    saturation by u, gamma_dot_max, the end of the path), NaN where not known.
+    saturation by u, gamma_dot_max, the end of the path), NaN where not known;
+    envelope_cap [-]: the look-ahead speed envelope's upper bound on gamma_dot this cycle,
+    NaN for a scaler without one.
     """
 
     qdot: np.ndarray
@@ -49,6 +51,7 @@ class ScalerStep:
     solve_time_us: float
     sigma_min: float = float("nan")  # smallest singular value of the tool Jacobian, if known
     gamma_dot_cap: float = float("nan")
+    envelope_cap: float = float("nan")
 
 
 class Scaler(Protocol):

@@ -1,20 +1,13 @@
 """The per-cycle scaling QP (2)-(5), solved with piqp's dense solver.
 
-Decision variables x = [qdot (n); v] with v = gamma_dot. One cycle ahead the robot is at
-q + qdot T and the path at gamma + v T; linearised about the previous gamma_dot v0,
-
-    x_d(gamma + v T) - f(q + qdot T)  ~=  e0 + T (d (v - v0) - J qdot)  =  A x + b
-
-with e0 the pose error to x_d(gamma + v0 T), d = dx_d/dgamma there and J the tool Jacobian,
-A = T [-J, d] and b = e0 - T d v0. The cost (2) plus a small damping term is
-
-    ||A x + b||_Q^2 + R (u - v)^2 + damping ||qdot - qdot_prev||^2
-
-and the constraints (3)-(5) are the per-joint velocity box of :class:`JointBox` together
-with gamma_dot_min <= v <= min(gamma_dot_max, (t_end - gamma) / T, override) and, by
-default, v <= u (``gamma_dot_below_u``: the QP is the saturation block between u and
-gamma_dot of Fig. 2). The speed override of the safety system caps v inside the QP, so the
-joint limits hold while the path slows down.
+Decision variables x = [qdot (n); v] with v = gamma_dot. The cost is the sum of the terms
+in :mod:`drfctl.scaling.terms` (pink's ``solve_ik`` shape): path tracking one cycle ahead
+(2), the speed ratio R (u - v)^2, joint-velocity damping (growing near singularities) and,
+for a redundant robot, the null-space posture. The bounds are the per-joint velocity box of
+:class:`~drfctl.limits.JointBox` on qdot and the caps of :mod:`drfctl.scaling.caps` on v:
+gamma_dot_min <= v <= min(gamma_dot_max, (t_end - gamma) / T, override) and, by default,
+v <= u (``gamma_dot_below_u``: the QP is the saturation block between u and gamma_dot of
+Fig. 2). Extra caps (the look-ahead envelope) compose with these.
 
 With ``K_track`` < 1/T the QP asks that (1 - K_track T) of the present error remain one
 cycle ahead instead of none: the literal one-step form of (2) (K_track >= 1/T) is a
@@ -24,6 +17,7 @@ dead-beat tracker that, once the acceleration box binds, chatters between +-qddo
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -32,17 +26,36 @@ import piqp
 from drfctl.errors import ProfileError, SolverError
 from drfctl.limits import JointBox, default_limits
 from drfctl.limits.jerk import anticipate
-from drfctl.override import gamma_dot_cap
 from drfctl.profiles import ScalingParams
-from drfctl.robot import Robot, pose_difference
+from drfctl.robot import Robot
 from drfctl.scaling.base import CycleState, ScalerStep
+from drfctl.scaling.caps import (
+    BelowRequest,
+    Cap,
+    EndOfPath,
+    GammaDotMax,
+    SpeedBounds,
+    SpeedOverrideCap,
+    combine,
+)
+from drfctl.scaling.terms import (
+    CycleContext,
+    Damping,
+    Objective,
+    Posture,
+    SpeedRatio,
+    Term,
+    Tracking,
+)
 from drfctl.stream import ControllerStream
 
 
 class QPProblem(NamedTuple):
     """The assembled QP: minimise 1/2 x^T P x + c^T x subject to x_l <= x <= x_u.
 
-    A, b: the linearised one-cycle-ahead pose error A x + b [m; rad] (for inspection).
+    A, b: the linearised one-cycle-ahead pose error A x + b [m; rad]; objectives: each
+    term's (P, c) by name; caps: each cap's bounds on v by name; sigma_min: smallest
+    singular value of the tool Jacobian; gamma_dot_cap [-]: the upper bound on v.
     """
 
     P: np.ndarray
@@ -51,6 +64,10 @@ class QPProblem(NamedTuple):
     x_u: np.ndarray
     A: np.ndarray
     b: np.ndarray
+    objectives: dict[str, Objective]
+    caps: dict[str, SpeedBounds]
+    sigma_min: float
+    gamma_dot_cap: float
 
 
 def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarray:
@@ -84,8 +101,22 @@ def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarr
     return np.clip(cand, lo, hi) if ok else x
 
 
+def default_caps(params: ScalingParams, stream: ControllerStream) -> list[Cap]:
+    """The caps of FB and DRF: gamma_dot_max, end of path, v <= u (if set), override."""
+    caps: list[Cap] = [GammaDotMax(params.gamma_dot_max), EndOfPath(stream.t_end, params.T)]
+    if params.gamma_dot_below_u:
+        caps.append(BelowRequest())
+    caps.append(SpeedOverrideCap())
+    return caps
+
+
 class QPScaler:
-    """Feedback trajectory scaling of (2)-(5): the scaler of FB and of DRF."""
+    """Feedback trajectory scaling of (2)-(5): the scaler of FB, DRF and the envelope.
+
+    ``caps`` are extra bounds on v added to :func:`default_caps`. ``lookahead`` (the
+    envelope's choice) clips u to the cap before the QP and linearises the prediction
+    about the rate the QP is about to command rather than the previous gamma_dot.
+    """
 
     def __init__(
         self,
@@ -93,6 +124,8 @@ class QPScaler:
         stream: ControllerStream,
         params: ScalingParams,
         box: JointBox | None = None,
+        caps: Sequence[Cap] = (),
+        lookahead: bool = False,
     ) -> None:
         self.robot = robot
         self.stream = stream
@@ -100,38 +133,36 @@ class QPScaler:
         self.box = box or JointBox(default_limits(robot.limits))
         n = robot.dof
         self.n = n
-        self.W = np.diag([params.Q_pos] * 3 + [params.Q_rot] * 3)
-        self.R = params.R
-        self.damping = params.damping
-        self.gamma_dot_min = params.gamma_dot_min
-        self.gamma_dot_max = params.gamma_dot_max
         lim = robot.limits
         self.qdddot_max = lim.qdddot_max  # [rad/s^3] or None
-        # with a jerk limit the joints need t_ramp [s] to reach a new acceleration; a
-        # correction faster than that overshoots and, seen in the property test, cycles
-        # for ever: the tracking gain is kept below 1 / (4 t_ramp)
-        self.t_ramp = 0.0 if lim.ramp_time is None else float(np.max(lim.ramp_time))
-        k_track = params.K_track if self.t_ramp == 0.0 else min(params.K_track, 0.25 / self.t_ramp)
-        self.kappa = min(k_track * params.T, 1.0)
-        self.track_accel = params.track_accel
-        self.track_alpha = params.track_alpha
+        # with a jerk limit the joints need t_ramp [s] to reach a new acceleration
+        t_ramp = 0.0 if lim.ramp_time is None else float(np.max(lim.ramp_time))
+        self.tracking = Tracking(
+            params.Q_pos,
+            params.Q_rot,
+            params.K_track,
+            params.T,
+            params.track_accel,
+            params.track_alpha,
+            t_ramp,
+        )
+        self.damping = Damping(params.damping, params.singular_sigma, params.singular_damping)
+        self.terms: list[Term] = [SpeedRatio(params.R), self.damping]
+        if n > 6:
+            if params.posture_weight <= 0.0:
+                raise ProfileError(
+                    "scaling",
+                    "posture_weight",
+                    f"must be > 0 for a robot with {n} joints: its self-motion would never "
+                    "come to rest",
+                )
+            posture = robot.q_posture
+            q_posture = stream.q_start if posture is None else posture  # [rad]
+            self.terms.append(Posture(params.posture_weight, params.posture_gain, q_posture))
+        self.caps: list[Cap] = [*default_caps(params, stream), *caps]
+        self.gamma_dot_min = params.gamma_dot_min
+        self.lookahead = lookahead
         self.budget_us = params.solve_budget_us  # 0: no budget
-        self.singular_sigma = params.singular_sigma
-        self.singular_damping = params.singular_damping
-        self.sigma_min = float("nan")
-        self.gamma_dot_cap = float("nan")
-        self.saturate = bool(params.gamma_dot_below_u)
-        self.posture_weight = params.posture_weight
-        self.posture_gain = params.posture_gain
-        posture = robot.q_posture
-        self.q_posture = stream.q_start if posture is None else posture  # [rad]
-        if n > 6 and self.posture_weight <= 0.0:
-            raise ProfileError(
-                "scaling",
-                "posture_weight",
-                f"must be > 0 for a robot with {n} joints: its self-motion would never come "
-                "to rest",
-            )
         self.solver = piqp.DenseSolver()
         self.solver.settings.verbose = False
         self.solver.settings.compute_timings = True
@@ -139,62 +170,58 @@ class QPScaler:
         self.solver.settings.eps_rel = 1e-10
         self._is_setup = False
 
+    def context(self, state: CycleState, u: float, v_lin: float) -> CycleContext:
+        """Kinematics (one pass) and setpoints of the cycle, linearised about ``v_lin``."""
+        tool, J = self.robot.fk_and_jacobian(state.q)
+        t_end = self.stream.t_end
+        return CycleContext(
+            state=state,
+            u=u,
+            v_lin=v_lin,
+            T=self.T,
+            tool=tool,
+            J=J,
+            sigma_min=float(np.linalg.svd(J, compute_uv=False)[-1]),
+            ahead=self.stream.setpoint(min(state.gamma + v_lin * self.T, t_end)),
+            now=self.stream.setpoint(state.gamma),
+        )
+
     def build(self, state: CycleState, u: float) -> QPProblem:
         """Assemble the QP of one cycle (exposed so it can be inspected and tested)."""
-        n, T = self.n, self.T
-        v0 = state.gamma_dot_prev
-        t_end = self.stream.t_end
-        sp = self.stream.setpoint(min(state.gamma + v0 * T, t_end))
-        tool, J = self.robot.fk_and_jacobian(state.q)  # one kinematics pass per cycle
-        e0 = pose_difference(tool, sp.pose)
-        self.sigma_min = float(np.linalg.svd(J, compute_uv=False)[-1])
-        d = sp.velocity
-        A = np.empty((6, n + 1))
-        A[:, :n] = -T * J
-        A[:, n] = T * d
-        b = e0 - T * d * v0
-        e_now = pose_difference(tool, self.stream.setpoint(state.gamma).pose)
-        # ask for (1 - kappa) of the present error to remain one cycle ahead, kappa capped by
-        # the braking curve: closing at most at the speed v that can still stop at the path,
-        # v^2 / (2 a) + v t_ramp / 2 = |e| (sqrt(2 a |e|) without a jerk limit; a
-        # proportional correction alone overshoots and cycles once the joints' acceleration
-        # limits bind on a large error)
-        kappa = np.full(6, self.kappa)
-        half_ramp = 0.5 * self.t_ramp
-        for rows, accel in ((slice(0, 3), self.track_accel), (slice(3, 6), self.track_alpha)):
-            size = float(np.linalg.norm(e_now[rows]))
-            if size > 0.0:
-                v = accel * (np.sqrt(half_ramp * half_ramp + 2.0 * size / accel) - half_ramp)
-                kappa[rows] = min(self.kappa, T * v / size)
-        b -= (1.0 - kappa) * e_now
-        WA = self.W @ A
-        P = A.T @ WA
-        P[n, n] += self.R
-        # damped least squares near singular configurations: extra damping grows as
-        # sigma_min falls below singular_sigma, keeping the step bounded and well posed
-        ratio = self.sigma_min / self.singular_sigma
-        damping = self.damping + (
-            self.singular_damping * (1.0 - ratio * ratio) if ratio < 1.0 else 0.0
-        )
-        P[np.arange(n), np.arange(n)] += damping
-        c = WA.T @ b
-        c[n] -= self.R * u
-        c[:n] -= damping * state.qdot_prev
-        if n > 6:
-            self._add_posture(P, c, J, state)
-        box = self.box.velocity_box(state.q, state.qdot_prev, T, state.qddot_prev)
-        v_up = min(self.gamma_dot_max, max((t_end - state.gamma) / T, 0.0))
-        if self.saturate:
-            # the QP as the saturation block of Fig. 2: it may slow the path, not run ahead
-            v_up = min(v_up, max(u, 0.0))
-        v_up = min(v_up, gamma_dot_cap(state.override))  # the safety system's speed override
-        self.gamma_dot_cap = v_up
+        bounds = combine(self.caps, state, u)
+        v_up = bounds.upper
+        v_lo = min(max(self.gamma_dot_min, bounds.lift), v_up)
+        if self.lookahead:
+            u = min(u, v_up)
+            v_lin = min(max(u, v_lo), v_up)
+        else:
+            v_lin = state.gamma_dot_prev
+        ctx = self.context(state, u, v_lin)
+        residual = self.tracking.residual(ctx)
+        objectives = {self.tracking.name: self.tracking.objective_of(residual)}
+        objectives |= {term.name: term.objective(ctx) for term in self.terms}
+        P, c = None, None
+        for obj in objectives.values():
+            P = obj.P if P is None else P + obj.P
+            c = obj.c if c is None else c + obj.c
+        box = self.box.velocity_box(state.q, state.qdot_prev, self.T, state.qddot_prev)
         lower, upper = box.lower, box.upper
         if self.qdddot_max is not None:
             lower, upper = self._anticipate(P, c, state, lower, upper, min(max(u, 0.0), v_up))
-        x_l = np.append(lower, min(self.gamma_dot_min, v_up))
+        x_l = np.append(lower, v_lo)
         x_u = np.append(upper, v_up)
-        return QPProblem(np.asfortranarray(P), c, x_l, x_u, A, b)
+        return QPProblem(
+            np.asfortranarray(P),
+            c,
+            x_l,
+            x_u,
+            residual.A,
+            residual.b,
+            objectives,
+            bounds.each,
+            ctx.sigma_min,
+            v_up,
+        )
 
     def _anticipate(
         self,
@@ -212,25 +239,6 @@ class QPScaler:
         n = self.n
         wanted = np.linalg.solve(P[:n, :n], -(c[:n] + P[:n, n] * v))
         return anticipate(lower, upper, state.qdot_prev, wanted, self.qdddot_max, self.T)
-
-    def _add_posture(self, P: np.ndarray, c: np.ndarray, J: np.ndarray, state: CycleState) -> None:
-        """The null-space posture term of a redundant robot, added to P and c in place.
-
-        posture_weight ||N (qdot - qdot_p)||^2 with N = I - J+ J the projector onto the
-        null space of the tool Jacobian and qdot_p = posture_gain gamma_dot_prev
-        (q_posture - q), q_posture the robot's or else the start configuration: the
-        self-motion that the pose error leaves free is drawn toward the posture, in
-        proportion to the path's progress, so that the arm comes to rest with
-        the path (a term in time alone would keep it moving once the path has stopped).
-        """
-        n = self.n
-        JJt = J @ J.T + 1e-9 * np.eye(6)
-        N = np.eye(n) - J.T @ np.linalg.solve(JJt, J)
-        NtN = self.posture_weight * (N.T @ N)
-        gain = self.posture_gain * max(state.gamma_dot_prev, 0.0)
-        qdot_p = gain * (self.q_posture - state.q)
-        P[:n, :n] += NtN
-        c[:n] -= NtN @ qdot_p
 
     def solve(self, problem: QPProblem, cycle: int = -1) -> tuple[np.ndarray, str, float]:
         """Solve with piqp (set up once, updated afterwards): x, status, solve time [us]."""
@@ -260,6 +268,13 @@ class QPScaler:
     def step(self, state: CycleState, u: float) -> ScalerStep:
         problem = self.build(state, u)
         x, status, us = self.solve(problem, state.k)
+        envelope = problem.caps.get("envelope")
         return ScalerStep(
-            x[: self.n].copy(), float(x[self.n]), status, us, self.sigma_min, self.gamma_dot_cap
+            x[: self.n].copy(),
+            float(x[self.n]),
+            status,
+            us,
+            problem.sigma_min,
+            problem.gamma_dot_cap,
+            envelope_cap=float("nan") if envelope is None else envelope.upper,
         )

@@ -1,0 +1,60 @@
+"""The interface of a QP cost term: one cycle's context in, a quadratic objective out."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple, Protocol
+
+import numpy as np
+import pinocchio as pin
+
+from drfctl.planner import Setpoint
+from drfctl.scaling.base import CycleState
+
+
+class Objective(NamedTuple):
+    """The quadratic 1/2 x^T P x + c^T x over x = [qdot (n); v] (v = gamma_dot)."""
+
+    P: np.ndarray
+    c: np.ndarray
+
+
+@dataclass(frozen=True)
+class CycleContext:
+    """What the terms of one cycle see.
+
+    state: the cycle state; u [-]: the speed ratio asked of the QP; v_lin [-]: the
+    gamma_dot the one-cycle-ahead prediction is linearised about; T [s]; tool: tool pose
+    at state.q; J (6, n): tool Jacobian there (LOCAL_WORLD_ALIGNED); sigma_min [-]: its
+    smallest singular value; ahead: x_d(gamma + v_lin T); now: x_d(gamma).
+    """
+
+    state: CycleState
+    u: float
+    v_lin: float
+    T: float
+    tool: pin.SE3
+    J: np.ndarray
+    sigma_min: float
+    ahead: Setpoint
+    now: Setpoint
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.J.shape[1]
+
+
+class Term(Protocol):
+    """A cost term of the per-cycle QP (pink's task objective)."""
+
+    name: str
+
+    def objective(self, ctx: CycleContext) -> Objective:
+        """This term's (P, c) for the cycle."""
+        ...
+
+
+def zeros(n: int) -> Objective:
+    """An all-zero objective over n joints and v."""
+    return Objective(np.zeros((n + 1, n + 1)), np.zeros(n + 1))

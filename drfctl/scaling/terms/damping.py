@@ -1,0 +1,34 @@
+"""Joint-velocity damping, growing near singular configurations (damped least squares)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from drfctl.scaling.terms.base import CycleContext, Objective, zeros
+
+
+class Damping:
+    """d ||qdot - qdot_prev||^2 with d = damping + singular_damping (1 - (s / s0)^2) below
+    s0 = singular_sigma (s = sigma_min of the tool Jacobian), damping [s^2/rad^2]: the step
+    stays bounded and the QP well posed at a singularity."""
+
+    name = "damping"
+
+    def __init__(self, damping: float, singular_sigma: float, singular_damping: float) -> None:
+        self.damping = damping
+        self.singular_sigma = singular_sigma
+        self.singular_damping = singular_damping
+
+    def weight(self, sigma_min: float) -> float:
+        """The damping weight d [s^2/rad^2] at smallest singular value ``sigma_min``."""
+        ratio = sigma_min / self.singular_sigma
+        extra = self.singular_damping * (1.0 - ratio * ratio) if ratio < 1.0 else 0.0
+        return self.damping + extra
+
+    def objective(self, ctx: CycleContext) -> Objective:
+        n = ctx.n
+        d = self.weight(ctx.sigma_min)
+        obj = zeros(n)
+        obj.P[np.arange(n), np.arange(n)] = d
+        obj.c[:n] = -(d * ctx.state.qdot_prev)
+        return obj

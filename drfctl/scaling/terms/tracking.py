@@ -1,0 +1,75 @@
+"""Path tracking (2): the pose error one cycle ahead, linearised, weighted by Q."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from drfctl.robot import pose_difference
+from drfctl.scaling.terms.base import CycleContext, Objective
+
+
+class Residual(NamedTuple):
+    """The linearised one-cycle-ahead pose error A x + b [m; rad] over x = [qdot; v]."""
+
+    A: np.ndarray
+    b: np.ndarray
+
+
+class Tracking:
+    """||A x + b||_Q^2 with x_d(gamma + v T) - f(q + qdot T) ~= A x + b.
+
+    Linearised about v_lin: e0 = pose error to x_d(gamma + v_lin T), d = dx_d/dgamma there,
+    A = T [-J, d], b = e0 - T d v_lin - (1 - kappa) e_now. kappa = K_track T asks that
+    (1 - kappa) of the present error remain one cycle ahead, and is capped by the braking
+    curve v^2 / (2 a) + v t_ramp / 2 = |e| (a = track_accel [m/s^2] for the position,
+    track_alpha [rad/s^2] for the angle; t_ramp [s] the jerk limit's ramp time, 0 without):
+    a proportional correction alone overshoots and cycles once the acceleration limits bind
+    on a large error. With a jerk limit K_track is kept below 1 / (4 t_ramp).
+    """
+
+    name = "tracking"
+
+    def __init__(
+        self,
+        Q_pos: float,
+        Q_rot: float,
+        K_track: float,
+        T: float,
+        track_accel: float,
+        track_alpha: float,
+        t_ramp: float = 0.0,
+    ) -> None:
+        self.W = np.diag([Q_pos] * 3 + [Q_rot] * 3)  # [1/m^2] x3, [1/rad^2] x3
+        k_track = K_track if t_ramp == 0.0 else min(K_track, 0.25 / t_ramp)
+        self.kappa = min(k_track * T, 1.0)
+        self.track_accel = track_accel
+        self.track_alpha = track_alpha
+        self.t_ramp = t_ramp
+
+    def residual(self, ctx: CycleContext) -> Residual:
+        n, T = ctx.n, ctx.T
+        e0 = pose_difference(ctx.tool, ctx.ahead.pose)
+        d = ctx.ahead.velocity
+        A = np.empty((6, n + 1))
+        A[:, :n] = -T * ctx.J
+        A[:, n] = T * d
+        b = e0 - T * d * ctx.v_lin
+        e_now = pose_difference(ctx.tool, ctx.now.pose)
+        kappa = np.full(6, self.kappa)
+        half_ramp = 0.5 * self.t_ramp
+        for rows, accel in ((slice(0, 3), self.track_accel), (slice(3, 6), self.track_alpha)):
+            size = float(np.linalg.norm(e_now[rows]))
+            if size > 0.0:
+                v = accel * (np.sqrt(half_ramp * half_ramp + 2.0 * size / accel) - half_ramp)
+                kappa[rows] = min(self.kappa, T * v / size)
+        b -= (1.0 - kappa) * e_now
+        return Residual(A, b)
+
+    def objective_of(self, res: Residual) -> Objective:
+        WA = self.W @ res.A
+        return Objective(res.A.T @ WA, WA.T @ res.b)
+
+    def objective(self, ctx: CycleContext) -> Objective:
+        return self.objective_of(self.residual(ctx))
