@@ -181,9 +181,10 @@ def test_damping_is_unchanged_away_from_singularities(robot, circle, params):
     state = CycleState(0, 0.0, stream.q_start, np.zeros(robot.dof), 0.0, 0.0)
     step = qp.step(state, 1.0)
     assert step.sigma_min > params.singular_sigma  # the circle stays well conditioned
-    assert qp.build(state, 1.0).P[0, 0] == pytest.approx(
-        qp.build(state, 1.0).A[:, 0] @ qp.W @ qp.build(state, 1.0).A[:, 0] + params.damping
-    )
+    problem = qp.build(state, 1.0)
+    assert problem.objectives["damping"].P[0, 0] == params.damping
+    W = qp.term("tracking").W
+    assert problem.P[0, 0] == pytest.approx(problem.A[:, 0] @ W @ problem.A[:, 0] + params.damping)
 
 
 def test_near_singular_cycles_are_logged(robot, params, tmp_path):

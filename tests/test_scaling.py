@@ -155,8 +155,8 @@ def test_posture_term_acts_only_in_the_null_space(panda_setup):
     J = robot.jacobian(traj.q[k])
     null = np.linalg.svd(J)[2][-1]
     q = traj.q[k] + 2e-3 * null
-    with_posture.q_posture = traj.q[k]
-    weak.q_posture = traj.q[k]
+    with_posture.term("posture").q_posture = traj.q[k]
+    weak.term("posture").q_posture = traj.q[k]
     state = CycleState(k, k * 0.002, q, traj.qdot[k], k * 0.002, 1.0)
     a, b = with_posture.build(state, 1.0), weak.build(state, 1.0)
     n = robot.dof

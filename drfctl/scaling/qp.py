@@ -170,6 +170,14 @@ class QPScaler:
         self.solver.settings.eps_rel = 1e-10
         self._is_setup = False
 
+    def term(self, name: str) -> Term:
+        """The cost term called ``name`` (tracking, speed_ratio, damping, posture)."""
+        for term in [self.tracking, *self.terms]:
+            if term.name == name:
+                return term
+        names = [t.name for t in [self.tracking, *self.terms]]
+        raise KeyError(f"no term {name!r}; terms are {names}")
+
     def context(self, state: CycleState, u: float, v_lin: float) -> CycleContext:
         """Kinematics (one pass) and setpoints of the cycle, linearised about ``v_lin``."""
         tool, J = self.robot.fk_and_jacobian(state.q)
