@@ -140,6 +140,8 @@ class Planner:
 
     def __init__(self, path: Path, t_end: float, v_max: float, a_max: float) -> None:
         self.path = path
+        self.v_max = v_max  # [m/s] Cartesian cruise speed before the scaling to t_end
+        self.a_max = a_max  # [m/s^2]
         self.timing = TimingLaw(path, t_end, v_max, a_max)
 
     @property

@@ -347,7 +347,11 @@ class ScalingParams:
     and damped up to singular_damping [s^2/rad^2] more;
     posture_weight [s^2/rad^2], posture_gain [1/s]: for robots with more than six joints,
     the weight of the null-space posture term and its gain per unit of gamma_dot;
-    timeout_factor [-].
+    timeout_factor [-];
+    envelope_K [1/s]: DRF's proportional gain for method ``envelope``; envelope_margin [-]:
+    the envelope plans with (1 - margin) of the velocity and acceleration limits;
+    envelope_override_decel: 1 to approach a lower speed override at the path-feasible
+    deceleration instead of capping gamma_dot at it from the cycle it drops (0).
     """
 
     T: float = 0.002
@@ -375,6 +379,9 @@ class ScalingParams:
     posture_weight: float = 1.0
     posture_gain: float = 5.0
     timeout_factor: float = 10.0
+    envelope_K: float = 5.0
+    envelope_margin: float = 0.02
+    envelope_override_decel: int = 0
 
     def as_dict(self) -> dict[str, float | int]:
         return dataclasses.asdict(self)
@@ -407,6 +414,9 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
     "posture_weight": (False, True, False),
     "posture_gain": (False, True, False),
     "timeout_factor": (True, False, False),
+    "envelope_K": (False, True, False),
+    "envelope_margin": (False, True, False),
+    "envelope_override_decel": (False, True, True),
 }
 
 
@@ -425,6 +435,10 @@ def check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
         raise ProfileError(source, "gamma_dot_min", "must be < 1")
     if params.gamma_dot_below_u not in (0, 1):
         raise ProfileError(source, "gamma_dot_below_u", "must be 0 or 1")
+    if not params.envelope_margin < 0.5:
+        raise ProfileError(source, "envelope_margin", "must be < 0.5")
+    if params.envelope_override_decel not in (0, 1):
+        raise ProfileError(source, "envelope_override_decel", "must be 0 or 1")
     if params.timeout_factor < 1.0:
         raise ProfileError(source, "timeout_factor", "must be >= 1")
     return params

@@ -44,6 +44,24 @@ def _drf(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller
     return DelayRecovery(safe_qp(robot, stream, p), p.K, p.Ki, p.Kd, p.Kf, p.Ff, p.T)
 
 
+def _envelope(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
+    from drfctl.scaling.envelope import EnvelopeCap, stream_envelope
+
+    envelope = stream_envelope(robot, stream, p.envelope_margin)
+    box = JointBox(default_limits(robot.limits))
+    qp = QPScaler(
+        robot,
+        stream,
+        p,
+        box,
+        caps=[EnvelopeCap(envelope, p.T, p.gamma_dot_max)],
+        lookahead=True,
+        override_hard=not p.envelope_override_decel,
+    )
+    scaler = SafeScaler(qp, box, robot.limits.qddot_max, p.T)
+    return DelayRecovery(scaler, p.envelope_K, p.Ki, p.Kd, p.Kf, p.Ff, p.T, wind_on_cap=True)
+
+
 def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
     return Feedforward(safe_qp(robot, stream, p))
 
@@ -57,6 +75,10 @@ def _none(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controlle
 METHODS: dict[str, tuple[Callable[[Robot, ControllerStream, ScalingParams], Controller], str]] = {
     "drf": (_drf, "delay-recovering loop + saturation fly-wheel around the QP (eqs. 6-7)"),
     "fb": (_fb, "feedback scaling QP (2)-(5) with u = gamma_dot_ref"),
+    "envelope": (
+        _envelope,
+        "DRF around the QP with the look-ahead speed envelope (TOPP-RA controllable set)",
+    ),
     "none": (_none, "nominal joint trajectory, velocities clipped into the limits"),
 }
 

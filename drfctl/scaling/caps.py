@@ -71,10 +71,16 @@ class BelowRequest:
 
 
 class SpeedOverrideCap:
-    """v <= the safety system's speed override, from the cycle it drops (none at 1)."""
+    """v <= the safety system's speed override, from the cycle it drops (none at 1).
+
+    Soft (``hard=False``): a lift holds v above a lower override while the path decelerates
+    at a feasible rate (the look-ahead envelope's option).
+    """
 
     name = "override"
-    hard = True
+
+    def __init__(self, hard: bool = True) -> None:
+        self.hard = hard
 
     def bounds(self, state: CycleState, u: float) -> SpeedBounds:
         return SpeedBounds(upper=gamma_dot_cap(state.override))

@@ -46,15 +46,26 @@ class DelayRecovery:
     The reference is the nominal time: gamma_ref = t, gamma_dot_ref = 1, so e_gamma is the
     delay [s] of the scaled trajectory behind the nominal one. Knows nothing of the scaler.
     A speed override (``state.override``) slows the path without changing the reference,
-    so the delay it causes is recovered after it is lifted.
+    so the delay it causes is recovered after it is lifted. ``wind_on_cap``: the fly-wheel
+    winds on gamma_dot below the scaler's total cap (saturation by the joint limits) rather
+    than below u and the override.
     """
 
     def __init__(
-        self, scaler: Scaler, K: float, Ki: float, Kd: float, Kf: float, Ff: int, T: float
+        self,
+        scaler: Scaler,
+        K: float,
+        Ki: float,
+        Kd: float,
+        Kf: float,
+        Ff: int,
+        T: float,
+        wind_on_cap: bool = False,
     ) -> None:
         self.scaler = scaler
         self.controller = PID(K, Ki, Kd, T)
         self.flywheel = FlyWheel(Kf, Ff, T)
+        self.wind_on_cap = wind_on_cap
 
     def step(self, state: CycleState) -> Command:
         gamma_ref = state.t
@@ -63,6 +74,9 @@ class DelayRecovery:
         u = GAMMA_DOT_REF + self.controller(e_gamma) + u_f
         step = self.scaler.step(state, u)
         # the fly-wheel winds on saturation by the limits only: the speed override is a
-        # known cap, and the delay it causes is the PID's to recover once it is lifted
-        self.flywheel.push(step.gamma_dot, min(u, gamma_dot_cap(state.override)))
+        # known cap, and the delay it causes is the PID's to recover once it is lifted;
+        # with ``wind_on_cap`` every cap the scaler put on gamma_dot counts as known (the
+        # look-ahead envelope's braking is planned, not a saturation)
+        known = step.gamma_dot_cap if self.wind_on_cap else gamma_dot_cap(state.override)
+        self.flywheel.push(step.gamma_dot, min(u, known))
         return Command(step, u, u_f, e_gamma, gamma_ref, GAMMA_DOT_REF)

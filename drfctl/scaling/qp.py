@@ -101,12 +101,15 @@ def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarr
     return np.clip(cand, lo, hi) if ok else x
 
 
-def default_caps(params: ScalingParams, stream: ControllerStream) -> list[Cap]:
-    """The caps of FB and DRF: gamma_dot_max, end of path, v <= u (if set), override."""
+def default_caps(
+    params: ScalingParams, stream: ControllerStream, override_hard: bool = True
+) -> list[Cap]:
+    """The caps of FB and DRF: gamma_dot_max, end of path, v <= u (if set), override
+    (``override_hard`` False: a lift may hold gamma_dot above it while it decelerates)."""
     caps: list[Cap] = [GammaDotMax(params.gamma_dot_max), EndOfPath(stream.t_end, params.T)]
     if params.gamma_dot_below_u:
         caps.append(BelowRequest())
-    caps.append(SpeedOverrideCap())
+    caps.append(SpeedOverrideCap(hard=override_hard))
     return caps
 
 
@@ -126,6 +129,7 @@ class QPScaler:
         box: JointBox | None = None,
         caps: Sequence[Cap] = (),
         lookahead: bool = False,
+        override_hard: bool = True,
     ) -> None:
         self.robot = robot
         self.stream = stream
@@ -159,7 +163,7 @@ class QPScaler:
             posture = robot.q_posture
             q_posture = stream.q_start if posture is None else posture  # [rad]
             self.terms.append(Posture(params.posture_weight, params.posture_gain, q_posture))
-        self.caps: list[Cap] = [*default_caps(params, stream), *caps]
+        self.caps: list[Cap] = [*default_caps(params, stream, override_hard), *caps]
         self.gamma_dot_min = params.gamma_dot_min
         self.lookahead = lookahead
         self.budget_us = params.solve_budget_us  # 0: no budget

@@ -1,0 +1,277 @@
+"""The look-ahead speed envelope: how fast gamma may run so the joints can still brake.
+
+Before a run, TOPP-RA computes on the nominal joint path q(gamma), parametrised by
+drfctl's own gamma (the nominal time, so TOPP-RA's path velocity *is* gamma_dot:
+qdot = q' gamma_dot, qddot = q' gamma_ddot + q'' gamma_dot^2), the upper bound K_hi(gamma)
+of the controllable set of gamma_dot^2 within the joint velocity and acceleration limits:
+the largest speed from which the robot can still brake within its limits all the way to
+the end of the path. Every cycle :class:`EnvelopeCap` turns it into bounds on v:
+
+- a braking cap v <= sqrt(min K_hi) over the span the cycle can reach;
+- a one-cycle reachability row v0 + T gdd_lo <= v <= v0 + T gdd_hi, with [gdd_lo, gdd_hi]
+  the path accelerations the acceleration rows allow at the current speed v0; its lower end
+  is a *lift*: where the nominal timing law brakes a joint harder than its limit, keeping
+  the path needs gamma to run faster than u for a moment. Where no gamma_ddot meets the rows
+  (at the stops, where q' = 0), only the braking cap applies.
+
+The envelope is computed from exactly the limits the QP enforces, times (1 - margin).
+The planner's timing law is self-similar in t_end (eq. 9): q_lambda(gamma) =
+q_1(gamma / lambda), so one computation at unit duration serves every t_end,
+cap_lambda(gamma) = lambda cap_1(gamma / lambda); it is cached per robot, task and limits.
+TOPP-RA knows no jerk: with a jerk limit the envelope's accelerations are further reduced
+by :data:`JERK_FACTOR` (a conservative margin; the joint box keeps the jerk limit itself).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from drfctl.errors import DrfctlError
+from drfctl.planner import JointTrajectory, Planner, nominal_joint_trajectory
+from drfctl.robot import JointLimits, Robot
+from drfctl.scaling.base import CycleState
+from drfctl.scaling.caps import SpeedBounds
+from drfctl.stream import ControllerStream, SimulatedStream
+
+SAMPLES_PER_MOVE = 400  # nominal joint path samples strictly inside each move
+JERK_FACTOR = 0.8  # with a jerk limit: the envelope plans with 80 % of qddot_max
+_FLAT = 1e-9  # [rad] |q'| below which a joint does not move with gamma (at the stops)
+
+
+class EnvelopeError(DrfctlError):
+    """TOPP-RA found no controllable set for the path (it cannot be braked in time)."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+        super().__init__(f"speed envelope: {where}")
+
+
+class _SampledPath:
+    """A joint path given by samples of q, q', q'' (toppra's geometric-path interface).
+
+    Evaluated only at its samples (the TOPP-RA grid), where it is exact; linear between.
+    """
+
+    def __init__(self, traj: JointTrajectory) -> None:
+        self.s = traj.gamma
+        self.values = (traj.q, traj.qdot, traj.qddot)
+
+    @property
+    def dof(self) -> int:
+        return self.values[0].shape[1]
+
+    @property
+    def path_interval(self) -> np.ndarray:
+        return np.array([self.s[0], self.s[-1]])
+
+    @property
+    def waypoints(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.s, self.values[0]
+
+    def __call__(self, ss: float | np.ndarray, order: int = 0) -> np.ndarray:
+        ss = np.atleast_1d(np.asarray(ss, dtype=float))
+        v = self.values[order]
+        return np.column_stack([np.interp(ss, self.s, v[:, j]) for j in range(v.shape[1])])
+
+
+@dataclass(frozen=True)
+class SpeedEnvelope:
+    """The envelope of one joint path of duration t_end [s].
+
+    gamma (N,) [s]: grid; v_max (N,) [-]: sqrt(K_hi), the largest gamma_dot from which the
+    path can still be braked within the limits; dq (N, n) [rad/s], ddq (N, n) [rad/s^2]:
+    q' and q'' there; qdot_max, qddot_max: the limits it was built for (margin included);
+    build_s [s]: the time its TOPP-RA computation took (0 when scaled from the cache).
+    """
+
+    t_end: float
+    gamma: np.ndarray
+    v_max: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    qdot_max: np.ndarray
+    qddot_max: np.ndarray
+    build_s: float = 0.0
+
+    def scaled(self, t_end: float) -> SpeedEnvelope:
+        """The envelope of the same path lasting ``t_end`` [s] (eq. 9 self-similarity)."""
+        lam = t_end / self.t_end
+        return SpeedEnvelope(
+            t_end,
+            self.gamma * lam,
+            self.v_max * lam,
+            self.dq / lam,
+            self.ddq / lam**2,
+            self.qdot_max,
+            self.qddot_max,
+        )
+
+    def cap_at(self, gamma: float) -> float:
+        """sqrt(K_hi) [-] at ``gamma`` [s], linear between grid points, held at the ends."""
+        return float(np.interp(gamma, self.gamma, self.v_max))
+
+    def min_cap(self, g0: float, g1: float) -> float:
+        """The smallest sqrt(K_hi) [-] over [g0, g1] [s]."""
+        i0, i1 = np.searchsorted(self.gamma, [g0, g1], side="right")
+        inner = self.v_max[i0:i1]
+        ends = min(self.cap_at(g0), self.cap_at(g1))
+        return min(ends, float(inner.min())) if inner.size else ends
+
+    def derivatives(self, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+        """q' [rad/s] and q'' [rad/s^2] at ``gamma`` [s] (linear between grid points)."""
+        g = self.gamma
+        i = int(np.clip(np.searchsorted(g, gamma, side="right") - 1, 0, len(g) - 2))
+        tau = min(max((gamma - g[i]) / (g[i + 1] - g[i]), 0.0), 1.0)
+        return (
+            self.dq[i] + tau * (self.dq[i + 1] - self.dq[i]),
+            self.ddq[i] + tau * (self.ddq[i + 1] - self.ddq[i]),
+        )
+
+    def path_accel_range(self, gamma: float, v0: float) -> tuple[float, float]:
+        """[gdd_lo, gdd_hi] [1/s]: the gamma_ddot that the acceleration rows
+        |q' gdd + q'' v0^2| <= qddot_max allow at ``gamma`` and speed ``v0``; lo > hi when
+        none does."""
+        dq, ddq = self.derivatives(gamma)
+        centripetal = ddq * (v0 * v0)
+        A = self.qddot_max
+        moving = np.abs(dq) > _FLAT
+        if np.any(np.abs(centripetal[~moving]) > A[~moving]):
+            return math.inf, -math.inf
+        if not moving.any():
+            return -math.inf, math.inf
+        a, b, lim = dq[moving], centripetal[moving], A[moving]
+        r1, r2 = (-lim - b) / a, (lim - b) / a
+        return float(np.max(np.minimum(r1, r2))), float(np.min(np.maximum(r1, r2)))
+
+
+def envelope_limits(limits: JointLimits, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """The velocity and acceleration limits the envelope plans with [rad/s, rad/s^2]."""
+    scale = 1.0 - margin
+    accel = limits.qddot_max * scale
+    if limits.qdddot_max is not None:
+        accel = accel * JERK_FACTOR
+    return limits.qdot_max * scale, accel
+
+
+def compute_envelope(
+    traj: JointTrajectory, qdot_max: np.ndarray, qddot_max: np.ndarray
+) -> SpeedEnvelope:
+    """TOPP-RA's controllable sets on the sampled joint path ``traj`` (gamma grid [s]).
+
+    The end state is bounded from the acceleration rows (gamma_dot^2 <= qddot_max / |q''|
+    where the path ends at rest, q' = 0), not padded to zero.
+    """
+    import toppra
+    import toppra.algorithm
+    import toppra.constraint
+
+    toppra.setup_logging("WARNING")
+    t0 = time.perf_counter()
+    path = _SampledPath(traj)
+    vel = toppra.constraint.JointVelocityConstraint(np.column_stack([-qdot_max, qdot_max]))
+    acc = toppra.constraint.JointAccelerationConstraint(np.column_stack([-qddot_max, qddot_max]))
+    instance = toppra.algorithm.TOPPRA([vel, acc], path, gridpoints=traj.gamma)
+    ddq_end = np.abs(traj.qddot[-1])
+    dq_end = np.abs(traj.qdot[-1])
+    with np.errstate(divide="ignore"):
+        sd_end = float(
+            min(
+                np.min(np.sqrt(qddot_max / np.maximum(ddq_end, 1e-12))),
+                np.min(qdot_max / np.maximum(dq_end, 1e-12)),
+            )
+        )
+    K = instance.compute_controllable_sets(0.0, sd_end)
+    if not np.all(np.isfinite(K)) or np.any(K[:, 1] < 0):
+        bad = int(np.flatnonzero(~np.isfinite(K[:, 1]) | (K[:, 1] < 0))[0])
+        raise EnvelopeError(f"no controllable set at gamma = {traj.gamma[bad]:.4f} s")
+    return SpeedEnvelope(
+        float(traj.gamma[-1]),
+        traj.gamma.copy(),
+        np.sqrt(K[:, 1]),
+        traj.qdot.copy(),
+        traj.qddot.copy(),
+        qdot_max,
+        qddot_max,
+        time.perf_counter() - t0,
+    )
+
+
+def planner_grid(planner: Planner, samples_per_move: int = SAMPLES_PER_MOVE) -> np.ndarray:
+    """Nominal times [s] strictly inside each move, where the trapezoid's derivatives are
+    defined (the exact move boundaries, where q'' jumps, are avoided)."""
+    starts = planner.timing.starts
+    return np.concatenate(
+        [np.linspace(a, b, samples_per_move + 2)[1:-1] for a, b in itertools.pairwise(starts)]
+    )
+
+
+_CACHE: dict[tuple, tuple[object, SpeedEnvelope]] = {}
+
+
+def planner_envelope(
+    robot: Robot, planner: Planner, q_start: np.ndarray, margin: float, key: tuple
+) -> SpeedEnvelope:
+    """The envelope of a planner's task at its t_end, computed once at unit duration per
+    ``key`` (robot, task, planner parameters) and scaled (eq. 9)."""
+    qdot_max, qddot_max = envelope_limits(robot.limits, margin)
+    full_key = (*key, margin, qdot_max.tobytes(), qddot_max.tobytes())
+    hit = _CACHE.get(full_key)
+    if hit is None:
+        t0 = time.perf_counter()
+        unit = Planner(planner.path, 1.0, planner.v_max, planner.a_max)
+        traj = nominal_joint_trajectory(robot, unit.setpoint, planner_grid(unit), q_start)
+        env = compute_envelope(traj, qdot_max, qddot_max)
+        build_s = time.perf_counter() - t0  # IK along the path + TOPP-RA
+        _CACHE[full_key] = (robot, env)  # the robot is kept alive: its id is in the key
+        return dataclasses.replace(env.scaled(planner.t_end), build_s=build_s)
+    return hit[1].scaled(planner.t_end)
+
+
+def trajectory_envelope(traj: JointTrajectory, limits: JointLimits, margin: float) -> SpeedEnvelope:
+    """The envelope of a recorded stream's joint trajectory (no cache)."""
+    qdot_max, qddot_max = envelope_limits(limits, margin)
+    return compute_envelope(traj, qdot_max, qddot_max)
+
+
+def stream_envelope(robot: Robot, stream: ControllerStream, margin: float) -> SpeedEnvelope:
+    """The envelope of a stream's nominal joint path: a simulated RP-1 stream's from its
+    planner (cached, scaled to its t_end), any other stream's from its joint trajectory."""
+    if isinstance(stream, SimulatedStream):
+        p = stream.planner
+        key = (id(robot), id(stream.task), p.v_max, p.a_max, stream.q_start.tobytes())
+        return planner_envelope(robot, p, stream.q_start, margin, key)
+    return trajectory_envelope(stream.joint_trajectory, robot.limits, margin)
+
+
+class EnvelopeCap:
+    """The envelope as a cap on v for the QP (see the module docstring).
+
+    Hard: u does not lift it. Its lower bound is the lift v >= v0 + T gdd_lo.
+    """
+
+    name = "envelope"
+    hard = True
+
+    def __init__(self, envelope: SpeedEnvelope, T: float, gamma_dot_max: float) -> None:
+        self.envelope = envelope
+        self.T = T  # [s]
+        self.gamma_dot_max = gamma_dot_max
+
+    def bounds(self, state: CycleState, u: float) -> SpeedBounds:
+        env, T = self.envelope, self.T
+        v0, g = state.gamma_dot_prev, state.gamma
+        lo, hi = env.path_accel_range(g, v0)
+        if lo <= hi:
+            upper_reach = v0 + T * hi
+            lift = max(v0 + T * lo, 0.0)
+        else:  # no gamma_ddot meets the rows: the braking cap alone
+            upper_reach, lift = math.inf, -math.inf
+        span = T * min(upper_reach, self.gamma_dot_max)
+        cap = min(env.min_cap(g, g + max(span, 0.0)), upper_reach)
+        return SpeedBounds(min(lift, cap), cap)
