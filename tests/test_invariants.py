@@ -76,7 +76,7 @@ def tasks(draw):
 @given(
     task=tasks(),
     t_end=st.floats(0.15, 4.0),
-    method=st.sampled_from(["drf", "fb", "none"]),
+    method=st.sampled_from(["drf", "fb", "none", "envelope"]),
     K=st.floats(0.0, 2.0),
     Kf=st.floats(0.0, 200.0),
     Ff=st.integers(1, 300),
@@ -95,7 +95,7 @@ def tasks(draw):
 def test_limits_hold_and_runs_terminate(
     robot, params, task, t_end, method, K, Kf, Ff, T, ramp, override
 ):
-    p = replace(params, K=K, Kf=Kf, Ff=Ff, T=T)
+    p = replace(params, K=K, envelope_K=10.0 * K, Kf=Kf, Ff=Ff, T=T)
     if ramp is not None:  # the same robot with a jerk limit
         robot = copy.copy(robot)
         robot.limits = replace(robot.limits, qdddot_max=robot.limits.qddot_max / ramp)

@@ -77,6 +77,10 @@ class DelayRecovery:
         # known cap, and the delay it causes is the PID's to recover once it is lifted;
         # with ``wind_on_cap`` every cap the scaler put on gamma_dot counts as known (the
         # look-ahead envelope's braking is planned, not a saturation)
-        known = step.gamma_dot_cap if self.wind_on_cap else gamma_dot_cap(state.override)
-        self.flywheel.push(step.gamma_dot, min(u, known))
+        if self.wind_on_cap:
+            # a lift above u (the envelope keeping the path) is not a saturation either
+            known = min(u, step.gamma_dot_cap)
+            self.flywheel.push(min(step.gamma_dot, known), known)
+        else:
+            self.flywheel.push(step.gamma_dot, min(u, gamma_dot_cap(state.override)))
         return Command(step, u, u_f, e_gamma, gamma_ref, GAMMA_DOT_REF)

@@ -160,9 +160,10 @@ def envelope_limits(limits: JointLimits, margin: float) -> tuple[np.ndarray, np.
 
 
 def compute_envelope(
-    traj: JointTrajectory, qdot_max: np.ndarray, qddot_max: np.ndarray
+    traj: JointTrajectory, qdot_max: np.ndarray, qddot_max: np.ndarray, t_end: float
 ) -> SpeedEnvelope:
-    """TOPP-RA's controllable sets on the sampled joint path ``traj`` (gamma grid [s]).
+    """TOPP-RA's controllable sets on the sampled joint path ``traj`` (gamma grid [s]) of a
+    path lasting ``t_end`` [s] (the grid may stop short of its ends).
 
     The end state is bounded from the acceleration rows (gamma_dot^2 <= qddot_max / |q''|
     where the path ends at rest, q' = 0), not padded to zero.
@@ -191,7 +192,7 @@ def compute_envelope(
         bad = int(np.flatnonzero(~np.isfinite(K[:, 1]) | (K[:, 1] < 0))[0])
         raise EnvelopeError(f"no controllable set at gamma = {traj.gamma[bad]:.4f} s")
     return SpeedEnvelope(
-        float(traj.gamma[-1]),
+        t_end,
         traj.gamma.copy(),
         np.sqrt(K[:, 1]),
         traj.qdot.copy(),
@@ -212,6 +213,7 @@ def planner_grid(planner: Planner, samples_per_move: int = SAMPLES_PER_MOVE) -> 
 
 
 _CACHE: dict[tuple, tuple[object, SpeedEnvelope]] = {}
+CACHE_SIZE = 16  # envelopes kept per process (a paper worker needs 2)
 
 
 def planner_envelope(
@@ -226,8 +228,10 @@ def planner_envelope(
         t0 = time.perf_counter()
         unit = Planner(planner.path, 1.0, planner.v_max, planner.a_max)
         traj = nominal_joint_trajectory(robot, unit.setpoint, planner_grid(unit), q_start)
-        env = compute_envelope(traj, qdot_max, qddot_max)
+        env = compute_envelope(traj, qdot_max, qddot_max, 1.0)
         build_s = time.perf_counter() - t0  # IK along the path + TOPP-RA
+        if len(_CACHE) >= CACHE_SIZE:
+            del _CACHE[next(iter(_CACHE))]  # the oldest
         _CACHE[full_key] = (robot, env)  # the robot is kept alive: its id is in the key
         return dataclasses.replace(env.scaled(planner.t_end), build_s=build_s)
     return hit[1].scaled(planner.t_end)
@@ -236,7 +240,7 @@ def planner_envelope(
 def trajectory_envelope(traj: JointTrajectory, limits: JointLimits, margin: float) -> SpeedEnvelope:
     """The envelope of a recorded stream's joint trajectory (no cache)."""
     qdot_max, qddot_max = envelope_limits(limits, margin)
-    return compute_envelope(traj, qdot_max, qddot_max)
+    return compute_envelope(traj, qdot_max, qddot_max, float(traj.gamma[-1]))
 
 
 def stream_envelope(robot: Robot, stream: ControllerStream, margin: float) -> SpeedEnvelope:
