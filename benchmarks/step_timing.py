@@ -1,10 +1,11 @@
-"""Per-cycle wall time of the scaling step (kinematics + QP + outer loop), FB vs DRF.
+"""Per-cycle wall time of the scaling step (kinematics + QP + outer loop), FB vs DRF (and
+the envelope).
 
 Circle task at t_end = 0.85 s. Each method runs RUNS times, interleaved, in this process;
 every controller step is timed, and within it the time spent in piqp (update + solve
 calls) and in pinocchio (the forward kinematics and Jacobian call). Prints median, p99 and max
 [us], the DRF/FB ratios, the real-time factor T / p99, and the shares of the step.
-Usage: python benchmarks/step_timing.py [--runs 5] [--t-end 0.85]
+Usage: python benchmarks/step_timing.py [--runs 5] [--t-end 0.85] [--methods fb,drf,envelope]
 """
 
 from __future__ import annotations
@@ -116,12 +117,14 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--t-end", type=float, default=0.85)
+    ap.add_argument("--methods", default="fb,drf,envelope", help="FB first: the reference")
     args = ap.parse_args()
+    methods = args.methods.split(",")
     robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
-    plain: dict[str, list[np.ndarray]] = {"fb": [], "drf": []}
-    samples: dict[str, list[np.ndarray]] = {"fb": [], "drf": []}
+    plain: dict[str, list[np.ndarray]] = {m: [] for m in methods}
+    samples: dict[str, list[np.ndarray]] = {m: [] for m in methods}
     for _ in range(args.runs):
-        for method in ("fb", "drf"):
+        for method in methods:
             plain[method].append(plain_run(robot, task, params, method, args.t_end))
             samples[method].append(instrumented_run(robot, task, params, method, args.t_end))
     print(
@@ -129,23 +132,26 @@ def main() -> None:
         "method, interleaved"
     )
     print("whole step only (no part timers):")
-    print(f"{'method':<6} {'cycles':>7} {'median':>8} {'p99':>8} {'max':>8} {'T/p99':>7}")
+    print(f"{'method':<8} {'cycles':>7} {'median':>8} {'p99':>8} {'max':>8} {'T/p99':>7}")
     plain_stats = {}
     for method, runs in plain.items():
         total = np.concatenate(runs)
         med, p99 = np.median(total), np.percentile(total, 99)
         plain_stats[method] = (med, p99)
         print(
-            f"{method.upper():<6} {len(total):>7} {med:8.1f} {p99:8.1f} {total.max():8.1f} "
+            f"{method.upper():<8} {len(total):>7} {med:8.1f} {p99:8.1f} {total.max():8.1f} "
             f"{params.T * 1e6 / p99:7.1f}"
         )
-    print(
-        f"DRF / FB: median {plain_stats['drf'][0] / plain_stats['fb'][0]:.3f}, "
-        f"p99 {plain_stats['drf'][1] / plain_stats['fb'][1]:.3f}"
-    )
+    ref = methods[0]
+    for method in methods[1:]:
+        print(
+            f"{method.upper()} / {ref.upper()}: median "
+            f"{plain_stats[method][0] / plain_stats[ref][0]:.3f}, "
+            f"p99 {plain_stats[method][1] / plain_stats[ref][1]:.3f}"
+        )
     print("with part timers (their overhead included):")
     print(
-        f"{'method':<6} {'cycles':>7} {'median':>8} {'p99':>8} {'max':>8} {'T/p99':>7} "
+        f"{'method':<8} {'cycles':>7} {'median':>8} {'p99':>8} {'max':>8} {'T/p99':>7} "
         f"{'piqp':>6} {'pinocchio':>9} {'glue':>6} {'outer loop':>10} {'setpoints':>9}"
     )
     stats = {}
@@ -157,13 +163,16 @@ def main() -> None:
         share_p = np.median(pino / total)
         stats[method] = (med, p99)
         print(
-            f"{method.upper():<6} {len(total):>7} {med:8.1f} {p99:8.1f} {mx:8.1f} "
+            f"{method.upper():<8} {len(total):>7} {med:8.1f} {p99:8.1f} {mx:8.1f} "
             f"{params.T * 1e6 / p99:7.1f} {share_q:6.0%} {share_p:9.0%} "
             f"{1 - share_q - share_p:6.0%} {np.median(outer):8.1f}us "
             f"{np.median(setp):7.1f}us"
         )
-    (m_fb, p_fb), (m_drf, p_drf) = stats["fb"], stats["drf"]
-    print(f"DRF / FB: median {m_drf / m_fb:.3f}, p99 {p_drf / p_fb:.3f}")
+    for method in methods[1:]:
+        print(
+            f"{method.upper()} / {ref.upper()}: median {stats[method][0] / stats[ref][0]:.3f}, "
+            f"p99 {stats[method][1] / stats[ref][1]:.3f}"
+        )
     print("columns: step time [us]; T/p99 = real-time factor; piqp (update + solve calls),")
     print("pinocchio (kinematics + Jacobian) and the rest as shares of each step (median);")
     print("outer loop = step minus the QP scaler's step (DRF's (6)-(7) or FB's feed-forward);")

@@ -24,6 +24,7 @@ by :data:`JERK_FACTOR` (a conservative margin; the joint box keeps the jerk limi
 
 from __future__ import annotations
 
+import bisect
 import dataclasses
 import itertools
 import math
@@ -112,42 +113,59 @@ class SpeedEnvelope:
             self.qddot_max,
         )
 
+    def __post_init__(self) -> None:
+        # the per-cycle queries below run every control cycle: plain-Python bisection on a
+        # list and precomputed slopes keep them at a few microseconds
+        object.__setattr__(self, "_grid", self.gamma.tolist())
+        object.__setattr__(self, "_caps", self.v_max.tolist())
+        object.__setattr__(self, "_rows", self.dq.tolist())
+        object.__setattr__(self, "_rows2", self.ddq.tolist())
+        object.__setattr__(self, "_accel", self.qddot_max.tolist())
+
+    def _index(self, gamma: float) -> tuple[int, float]:
+        grid = self._grid
+        i = min(max(bisect.bisect_right(grid, gamma) - 1, 0), len(grid) - 2)
+        tau = (gamma - grid[i]) / (grid[i + 1] - grid[i])
+        return i, min(max(tau, 0.0), 1.0)
+
     def cap_at(self, gamma: float) -> float:
         """sqrt(K_hi) [-] at ``gamma`` [s], linear between grid points, held at the ends."""
-        return float(np.interp(gamma, self.gamma, self.v_max))
+        i, tau = self._index(gamma)
+        caps = self._caps
+        return caps[i] + tau * (caps[i + 1] - caps[i])
 
     def min_cap(self, g0: float, g1: float) -> float:
         """The smallest sqrt(K_hi) [-] over [g0, g1] [s]."""
-        i0, i1 = np.searchsorted(self.gamma, [g0, g1], side="right")
-        inner = self.v_max[i0:i1]
+        grid = self._grid
+        i0, i1 = bisect.bisect_right(grid, g0), bisect.bisect_right(grid, g1)
         ends = min(self.cap_at(g0), self.cap_at(g1))
-        return min(ends, float(inner.min())) if inner.size else ends
+        return min(ends, min(self._caps[i0:i1])) if i1 > i0 else ends
 
     def derivatives(self, gamma: float) -> tuple[np.ndarray, np.ndarray]:
         """q' [rad/s] and q'' [rad/s^2] at ``gamma`` [s] (linear between grid points)."""
-        g = self.gamma
-        i = int(np.clip(np.searchsorted(g, gamma, side="right") - 1, 0, len(g) - 2))
-        tau = min(max((gamma - g[i]) / (g[i + 1] - g[i]), 0.0), 1.0)
-        return (
-            self.dq[i] + tau * (self.dq[i + 1] - self.dq[i]),
-            self.ddq[i] + tau * (self.ddq[i + 1] - self.ddq[i]),
-        )
+        i, tau = self._index(gamma)
+        dq, ddq = self.dq, self.ddq
+        return dq[i] + tau * (dq[i + 1] - dq[i]), ddq[i] + tau * (ddq[i + 1] - ddq[i])
 
     def path_accel_range(self, gamma: float, v0: float) -> tuple[float, float]:
         """[gdd_lo, gdd_hi] [1/s]: the gamma_ddot that the acceleration rows
         |q' gdd + q'' v0^2| <= qddot_max allow at ``gamma`` and speed ``v0``; lo > hi when
-        none does."""
-        dq, ddq = self.derivatives(gamma)
-        centripetal = ddq * (v0 * v0)
-        A = self.qddot_max
-        moving = np.abs(dq) > _FLAT
-        if np.any(np.abs(centripetal[~moving]) > A[~moving]):
-            return math.inf, -math.inf
-        if not moving.any():
-            return -math.inf, math.inf
-        a, b, lim = dq[moving], centripetal[moving], A[moving]
-        r1, r2 = (-lim - b) / a, (lim - b) / a
-        return float(np.max(np.minimum(r1, r2))), float(np.min(np.maximum(r1, r2)))
+        none does (a joint with q' = 0 whose q'' v0^2 exceeds its limit)."""
+        i, tau = self._index(gamma)
+        dq0, dq1, ddq0, ddq1 = self._rows[i], self._rows[i + 1], self._rows2[i], self._rows2[i + 1]
+        v2 = v0 * v0
+        lo, hi = -math.inf, math.inf
+        for a0, a1, b0, b1, A in zip(dq0, dq1, ddq0, ddq1, self._accel, strict=True):
+            a = a0 + tau * (a1 - a0)  # q'_j
+            b = (b0 + tau * (b1 - b0)) * v2  # q''_j v0^2
+            if abs(a) > _FLAT:
+                r1, r2 = (-A - b) / a, (A - b) / a
+                if r1 > r2:
+                    r1, r2 = r2, r1
+                lo, hi = max(lo, r1), min(hi, r2)
+            elif abs(b) > A:
+                return math.inf, -math.inf
+        return lo, hi
 
 
 def envelope_limits(limits: JointLimits, margin: float) -> tuple[np.ndarray, np.ndarray]:
