@@ -351,7 +351,8 @@ class ScalingParams:
     envelope_K [1/s]: DRF's proportional gain for method ``envelope``; envelope_margin [-]:
     the envelope plans with (1 - margin) of the velocity and acceleration limits;
     envelope_override_decel: 1 to approach a lower speed override at the path-feasible
-    deceleration instead of capping gamma_dot at it from the cycle it drops (0).
+    deceleration instead of capping gamma_dot at it from the cycle it drops (0);
+    second_order: 1 to include Jdot qdot T^2 / 2 in the QP's one-step prediction.
     """
 
     T: float = 0.002
@@ -382,6 +383,7 @@ class ScalingParams:
     envelope_K: float = 5.0
     envelope_margin: float = 0.02
     envelope_override_decel: int = 0
+    second_order: int = 0
 
     def as_dict(self) -> dict[str, float | int]:
         return dataclasses.asdict(self)
@@ -417,6 +419,7 @@ _SCALING_RULES: dict[str, tuple[bool, bool, bool]] = {
     "envelope_K": (False, True, False),
     "envelope_margin": (False, True, False),
     "envelope_override_decel": (False, True, True),
+    "second_order": (False, True, True),
 }
 
 
@@ -439,6 +442,8 @@ def check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
         raise ProfileError(source, "envelope_margin", "must be < 0.5")
     if params.envelope_override_decel not in (0, 1):
         raise ProfileError(source, "envelope_override_decel", "must be 0 or 1")
+    if params.second_order not in (0, 1):
+        raise ProfileError(source, "second_order", "must be 0 or 1")
     if params.timeout_factor < 1.0:
         raise ProfileError(source, "timeout_factor", "must be >= 1")
     return params

@@ -166,6 +166,7 @@ class QPScaler:
         self.caps: list[Cap] = [*default_caps(params, stream, override_hard), *caps]
         self.gamma_dot_min = params.gamma_dot_min
         self.lookahead = lookahead
+        self.second_order = bool(params.second_order)
         self.budget_us = params.solve_budget_us  # 0: no budget
         self.solver = piqp.DenseSolver()
         self.solver.settings.verbose = False
@@ -186,6 +187,10 @@ class QPScaler:
         """Kinematics (one pass) and setpoints of the cycle, linearised about ``v_lin``."""
         tool, J = self.robot.fk_and_jacobian(state.q)
         t_end = self.stream.t_end
+        jdot_qdot = None
+        if self.second_order:
+            qdot = state.qdot_prev
+            jdot_qdot = self.robot.jacobian_dot(state.q, qdot) @ qdot
         return CycleContext(
             state=state,
             u=u,
@@ -196,6 +201,7 @@ class QPScaler:
             sigma_min=float(np.linalg.svd(J, compute_uv=False)[-1]),
             ahead=self.stream.setpoint(min(state.gamma + v_lin * self.T, t_end)),
             now=self.stream.setpoint(state.gamma),
+            jdot_qdot=jdot_qdot,
         )
 
     def build(self, state: CycleState, u: float) -> QPProblem:

@@ -26,7 +26,9 @@ class CycleContext:
     state: the cycle state; u [-]: the speed ratio asked of the QP; v_lin [-]: the
     gamma_dot the one-cycle-ahead prediction is linearised about; T [s]; tool: tool pose
     at state.q; J (6, n): tool Jacobian there (LOCAL_WORLD_ALIGNED); sigma_min [-]: its
-    smallest singular value; ahead: x_d(gamma + v_lin T); now: x_d(gamma).
+    smallest singular value; ahead: x_d(gamma + v_lin T); now: x_d(gamma); jdot_qdot
+    (6,) [m/s^2; rad/s^2]: Jdot qdot_prev qdot_prev-wise (the second-order term of the
+    one-step prediction), or None when it is not used.
     """
 
     state: CycleState
@@ -38,6 +40,7 @@ class CycleContext:
     sigma_min: float
     ahead: Setpoint
     now: Setpoint
+    jdot_qdot: np.ndarray | None = None
 
     @property
     def n(self) -> int:

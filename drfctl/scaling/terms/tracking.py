@@ -26,7 +26,10 @@ class Tracking:
     curve v^2 / (2 a) + v t_ramp / 2 = |e| (a = track_accel [m/s^2] for the position,
     track_alpha [rad/s^2] for the angle; t_ramp [s] the jerk limit's ramp time, 0 without):
     a proportional correction alone overshoots and cycles once the acceleration limits bind
-    on a large error. With a jerk limit K_track is kept below 1 / (4 t_ramp).
+    on a large error. With a jerk limit K_track is kept below 1 / (4 t_ramp). Where the
+    context carries Jdot qdot (``second_order``), the prediction of the tool one cycle ahead
+    includes its second-order term, f(q + qdot T) ~= f(q) + T J qdot + T^2/2 Jdot qdot, with
+    Jdot qdot taken at the previous command.
     """
 
     name = "tracking"
@@ -56,6 +59,8 @@ class Tracking:
         A[:, :n] = -T * ctx.J
         A[:, n] = T * d
         b = e0 - T * d * ctx.v_lin
+        if ctx.jdot_qdot is not None:
+            b -= (0.5 * T * T) * ctx.jdot_qdot
         e_now = pose_difference(ctx.tool, ctx.now.pose)
         kappa = np.full(6, self.kappa)
         half_ramp = 0.5 * self.t_ramp
