@@ -5,9 +5,22 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from drfctl.errors import DrfctlError
-from drfctl.override import bundled_overrides, read_profile
-from drfctl.profiles import bundled, load_robot, load_scaling, load_task, read_toml
+from drfctl.errors import DrfctlError, UnknownProfileError
+from drfctl.profiles import (
+    KINDS,
+    bundled,
+    load_override,
+    load_robot,
+    load_scaling,
+    load_task,
+    read_file,
+    read_toml,
+)
+
+
+def _description(path: Path) -> str:
+    """A bundled profile's one-line ``description`` ("" if none)."""
+    return read_toml(read_file(path), path).get("description", "")
 
 
 def catalog() -> dict[str, list[dict[str, Any]]]:
@@ -22,7 +35,7 @@ def catalog() -> dict[str, list[dict[str, Any]]]:
             entry |= {"dof": robot.dof, "urdf": str(robot.urdf_path)}
         except DrfctlError as exc:
             entry |= {"dof": None, "urdf": None, "error": str(exc)}
-        entry["description"] = read_toml(path).get("description", "")
+        entry["description"] = _description(path)
         robots.append(entry)
     tasks = []
     for name, path in bundled("task").items():
@@ -32,8 +45,8 @@ def catalog() -> dict[str, list[dict[str, Any]]]:
         )
     scaling = [{"name": name, "path": str(path)} for name, path in bundled("scaling").items()]
     overrides = [
-        {"name": name, "path": str(path), "description": read_toml(path).get("description", "")}
-        for name, path in bundled_overrides().items()
+        {"name": name, "path": str(path), "description": _description(path)}
+        for name, path in bundled("override").items()
     ]
     return {"robots": robots, "tasks": tasks, "scaling": scaling, "overrides": overrides}
 
@@ -48,12 +61,10 @@ def _kind_of(text: dict[str, Any]) -> str:
 
 def show(name: str) -> dict[str, Any]:
     """A profile as drfctl resolves it: kind, path and the values that are used."""
-    found = {k: bundled(k) for k in ("robot", "task", "scaling")} | {
-        "override": bundled_overrides()
-    }
+    found = {kind: bundled(kind) for kind in KINDS}
     hits = [(kind, paths[name]) for kind, paths in found.items() if name in paths]
     if not hits and Path(name).is_file():
-        hits = [(_kind_of(read_toml(Path(name))), Path(name))]
+        hits = [(_kind_of(read_toml(read_file(Path(name)), name)), Path(name))]
     for kind, path in hits[:1]:
         if kind == "robot":
             r = load_robot(path)
@@ -88,9 +99,6 @@ def show(name: str) -> dict[str, Any]:
             }
         if kind == "scaling":
             return {"kind": "scaling", "path": str(path), **load_scaling(path).as_dict()}
-        ov = read_profile(path)
+        ov = load_override(path)
         return {"kind": "override", "path": str(path), "name": ov.name, "points": ov.as_rows()}
-    names = [*bundled("robot"), *bundled("task"), *bundled("scaling"), *bundled_overrides()]
-    raise DrfctlError(
-        f"unknown profile {name!r}: not a file, and bundled profiles are {', '.join(names)}"
-    )
+    raise UnknownProfileError(None, name, [n for paths in found.values() for n in paths])

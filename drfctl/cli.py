@@ -104,8 +104,7 @@ def _case(
     override: str | None,
 ):
     """Profiles, t_end [s] and the simulated stream of a ``run`` or ``record``."""
-    from drfctl.override import load_override
-    from drfctl.profiles import bundled, load_robot, load_scaling, load_task, resolve
+    from drfctl.profiles import bundled, load_override, load_robot, load_scaling, load_task, resolve
     from drfctl.stream import SimulatedStream
 
     if t_end is not None and not t_end > 0:
@@ -293,7 +292,7 @@ def replay(
         log = resolve_output(
             out, default_log_name(path.stem, method, 0.0).replace("_0.00.mcap", ".mcap")
         )
-    from drfctl.override import load_override
+    from drfctl.profiles import load_override
 
     speed_override = load_override(override) if override else None
     result, loaded = replay_stream(

@@ -27,14 +27,20 @@ class ProfileError(DrfctlError):
 
 
 class UnknownProfileError(DrfctlError):
-    """A profile name is neither a bundled profile nor an existing file."""
+    """A profile name is neither a bundled profile nor an existing file.
 
-    def __init__(self, kind: str, name: str, available: list[str]) -> None:
+    Attributes:
+        kind: the kind looked for (``robot``, ``task``, ...), or ``None`` for any kind.
+        name: the name given; available: the bundled names of that kind.
+    """
+
+    def __init__(self, kind: str | None, name: str, available: list[str]) -> None:
         self.kind = kind
         self.name = name
         self.available = available
+        what, listed = (f"{kind} profile", f"{kind}s") if kind else ("profile", "profiles")
         super().__init__(
-            f"unknown {kind} profile {name!r}: not a file, and bundled {kind}s are "
+            f"unknown {what} {name!r}: not a file, and bundled {listed} are "
             f"{', '.join(available) or '(none)'}"
         )
 

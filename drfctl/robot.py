@@ -81,27 +81,33 @@ class UrdfLimits:
 
 
 def load_model(
-    urdf_path: Path,
+    urdf: bytes,
     joint_names: list[str],
     locked: dict[str, float] | None = None,
     source: str | Path = "robot profile",
+    label: str = "the URDF",
 ) -> tuple[pin.Model, UrdfLimits]:
     """The kinematic model of ``joint_names`` (in the URDF's order), other joints locked.
 
-    Movable joints not named are locked at ``locked[name]`` [rad or m] (default: their
-    neutral position, clipped into their limits). Returns the reduced model and the limits
-    the URDF states for the kept joints.
+    ``urdf`` is the URDF file's content, parsed in memory; ``label`` names it in errors
+    (its path, or its name when it came without one). Movable joints not named are locked
+    at ``locked[name]`` [rad or m] (default: their neutral position, clipped into their
+    limits). Returns the reduced model and the limits the URDF states for the kept joints.
     """
     locked = dict(locked or {})
     try:
-        ElementTree.parse(urdf_path)
+        ElementTree.fromstring(urdf)
     except ElementTree.ParseError as exc:
-        raise ProfileError(source, "urdf", f"{urdf_path} is not valid XML: {exc}") from None
+        raise ProfileError(source, "urdf", f"{label} is not valid XML: {exc}") from None
+    try:
+        xml = urdf.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ProfileError(source, "urdf", f"{label} is not UTF-8: {exc.reason}") from None
     try:
         with _quiet_stderr():  # urdfdom prints its own diagnostics on fd 2
-            full = pin.buildModelFromUrdf(str(urdf_path))
+            full = pin.buildModelFromXML(xml)
     except (ValueError, RuntimeError) as exc:
-        raise ProfileError(source, "urdf", f"cannot parse {urdf_path}: {exc}") from None
+        raise ProfileError(source, "urdf", f"cannot parse {label}: {exc}") from None
     movable = [full.names[i] for i in range(1, full.njoints)]
     unknown = [j for j in joint_names if j not in movable]
     if unknown:
@@ -192,18 +198,27 @@ class Robot:
     or prismatic with one degree of freedom (nq == nv). With more than six joints the
     robot is redundant, and ``q_posture`` [rad] is the posture its null space is drawn to
     (None: the start configuration of each run).
+
+    What it was made from, for a log to embed: ``source`` (the profile's path, or the name
+    its text was given), ``profile_text`` (the profile's TOML), ``urdf_bytes`` (the URDF
+    exactly as read), ``urdf_name`` (its file name) and ``urdf_path`` (where it was read,
+    None when it came as bytes).
     """
 
     def __init__(
         self,
         name: str,
         model: pin.Model,
-        urdf_path: Path,
         tool_frame: str,
         limits: JointLimits,
         q_seed: np.ndarray,
         q_posture: np.ndarray | None = None,
+        *,
         source: str | Path = "robot profile",
+        profile_text: str = "",
+        urdf_bytes: bytes = b"",
+        urdf_name: str = "",
+        urdf_path: Path | None = None,
     ) -> None:
         joint_names = [model.names[i] for i in range(1, model.njoints)]
         if not model.existFrame(tool_frame):
@@ -214,7 +229,11 @@ class Robot:
         if limits.dof != model.nq or len(q_seed) != model.nq:
             raise ProfileError(source, "limits", f"expected {model.nq} values per limit")
         self.name = name
-        self.urdf_path = Path(urdf_path)
+        self.source = str(source)
+        self.profile_text = profile_text
+        self.urdf_bytes = urdf_bytes
+        self.urdf_name = urdf_name
+        self.urdf_path = None if urdf_path is None else Path(urdf_path)
         self.tool_frame = tool_frame
         self.joint_names = joint_names
         self.limits = limits

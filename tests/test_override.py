@@ -8,13 +8,8 @@ import pytest
 
 from drfctl.cli import main
 from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
-from drfctl.override import (
-    OverrideError,
-    SpeedOverride,
-    gamma_dot_cap,
-    load_override,
-    read_csv,
-)
+from drfctl.override import OverrideError, SpeedOverride, gamma_dot_cap
+from drfctl.profiles import load_override
 from drfctl.recording import load_stream, record_stream
 from drfctl.replay import rerun_log
 from drfctl.runlog import source_from_profiles
@@ -31,7 +26,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def test_csv_values_are_held_between_rows_and_one_before_the_first(tmp_path):
-    ov = read_csv(write(tmp_path, "time,value\n0.2,0.5\n\n0.4,0\n1.0,1\n"))
+    ov = load_override(write(tmp_path, "time,value\n0.2,0.5\n\n0.4,0\n1.0,1\n"))
     assert [ov.at(t) for t in (0.0, 0.19, 0.2, 0.39, 0.4, 0.99, 1.0, 9.0)] == [
         1.0,
         1.0,
@@ -58,7 +53,7 @@ def test_csv_values_are_held_between_rows_and_one_before_the_first(tmp_path):
 )
 def test_bad_csv_names_the_row(tmp_path, text, row, reason):
     with pytest.raises(OverrideError) as info:
-        read_csv(write(tmp_path, text))
+        load_override(write(tmp_path, text))
     assert info.value.row == row and reason in info.value.reason
 
 

@@ -11,7 +11,7 @@ from drfctl.profiles import (
     load_robot,
     load_scaling,
     load_task,
-    parse_override,
+    parse_set,
     profiles_dir,
 )
 
@@ -153,7 +153,7 @@ def test_scaling_overrides_are_checked():
     ]:
         with pytest.raises(ProfileError, match=message):
             load_scaling("paper", bad)
-    assert parse_override(" Kf = 50") == ("Kf", 50.0)
+    assert parse_set(" Kf = 50") == ("Kf", 50.0)
 
 
 def test_unknown_key_in_scaling_file(tmp_path):

@@ -1,0 +1,97 @@
+"""The scaling parameters: one frozen value, and the range rule of each key.
+
+Only values here; reading them from a profile is :mod:`drfctl.profiles.scaling`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class ScalingParams:
+    """Parameters of the planner, the QP (2)-(5) and the DRF loop (6)-(7).
+
+    Units: T [s]; planner_v_max [m/s]; planner_a_max [m/s^2]; K_track [1/s];
+    track_accel [m/s^2]; track_alpha [rad/s^2]; Q_pos [1/m^2];
+    Q_rot [1/rad^2]; R [-]; damping [s^2/rad^2]; gamma_dot_min/max [-];
+    gamma_dot_below_u: 1 to bound gamma_dot by u (Fig. 2), 0 by gamma_dot_max only;
+    K [1/s]; Ki [1/s^2]; Kd [-]; Kf [1/s]; Ff [samples]; rest_qdot [rad/s];
+    solve_budget_us [us]: a QP solve slower than this is not used (0: no budget);
+    singular_sigma [-]: below this smallest singular value of J a cycle is near singular
+    and damped up to singular_damping [s^2/rad^2] more;
+    posture_weight [s^2/rad^2], posture_gain [1/s]: for robots with more than six joints,
+    the weight of the null-space posture term and its gain per unit of gamma_dot;
+    timeout_factor [-].
+    """
+
+    T: float = 0.002
+    planner_v_max: float = 0.5
+    planner_a_max: float = 2.5
+    K_track: float = 50.0
+    track_accel: float = 2.0
+    track_alpha: float = 20.0
+    Q_pos: float = 1.0e8
+    Q_rot: float = 1.0e6
+    R: float = 1.0
+    damping: float = 1.0e-6
+    gamma_dot_min: float = 0.0
+    gamma_dot_max: float = 2.0
+    gamma_dot_below_u: int = 1
+    K: float = 0.1  # Section IV
+    Ki: float = 0.0
+    Kd: float = 0.0
+    Kf: float = 100.0  # Section IV
+    Ff: int = 125  # Section IV
+    rest_qdot: float = 1.0e-4
+    solve_budget_us: float = 0.0
+    singular_sigma: float = 0.02
+    singular_damping: float = 10.0
+    posture_weight: float = 1.0
+    posture_gain: float = 5.0
+    timeout_factor: float = 10.0
+
+    def as_dict(self) -> dict[str, float | int]:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Rule:
+    """The range a scaling parameter must lie in (besides being a finite number)."""
+
+    positive: bool = False
+    nonnegative: bool = False
+    integer: bool = False
+
+
+_POS, _NONNEG = Rule(positive=True), Rule(nonnegative=True)
+
+# key -> its rule; every field of ScalingParams has one
+SCALING_RULES: dict[str, Rule] = {
+    "T": _POS,
+    "planner_v_max": _POS,
+    "planner_a_max": _POS,
+    "K_track": _POS,
+    "track_accel": _POS,
+    "track_alpha": _POS,
+    "Q_pos": _POS,
+    "Q_rot": _NONNEG,
+    "R": _POS,
+    "damping": _NONNEG,
+    "gamma_dot_min": _NONNEG,
+    "gamma_dot_max": _POS,
+    "gamma_dot_below_u": Rule(nonnegative=True, integer=True),
+    "K": _NONNEG,
+    "Ki": _NONNEG,
+    "Kd": _NONNEG,
+    "Kf": _NONNEG,
+    "Ff": Rule(positive=True, integer=True),
+    "rest_qdot": _POS,
+    "solve_budget_us": _NONNEG,
+    "singular_sigma": _POS,
+    "singular_damping": _NONNEG,
+    "posture_weight": _NONNEG,
+    "posture_gain": _NONNEG,
+    "timeout_factor": _POS,
+}
