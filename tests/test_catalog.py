@@ -1,5 +1,7 @@
 import json
 
+import pytest
+
 from drfctl.cli import main
 from drfctl.profiles import profiles_dir
 
@@ -60,3 +62,19 @@ def test_profiles_show_unknown_is_one_line(capsys):
     assert main(["profiles", "show", "hexapod"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "unknown profile 'hexapod'" in err and "er3a-c60" in err
+
+
+def test_show_looks_in_every_kind_and_names_them_all(tmp_path, monkeypatch):
+    from drfctl.catalog import show
+    from drfctl.errors import UnknownProfileError
+    from drfctl.profiles import KINDS, bundled
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "stop-and-go").mkdir()  # a folder does not hide the bundled profile
+    ov = show("stop-and-go")
+    assert ov["kind"] == "override" and ov["points"] == [(0.4, 0.0), (0.9, 1.0)]
+    with pytest.raises(UnknownProfileError) as info:
+        show("hexapod")
+    assert info.value.kind is None
+    assert info.value.available == [n for kind in KINDS for n in bundled(kind)]
+    assert len(info.value.available) == 8

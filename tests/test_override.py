@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from drfctl.cli import main
+from drfctl.errors import ProfileError
 from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
 from drfctl.override import OverrideError, SpeedOverride, gamma_dot_cap
-from drfctl.profiles import load_override
+from drfctl.profiles import load_override, override_from_csv_text, override_from_toml_text
 from drfctl.recording import load_stream, record_stream
 from drfctl.replay import rerun_log
 from drfctl.runlog import source_from_profiles
@@ -70,6 +71,32 @@ def test_named_profiles():
     ov = load_override("step-0.3")
     assert ov.name == "step-0.3" and ov.as_rows() == [(0.5, 0.3), (1.5, 1.0)]
     assert load_override("stop-and-go").at(0.5) == 0.0
+
+
+def test_csv_text_is_read_like_the_file(tmp_path):
+    text = "time,value\n0.2,0.5\n0.4,0\n"
+    a, b = load_override(write(tmp_path, text)), override_from_csv_text(text, "ov")
+    np.testing.assert_array_equal(a.times, b.times)
+    np.testing.assert_array_equal(a.values, [0.5, 0.0])
+    assert a.name == str(tmp_path / "ov.csv") and b.name == "ov"
+    crlf = override_from_csv_text(text.replace("\n", "\r\n"), "ov")
+    np.testing.assert_array_equal(crlf.values, b.values)
+    with pytest.raises(OverrideError, match=r"^<override csv>: row 3: value must be in"):
+        override_from_csv_text("time,value\n0,1\n1,7\n")
+
+
+def test_toml_text_errors_name_the_source_and_the_key():
+    with pytest.raises(OverrideError, match=r"^sso: points: row 2: times must increase"):
+        override_from_toml_text('name = "x"\npoints = [[1, 0.5], [0.5, 1]]\n', "sso")
+    with pytest.raises(ProfileError) as info:
+        override_from_toml_text('name = "x"\npoints = [[1, 0.5, 3]]\n')
+    assert (info.value.source, info.value.key) == ("<override profile>", "points")
+
+
+def test_a_missing_override_file_is_no_such_file(tmp_path):
+    for name in ("gone.csv", "gone.toml"):
+        with pytest.raises(ProfileError, match=r"gone\.(csv|toml): no such file$"):
+            load_override(str(tmp_path / name))
 
 
 def test_one_lifts_the_cap_and_below_one_caps():

@@ -1,4 +1,10 @@
+import builtins
+import io
+import os
 import shutil
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -7,12 +13,19 @@ import pytest
 from drfctl.errors import ProfileError, UnknownProfileError
 from drfctl.path import Path as GeoPath
 from drfctl.profiles import (
+    KINDS,
     bundled,
+    load_override,
     load_robot,
+    load_robot_text,
     load_scaling,
+    load_scaling_text,
     load_task,
+    load_task_text,
+    override_from_toml_text,
     parse_set,
     profiles_dir,
+    resolve,
 )
 
 
@@ -20,6 +33,9 @@ def test_bundled_profiles_are_listed():
     assert set(bundled("robot")) == {"er3a-c60", "panda"}
     assert {"circle", "pentagon", "panda-circle"} <= set(bundled("task"))
     assert "paper" in bundled("scaling")
+    assert set(bundled("override")) == {"step-0.3", "stop-and-go"}
+    assert set(KINDS) == {"robot", "task", "scaling", "override"}
+    assert bundled("task")["circle"] == profiles_dir() / "tasks" / "circle.toml"
 
 
 def test_paper_defaults_of_section_iv():
@@ -246,3 +262,234 @@ def test_locked_values_outside_the_urdf_limits_and_too_few_joints_are_refused(tm
     path.write_text(five)
     with pytest.raises(ProfileError, match="5 joints: tracking a tool pose"):
         load_robot(path)
+
+
+# ---------------------------------------------------------------- loaders that take text
+
+
+def assert_same_robot(a, b) -> None:
+    assert (a.name, a.tool_frame, a.joint_names, a.dof) == (
+        b.name,
+        b.tool_frame,
+        b.joint_names,
+        b.dof,
+    )
+    for key in ("q_min", "q_max", "qdot_max", "qddot_max", "qdddot_max"):
+        x, y = getattr(a.limits, key), getattr(b.limits, key)
+        assert (x is None) == (y is None), key
+        if x is not None:
+            np.testing.assert_array_equal(x, y, err_msg=key)
+    np.testing.assert_array_equal(a.q_seed, b.q_seed)
+    assert (a.q_posture is None) == (b.q_posture is None)
+    if a.q_posture is not None:
+        np.testing.assert_array_equal(a.q_posture, b.q_posture)
+    assert (a.profile_text, a.urdf_bytes, a.urdf_name) == (
+        b.profile_text,
+        b.urdf_bytes,
+        b.urdf_name,
+    )
+
+
+@pytest.mark.parametrize("name", sorted(bundled("robot")))
+def test_robot_text_loader_equals_the_path_loader(name):
+    path = bundled("robot")[name]
+    text = path.read_text()
+    from_path = load_robot(name)
+    assert from_path.profile_text == text and from_path.source == str(path)
+    assert from_path.urdf_bytes == from_path.urdf_path.read_bytes()
+    assert from_path.urdf_name == from_path.urdf_path.name == f"{name}.urdf"
+    from_text = load_robot_text(text, str(path), base_dir=path.parent)
+    assert_same_robot(from_path, from_text)
+    assert from_text.source == str(path) and from_text.urdf_path == from_path.urdf_path
+    # the URDF as bytes: the profile's urdf key only names it, no file is looked for
+    from_bytes = load_robot_text(text, "embedded", urdf=from_path.urdf_bytes)
+    assert_same_robot(from_path, from_bytes)
+    assert from_bytes.urdf_path is None and from_bytes.source == "embedded"
+
+
+def test_the_bundled_urdf_is_kept_byte_for_byte(robot):
+    assert robot.urdf_bytes == (profiles_dir() / "urdf" / "er3a-c60.urdf").read_bytes()
+    assert robot.profile_text == (profiles_dir() / "er3a-c60.toml").read_text()
+
+
+def test_a_robot_from_text_and_bytes_needs_none_of_its_files(tmp_path, rng):
+    (tmp_path / "urdf").mkdir()
+    shutil.copy(profiles_dir() / "er3a-c60.toml", tmp_path / "arm.toml")
+    shutil.copy(profiles_dir() / "urdf" / "er3a-c60.urdf", tmp_path / "urdf" / "er3a-c60.urdf")
+    original = load_robot(tmp_path / "arm.toml")
+    text, urdf = original.profile_text, original.urdf_bytes
+    shutil.rmtree(tmp_path)
+    with pytest.raises(ProfileError, match="file not found"):
+        load_robot_text(text, "arm", base_dir=tmp_path)  # the files are really gone
+    again = load_robot_text(text, "log.mcap", urdf=urdf)
+    lo, hi = original.limits.q_min, original.limits.q_max
+    qs = np.vstack([original.q_seed, np.zeros(6), lo + (hi - lo) * rng.random((5, 6))])
+    for a, b in zip(original.tool_poses(qs), again.tool_poses(qs), strict=True):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+    assert again.urdf_name == "er3a-c60.urdf"
+
+
+def test_a_package_urdf_given_as_bytes_needs_no_package(panda):
+    # the profile names a distribution that is not installed; the bytes are the URDF
+    text = panda.profile_text.replace("package://example-robot-data/", "package://no-such-dist/")
+    with pytest.raises(ProfileError, match="'no-such-dist' is not installed"):
+        load_robot_text(text)
+    again = load_robot_text(text, "log.mcap", urdf=panda.urdf_bytes)
+    assert again.urdf_name == "panda.urdf" and again.dof == 7
+    q = panda.q_seed
+    np.testing.assert_allclose(again.fk(q).homogeneous, panda.fk(q).homogeneous, atol=1e-12)
+
+
+def test_bad_urdf_bytes_are_named_by_the_urdf_name(robot):
+    with pytest.raises(ProfileError) as info:
+        load_robot_text(robot.profile_text, "log.mcap", urdf=b"<robot><link></robot>")
+    assert info.value.key == "urdf" and info.value.source == "log.mcap"
+    assert info.value.reason.startswith("er3a-c60.urdf is not valid XML: mismatched tag")
+    with pytest.raises(ProfileError, match=r"^log\.mcap: urdf: cannot parse er3a-c60\.urdf"):
+        load_robot_text(robot.profile_text, "log.mcap", urdf=b"<robot name='x'/>")
+
+
+@pytest.mark.parametrize("name", sorted(bundled("task")))
+def test_task_text_loader_equals_the_path_loader(name):
+    path = bundled("task")[name]
+    text = path.read_text()
+    a, b = load_task(name), load_task_text(text, str(path))
+    assert a.text == b.text == text and a.source == b.source == str(path)
+    fields = ("name", "description", "robot", "plane", "start", "moves", "t_end")
+    assert [getattr(a, f) for f in fields] == [getattr(b, f) for f in fields]
+    assert list(a.poses) == list(b.poses) and len(a.poses) >= 2
+    for key, pose in a.poses.items():
+        np.testing.assert_array_equal(pose.position, b.poses[key].position)
+        np.testing.assert_array_equal(pose.rotation, b.poses[key].rotation)
+
+
+def test_text_loaders_name_the_given_source():
+    with pytest.raises(ProfileError, match=r"^<task profile>: malformed TOML"):
+        load_task_text("name = \n")
+    with pytest.raises(ProfileError, match=r"^<robot profile>: name: missing"):
+        load_robot_text("")
+    with pytest.raises(ProfileError, match=r"^mine: Kff: unknown key \(did you mean 'Kf'\?\)"):
+        load_scaling_text("Kff = 3\n", "mine")
+
+
+@pytest.mark.parametrize("name", sorted(bundled("scaling")))
+def test_scaling_text_loader_equals_the_path_loader(name):
+    path = bundled("scaling")[name]
+    assert load_scaling(name) == load_scaling_text(path.read_text(), str(path))
+    with_sets = load_scaling_text(path.read_text(), str(path), ["K=0.25", "Ff=7"])
+    assert (with_sets.K, with_sets.Ff) == (0.25, 7)
+    assert with_sets == load_scaling(name, ["K=0.25", "Ff=7"])
+
+
+@pytest.mark.parametrize("name", sorted(bundled("override")))
+def test_override_text_loader_equals_the_path_loader(name):
+    path = bundled("override")[name]
+    a, b = load_override(name), override_from_toml_text(path.read_text(), str(path))
+    assert a.name == b.name == name
+    np.testing.assert_array_equal(a.times, b.times)
+    np.testing.assert_array_equal(a.values, b.values)
+
+
+class FileWrittenError(Exception):
+    """A text loader tried to create or write a file."""
+
+
+@pytest.fixture
+def no_file_writes(monkeypatch, tmp_path):
+    """Every Python route to a new file fails; TMPDIR is an empty folder checked after."""
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    monkeypatch.setenv("TMPDIR", str(tmp))
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp))
+
+    def refuse(*args, **kwargs):
+        raise FileWrittenError(args)
+
+    for name in ("mkstemp", "mkdtemp", "TemporaryDirectory", "NamedTemporaryFile", "TemporaryFile"):
+        monkeypatch.setattr(tempfile, name, refuse)
+    monkeypatch.setattr(Path, "write_text", refuse)
+    monkeypatch.setattr(Path, "write_bytes", refuse)
+    real_open, real_os_open = builtins.open, os.open
+
+    def guarded_open(file, mode="r", *args, **kwargs):
+        if file != os.devnull and isinstance(file, str | Path) and set(mode) & set("wax+"):
+            raise FileWrittenError(file, mode)
+        return real_open(file, mode, *args, **kwargs)
+
+    def guarded_os_open(path, flags, *args, **kwargs):
+        if path != os.devnull and flags & (os.O_WRONLY | os.O_RDWR | os.O_CREAT):
+            raise FileWrittenError(path, flags)
+        return real_os_open(path, flags, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "open", guarded_open)
+    monkeypatch.setattr(io, "open", guarded_open)
+    monkeypatch.setattr(os, "open", guarded_os_open)
+    yield tmp
+    assert list(tmp.iterdir()) == []
+
+
+def test_loading_from_text_writes_no_file(no_file_writes, robot, panda, circle):
+    # the guard works: each way of making a file is refused
+    with pytest.raises(FileWrittenError):
+        tempfile.mkstemp()
+    with pytest.raises(FileWrittenError):
+        open(no_file_writes / "x.urdf", "wb")  # noqa: SIM115
+    with pytest.raises(FileWrittenError):
+        os.open(no_file_writes / "x.urdf", os.O_WRONLY | os.O_CREAT)
+    for arm in (robot, panda):
+        again = load_robot_text(arm.profile_text, "log.mcap", urdf=arm.urdf_bytes)
+        assert again.joint_names == arm.joint_names
+    assert load_task_text(circle.text, "log.mcap").poses.keys() == circle.poses.keys()
+    assert load_scaling_text("K = 0.5\n", "log.mcap").K == 0.5
+    ov = override_from_toml_text('name = "x"\npoints = [[0.5, 0.2]]\n', "log.mcap")
+    assert ov.at(0.6) == 0.2
+
+
+# ---------------------------------------------------------------- name-or-path resolution
+
+
+def test_a_folder_named_like_a_bundled_profile_does_not_shadow_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    for name in ("circle", "paper", "er3a-c60", "step-0.3"):
+        (tmp_path / name).mkdir()
+    assert load_task("circle").source == str(profiles_dir() / "tasks" / "circle.toml")
+    assert load_scaling("paper").Ff == 125
+    assert load_robot("er3a-c60").source == str(profiles_dir() / "er3a-c60.toml")
+    assert load_override("step-0.3").as_rows() == [(0.5, 0.3), (1.5, 1.0)]
+    # a folder that is no bundled name is an unknown name, not a file to read
+    (tmp_path / "hexagon").mkdir()
+    with pytest.raises(UnknownProfileError) as info:
+        load_task("hexagon")
+    assert info.value.kind == "task" and info.value.name == "hexagon"
+    assert info.value.available == list(bundled("task"))
+
+
+def test_a_path_is_a_file_or_ends_in_the_kinds_suffix(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    shutil.copy(profiles_dir() / "tasks" / "circle.toml", tmp_path / "mine")
+    assert resolve("task", "mine") == Path("mine")  # a file without a suffix is a path
+    assert load_task("mine").source == "mine"
+    for kind, name in [("task", "nope.toml"), ("override", "nope.csv"), ("robot", "x.TOML")]:
+        with pytest.raises(ProfileError) as info:
+            resolve(kind, name)
+        assert (info.value.source, info.value.key, info.value.reason) == (
+            name,
+            None,
+            "no such file",
+        )
+    (tmp_path / "circle.toml").mkdir()  # a folder with a profile's name is no profile file
+    with pytest.raises(ProfileError, match=r"^circle\.toml: no such file$"):
+        load_task("circle.toml")
+    with pytest.raises(UnknownProfileError, match=r"bundled overrides are step-0\.3, stop-and-go"):
+        resolve("override", "stepp-0.3")
+
+
+@pytest.mark.parametrize("module", ["drfctl.params", "drfctl.task", "drfctl.override"])
+def test_value_types_import_no_loader(module):
+    code = (
+        f"import sys, {module}; "
+        "print(sorted(m for m in ('tomllib', 'pinocchio', 'drfctl.profiles', 'drfctl.robot') "
+        "if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

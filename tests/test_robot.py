@@ -127,3 +127,24 @@ def test_panda_model_keeps_the_arm_and_locks_the_fingers(panda):
     assert X.rotation[2, 2] == pytest.approx(-1.0, abs=1e-6)
     # a 7-joint Jacobian has rank 6 away from singularities: one self-motion direction
     assert np.linalg.matrix_rank(panda.jacobian(panda.q_seed)) == 6
+
+
+def test_urdf_parsed_in_memory_is_the_file_parsed_by_pinocchio(arm, rng):
+    # load_model parses the bytes; pinocchio's own file reader must give the same model
+    from drfctl.robot import load_model
+
+    from_file = pin.buildModelFromUrdf(str(arm.urdf_path))
+    lock = [from_file.getJointId(n) for n in from_file.names[1:] if n not in arm.joint_names]
+    ref = pin.neutral(from_file)
+    reduced = pin.buildReducedModel(from_file, lock, ref) if lock else from_file
+    model, stated = load_model(arm.urdf_bytes, arm.joint_names, {}, label=arm.urdf_name)
+    assert list(model.names) == list(reduced.names)
+    np.testing.assert_array_equal(stated.q_min, reduced.lowerPositionLimit)
+    np.testing.assert_array_equal(stated.qdot_max, reduced.velocityLimit)
+    data, data_ref = model.createData(), reduced.createData()
+    for _ in range(5):
+        q = random_config(arm, rng)
+        pin.forwardKinematics(model, data, q)
+        pin.forwardKinematics(reduced, data_ref, q)
+        for a, b in zip(data.oMi, data_ref.oMi, strict=True):
+            np.testing.assert_allclose(a.homogeneous, b.homogeneous, rtol=0, atol=1e-12)
