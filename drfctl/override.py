@@ -4,9 +4,9 @@ A speed-and-separation monitor (ISO/TS 15066) lowers the allowed speed as a pers
 close. Here that signal is a step function of run time t [s]: samples (t_i, value_i) with
 value in [0, 1], held constant from one sample to the next; 1 before the first sample.
 A value below 1 caps gamma_dot at that value; 1 lifts the cap (see :func:`gamma_dot_cap`).
-Only values here; the files it comes from (CSV, ``profiles/override/*.toml``) are read by
-:mod:`drfctl.profiles.override`, a recorded stream's override channel by
-:mod:`drfctl.recording`.
+Only values here: the files it comes from (CSV, ``profiles/override/*.toml``) are read by
+:mod:`drfctl.profiles.override`; a recorded stream's override channel and a run log's
+override are checked with :func:`check_samples` by their readers.
 """
 
 from __future__ import annotations
