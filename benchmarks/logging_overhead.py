@@ -13,8 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from drfctl.mcapio.source import source_from_profiles
 from drfctl.profiles import load_robot, load_scaling, load_task, resolve
-from drfctl.runlog import source_from_profiles
 from drfctl.runner import run_logged, run_stream
 from drfctl.stream import SimulatedStream
 

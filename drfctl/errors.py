@@ -95,3 +95,51 @@ class SolverError(DrfctlError):
         self.cycle = cycle
         self.status = status
         super().__init__(f"QP failed at cycle {cycle}: {status}")
+
+
+class McapFileError(DrfctlError):
+    """An MCAP file that cannot be used, with the file and what is wrong."""
+
+    def __init__(self, path: str | Path, reason: str) -> None:
+        self.path = str(path)
+        self.reason = reason
+        super().__init__(f"{path}: {reason}")
+
+
+class StreamError(McapFileError):
+    """A controller stream that cannot be replayed; names the message at fault.
+
+    Attributes: path, index (0-based message index on the setpoint channel, or None),
+    reason.
+    """
+
+    def __init__(self, path: str | Path, reason: str, index: int | None = None) -> None:
+        self.index = index
+        where = f"/rp1/setpoint message {index}: " if index is not None else ""
+        super().__init__(path, where + reason)
+
+
+class OutputExistsError(DrfctlError):
+    """An output file exists and ``--force`` was not given."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        super().__init__(f"{path}: exists; use --force to overwrite it")
+
+
+class InterruptedRunError(DrfctlError):
+    """A logged run stopped by Ctrl-C or SIGTERM; its log was finished and marked."""
+
+    def __init__(self, log: Path) -> None:
+        self.log = log
+        super().__init__(f"interrupted; the log {log} is complete and marked interrupted")
+
+
+class UnknownMethodError(DrfctlError):
+    """A scaling method name not in the registry; lists the known ones with their use."""
+
+    def __init__(self, name: str, methods: dict[str, str]) -> None:
+        self.name = name
+        self.methods = methods
+        listing = "; ".join(f"{k}: {v}" for k, v in methods.items())
+        super().__init__(f"--method: unknown method {name!r}; methods are {listing}")

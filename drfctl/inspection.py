@@ -1,106 +1,78 @@
-"""``drfctl inspect``: what an MCAP file is, what it holds, and the metrics it implies."""
+"""``drfctl inspect``: what an MCAP file is, what it holds, and the metrics it implies.
+
+The metrics of a run log are those of ``drfctl run`` (:func:`~drfctl.metrics.run_metrics`
+on the run record rebuilt from the logged cycles), so the two print the same figures.
+"""
 
 from __future__ import annotations
 
 import json
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from drfctl.errors import DrfctlError
-from drfctl.mcaplog import (
-    CYCLE_TOPIC,
-    KIND_RUN,
-    KIND_STREAM,
-    OVERRIDE_TOPIC,
-    SETPOINT_TOPIC,
-    read_mcap,
-)
+from drfctl.mcapio.cycles import CYCLE_TOPIC, CycleColumns
+from drfctl.mcapio.framing import KIND_RUN, KIND_STREAM, McapContents, read_mcap
+from drfctl.mcapio.recording import OVERRIDE_TOPIC, SETPOINT_TOPIC
+from drfctl.mcapio.runlog import LoggedRun, open_run_log
+from drfctl.metrics import run_metrics
+from drfctl.robot import JointLimits
+from drfctl.simulate import Trace
 
 LIMIT_TOL = 1e-9  # relative tolerance above which a logged value exceeds a limit
 
 
-def _limits(contents) -> dict[str, np.ndarray] | None:
-    """The joint limits of the embedded robot profile, as resolved with its embedded URDF
-    (limits a profile leaves out come from the URDF); None if they cannot be had."""
-    from drfctl.recording import embedded_robot
-
-    if not contents.metadata.get("robot_profile", {}).get("toml"):
-        return None
-    try:
-        with tempfile.TemporaryDirectory() as tmp:
-            lim = embedded_robot(contents, Path(tmp)).limits
-    except DrfctlError:
-        return None
-    out = {"q_min": lim.q_min, "q_max": lim.q_max, "qdot_max": lim.qdot_max}
-    out["qddot_max"] = lim.qddot_max
-    if lim.qdddot_max is not None:
-        out["qdddot_max"] = lim.qdddot_max
-    return out
-
-
-def override_summary(cycles: list[dict[str, Any]], T: float) -> dict[str, Any] | None:
+def override_summary(cycles: CycleColumns, T: float) -> dict[str, Any] | None:
     """What the speed override did in a run: time under it, lowest value, delay recovered."""
-    ov = np.array([c.get("override", 1.0) for c in cycles])
-    if not np.any(ov < 1.0):
+    ov, e, gd = cycles.override, cycles.e_gamma, cycles.gamma_dot
+    capped = ov < 1.0
+    if not np.any(capped):
         return None
-    e = np.array([c.get("e_gamma", 0.0) for c in cycles])
-    gd = np.array([c.get("gamma_dot", 0.0) for c in cycles])
-    last = int(np.flatnonzero(ov < 1.0)[-1])
-    after = slice(last + 1, None)
+    last = int(np.flatnonzero(capped)[-1])
     return {
-        "cycles_capped": int(np.sum(ov < 1.0)),
-        "time_capped_s": float(np.sum(ov < 1.0) * T),
+        "cycles_capped": int(np.sum(capped)),
+        "time_capped_s": float(np.sum(capped) * T),
         "min_value": float(ov.min()),
-        "gamma_dot_over_cap_max": float(np.max((gd - ov)[ov < 1.0])),
+        "gamma_dot_over_cap_max": float(np.max((gd - ov)[capped])),
         "delay_at_lift_s": float(e[last]),
         "delay_max_s": float(e.max()),
-        "max_gamma_dot_after_lift": float(gd[after].max()) if last + 1 < len(gd) else None,
+        "max_gamma_dot_after_lift": float(gd[last + 1 :].max()) if last + 1 < len(gd) else None,
     }
 
 
-def cycle_metrics(
-    cycles: list[dict[str, Any]],
-    limits: dict[str, np.ndarray] | None,
-    T: float,
-    t_end: float | None,
-) -> dict[str, Any]:
-    """Metrics recomputed from logged cycle messages."""
-    e = np.array([c.get("e_translation_m", np.nan) for c in cycles])
-    a = np.array([c.get("e_angle_rad", np.nan) for c in cycles])
-    out: dict[str, Any] = {
-        "cycles": len(cycles),
-        "e_max_m": float(np.nanmax(e)),
-        "e_mean_m": float(np.nanmean(e)),
-        "e_max_rad": float(np.nanmax(a)),
-        "e_mean_rad": float(np.nanmean(a)),
+def cycles_exceeding(trace: Trace, lim: JointLimits) -> int:
+    """Cycles where a position, velocity, acceleration or jerk exceeds its limit (relative
+    tolerance :data:`LIMIT_TOL`)."""
+    slack = LIMIT_TOL * (lim.q_max - lim.q_min)
+    bad = (trace.q < lim.q_min - slack) | (trace.q > lim.q_max + slack)
+    bad |= np.abs(trace.qdot) / lim.qdot_max > 1 + LIMIT_TOL
+    bad |= np.abs(trace.qddot) / lim.qddot_max > 1 + LIMIT_TOL
+    if lim.qdddot_max is not None:
+        bad |= np.abs(trace.qdddot) / lim.qdddot_max > 1 + LIMIT_TOL
+    return int(np.any(bad, axis=1).sum())
+
+
+def run_report(run: LoggedRun) -> dict[str, Any]:
+    """Status, metrics (as ``drfctl run`` prints them) and override of an opened run log."""
+    report: dict[str, Any] = {"status": run.status}
+    if run.record is None or run.cycles is None:
+        return report
+    trace = run.record.trace
+    task = run.header.task or run.stream.name
+    m = run_metrics(run.robot, run.record, task, run.method, run.params.singular_sigma)
+    report["duration_s"] = trace.t_real
+    report["metrics"] = m.as_dict() | {
+        "cycles_exceeding_limits": cycles_exceeding(trace, run.robot.limits)
     }
-    if t_end:
-        out["t_ratio"] = len(cycles) * T / t_end
-    if limits is not None:
-        q = np.array([c["q"] for c in cycles])
-        qd = np.array([c["qdot"] for c in cycles])
-        qdd = np.array([c["qddot"] for c in cycles])
-        vel = np.abs(qd) / limits["qdot_max"]
-        acc = np.abs(qdd) / limits["qddot_max"]
-        span = limits["q_max"] - limits["q_min"]
-        slack = LIMIT_TOL * span
-        pos_bad = (q < limits["q_min"] - slack) | (q > limits["q_max"] + slack)
-        bad = (vel > 1 + LIMIT_TOL) | (acc > 1 + LIMIT_TOL) | pos_bad
-        out |= {"peak_vel_ratio": float(vel.max()), "peak_acc_ratio": float(acc.max())}
-        if "qdddot_max" in limits and all("qdddot" in c for c in cycles):
-            jerk = np.abs(np.array([c["qdddot"] for c in cycles])) / limits["qdddot_max"]
-            bad |= jerk > 1 + LIMIT_TOL
-            out["peak_jerk_ratio"] = float(jerk.max())
-        out["cycles_exceeding_limits"] = int(np.any(bad, axis=1).sum())
-    return out
+    summary_ov = override_summary(run.cycles, trace.T)
+    if summary_ov is not None:
+        report["override"] = summary_ov
+    return report
 
 
-def inspect_file(path: str | Path) -> dict[str, Any]:
-    """A report on one MCAP file (run log, controller stream, or foreign file)."""
-    contents = read_mcap(path)
+def _file_report(path: str | Path, contents: McapContents) -> dict[str, Any]:
     report: dict[str, Any] = {
         "file": str(path),
         "kind": contents.kind,
@@ -130,20 +102,22 @@ def inspect_file(path: str | Path) -> dict[str, Any]:
         if contents.metadata.get(name, {}).get("toml")
     ]
     report["attachments"] = {name: len(data) for name, data in contents.attachments.items()}
+    return report
+
+
+def inspect_file(path: str | Path) -> dict[str, Any]:
+    """A report on one MCAP file (run log, controller stream, or foreign file)."""
+    contents = read_mcap(path)
+    report = _file_report(path, contents)
     if contents.kind == KIND_RUN:
-        summary = contents.metadata.get("summary")
-        report["status"] = summary.get("status") if summary else "unfinished"
-        scaling = contents.metadata.get("scaling", {})
-        T = float(scaling.get("T", report.get("sample_period_s", 0.0)) or 0.0)
-        t_end = contents.meta_json("drfctl", "t_end")
-        cycles = [m for _, m in main]
-        if cycles:
-            report["metrics"] = cycle_metrics(cycles, _limits(contents), T, t_end)
-            summary_ov = override_summary(cycles, T)
-            if summary_ov is not None:
-                report["override"] = summary_ov
+        try:
+            report |= run_report(open_run_log(path, contents))
+        except DrfctlError as exc:  # a run log that cannot be rebuilt: what it holds only
+            summary = contents.metadata.get("summary")
+            report["status"] = summary.get("status") if summary else "unfinished"
+            report["metrics_error"] = str(exc)
     elif contents.kind == KIND_STREAM:
-        report["samples"] = len(main)
+        report["samples"] = len(contents.messages.get(SETPOINT_TOPIC, []))
         report["stream"] = contents.metadata.get("rp1_stream", {})
         rows = contents.messages.get(OVERRIDE_TOPIC, [])
         if rows:
@@ -196,22 +170,19 @@ def format_report(report: dict[str, Any]) -> str:
     if "metrics" in report:
         m = report["metrics"]
         lines.append(
-            f"  metrics over {m['cycles']} logged cycles: e_max {m['e_max_m']:.3e} m, e_mean "
+            f"  metrics over {m['cycles']} cycles: e_max {m['e_max_m']:.3e} m, e_mean "
             f"{m['e_mean_m']:.3e} m, angle max {m['e_max_rad']:.3e} rad, mean "
-            f"{m['e_mean_rad']:.3e} rad"
-            + (f", t_real/t_end {m['t_ratio']:.3f}" if "t_ratio" in m else "")
+            f"{m['e_mean_rad']:.3e} rad" + f", t_real/t_end {m['t_ratio']:.3f}"
         )
-        if "peak_vel_ratio" in m:
-            jerk = (
-                f", peak |qdddot|/qdddot_max {m['peak_jerk_ratio']:.4f}"
-                if "peak_jerk_ratio" in m
-                else ""
-            )
-            lines.append(
-                f"  peak |qdot|/qdot_max {m['peak_vel_ratio']:.4f}, peak |qddot|/"
-                f"qddot_max {m['peak_acc_ratio']:.4f}{jerk}, cycles exceeding a limit: "
-                f"{m['cycles_exceeding_limits']}"
-            )
+        jerk = m["peak_jerk_ratio"]
+        lines.append(
+            f"  peak |qdot|/qdot_max {m['peak_vel_ratio']:.4f}, peak |qddot|/qddot_max "
+            f"{m['peak_acc_ratio']:.4f}"
+            + (f", peak |qdddot|/qdddot_max {jerk:.4f}" if jerk is not None else "")
+            + f", cycles exceeding a limit: {m['cycles_exceeding_limits']}"
+        )
+    if "metrics_error" in report:
+        lines.append(f"  no metrics: {report['metrics_error']}")
     if "override" in report:
         o = report["override"]
         after = o["max_gamma_dot_after_lift"]

@@ -8,37 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from drfctl.path import Path
+from drfctl.record import PathErrors, RunRecord, ToolPoses, pose_errors
 from drfctl.robot import Robot
-from drfctl.rotations import angles_between
-from drfctl.simulate import Trace
 
-
-@dataclass(frozen=True)
-class PathErrors:
-    """Per-sample path errors of the tool: translation [m] and angle [rad]."""
-
-    translation_m: np.ndarray
-    angle_rad: np.ndarray
+__all__ = ["PathErrors", "RunMetrics", "path_errors", "pose_errors", "run_metrics"]
 
 
 def path_errors(robot: Robot, path: Path, q: np.ndarray) -> PathErrors:
-    """Errors of the tool at each configuration of ``q`` (N, n) with respect to ``path``.
-
-    Translation: distance from the tool position to the closest point of the path (not to
-    the time-indexed setpoint). Angle: between the tool frame and the path's frame at that
-    closest point.
-    """
-    positions, rotations = robot.tool_poses(q)
-    return pose_errors(path, positions, rotations)
-
-
-def pose_errors(path: Path, positions: np.ndarray, rotations: np.ndarray) -> PathErrors:
-    """:func:`path_errors` for tool positions (N, 3) [m] and rotation matrices."""
-    dist, move, ell = path.distance(positions)
-    on_path = np.array(
-        [path.moves[m].orientation.rotation(e) for m, e in zip(move, ell, strict=True)]
-    )
-    return PathErrors(dist, angles_between(on_path, np.asarray(rotations)))
+    """Path errors of the tool at each configuration of ``q`` (N, n) [rad]; see
+    :func:`~drfctl.record.pose_errors`."""
+    return ToolPoses.of(robot, path, q).errors
 
 
 @dataclass(frozen=True)
@@ -77,12 +56,37 @@ class RunMetrics:
     def as_dict(self) -> dict[str, float | int | str]:
         return dataclasses.asdict(self)
 
+    def summary(self) -> str:
+        """The indented lines ``drfctl run`` and ``replay`` print."""
+        lines = [
+            f"  t_real {self.t_real:.3f} s   t_real/t_end {self.t_ratio:.3f}   {self.cycles} "
+            f"cycles of {self.sample_period * 1e3:g} ms",
+            f"  path error  translation max {self.e_max_m:.3e} m  mean {self.e_mean_m:.3e} m   "
+            f"angle max {self.e_max_rad:.3e} rad  mean {self.e_mean_rad:.3e} rad",
+            f"  peak |qdot|/qdot_max {self.peak_vel_ratio:.4f}   peak |qddot|/qddot_max "
+            f"{self.peak_acc_ratio:.4f}"
+            + (
+                ""
+                if self.peak_jerk_ratio is None
+                else f"   peak |qdddot|/qdddot_max {self.peak_jerk_ratio:.4f}"
+            )
+            + f"   QP median {self.qp_solve_us_median:.0f} us",
+        ]
+        if self.override_cycles:
+            lines.append(
+                f"  speed override: {self.override_cycles} cycles capped "
+                f"({self.override_cycles * self.sample_period:.3f} s), largest delay t - gamma "
+                f"{self.max_delay_s:.3f} s"
+            )
+        return "\n".join(lines)
+
 
 def run_metrics(
-    robot: Robot, path: Path, trace: Trace, task: str, method: str, singular_sigma: float = 0.02
+    robot: Robot, record: RunRecord, task: str, method: str, singular_sigma: float = 0.02
 ) -> RunMetrics:
-    """Metrics of a run over all its configurations q_0 .. q_N."""
-    err = path_errors(robot, path, trace.q_all)
+    """Metrics of a run over all its configurations q_0 .. q_N (``drfctl run`` and
+    ``drfctl inspect`` alike)."""
+    trace, err = record.trace, record.errors
     lim = robot.limits
     return RunMetrics(
         robot=robot.name,

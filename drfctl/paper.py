@@ -12,16 +12,17 @@ from __future__ import annotations
 import csv
 import json
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from drfctl.profiles import load_robot, load_scaling, load_task, resolve
-from drfctl.runlog import source_from_profiles
+from drfctl.mcapio.source import RunSource
+from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_logged
 from drfctl.stream import SimulatedStream
 
@@ -120,7 +121,6 @@ _WORKER: dict[str, Any] = {}
 
 def _init_worker(robot: str, scaling: str) -> None:
     _WORKER["robot"] = load_robot(robot)
-    _WORKER["robot_name"] = robot
     _WORKER["params"] = load_scaling(scaling)
     _WORKER["tasks"] = {name: load_task(name) for name in PAPER_T_END}
 
@@ -139,21 +139,17 @@ def _run_case(case: Case, log_dir: str) -> tuple[Case, dict[str, Any], str, dict
     task = _WORKER["tasks"][case.task]
     stream = SimulatedStream(robot, task, params, case.t_end)
     log = Path(log_dir) / f"{case.name}_{case.method}.mcap"
-    source = source_from_profiles(
-        resolve("robot", _WORKER["robot_name"]), Path(task.source), robot, task.name
-    )
-    result = run_logged(
-        robot, stream, params, case.method, task.name, log, source, ["drfctl", "paper"], force=True
-    )
+    source = RunSource.of(robot, task)
+    argv = ["drfctl", "paper"]
+    result = run_logged(robot, stream, params, case.method, task.name, log, source, argv, True)
     tr = result.trace
-    tool, _ = robot.tool_poses(tr.q_all)
     signals = {
         "t": tr.t,
         "speed_ratio": tr.gamma_dot,
         "q": tr.q,
         "qdot": tr.qdot,
         "qddot": tr.qddot,
-        "tool": tool,
+        "tool": result.record.tool.positions,
     }
     return case, result.metrics.as_dict(), str(log), signals
 
@@ -348,6 +344,44 @@ def write_tables(results: list[CaseResult], out_dir: Path) -> None:
         writer.writerows(paper_rows)
     (out_dir / "tables.md").write_text(tables_markdown(results))
     (out_dir / "results.json").write_text(json.dumps(rows, indent=1))
+
+
+def figure_streams(
+    results: list[CaseResult], robot: str, scaling: str
+) -> dict[tuple[str, str], SimulatedStream]:
+    """The nominal streams the figures draw, per (task, sweep): the circle's 0.85 s and
+    the pentagon's 1.6 s case of each sweep."""
+    robot_m, params = load_robot(robot), load_scaling(scaling)
+    streams = {}
+    for task_name in T_BASE:
+        task = load_task(task_name)
+        for sweep in SWEEPS:
+            r = next(
+                x
+                for x in results
+                if (x.case.task, x.case.sweep) == (task_name, sweep)
+                and x.case.paper_t_end in (0.85, 1.6)
+            )
+            streams[(task_name, sweep)] = SimulatedStream(robot_m, task, params, r.case.t_end)
+    return streams
+
+
+@contextmanager
+def progress_bars() -> Iterator[Callable[[str, int, int], None]]:
+    """A progress reporter (stage, done, total) drawing one bar per stage on stderr."""
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+
+    bars: dict[str, int] = {}
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn())
+    with Progress(*columns, console=Console(stderr=True), transient=True) as progress:
+
+        def report(stage: str, done: int, total: int) -> None:
+            if stage not in bars:
+                bars[stage] = progress.add_task(stage, total=total)
+            progress.update(bars[stage], completed=done)
+
+        yield report
 
 
 def default_workers() -> int:

@@ -2,46 +2,22 @@
 
 from __future__ import annotations
 
-import json
-import tempfile
+import io
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from drfctl.mcaplog import CYCLE_TOPIC, KIND_RUN, McapFileError, read_mcap
-from drfctl.override import SpeedOverride, check_samples
-from drfctl.profiles import ScalingParams, check_scaling, load_scaling
-from drfctl.recording import (
-    LoadedStream,
-    embedded_robot,
-    embedded_scaling,
-    embedded_task,
-    load_stream,
-)
+from drfctl.mcapio.cycles import CYCLE_TOPIC
+from drfctl.mcapio.framing import read_mcap
+from drfctl.mcapio.recording import LoadedStream, load_stream
+from drfctl.mcapio.runlog import open_run_log
+from drfctl.mcapio.source import RunSource
+from drfctl.override import SpeedOverride
+from drfctl.profiles import ScalingParams, check_scaling, load_override, load_robot, load_scaling
 from drfctl.robot import Robot
-from drfctl.runlog import RunSource
 from drfctl.runner import RunResult, run_logged, run_stream
-from drfctl.stream import SimulatedStream
 
 IGNORED_FIELDS = {"solve_time_us"}  # wall-clock timing, not part of the computation
-
-
-def stream_source(loaded: LoadedStream, robot: Robot, path: Path) -> RunSource:
-    """What a run log of a replay embeds: the recording itself and its robot profile."""
-    meta = loaded.contents.metadata
-    robot_meta = meta.get("robot_profile", {})
-    urdf_name = robot_meta.get("urdf", robot.urdf_path.name)
-    urdf = loaded.contents.attachments.get(urdf_name) or robot.urdf_path.read_bytes()
-    return RunSource(
-        robot_name=robot.name,
-        robot_toml=robot_meta.get("toml", ""),
-        urdf_name=urdf_name,
-        urdf=urdf,
-        task_name=loaded.stream.name,
-        task_toml=meta.get("task_profile", {}).get("toml", ""),
-        stream_name=path.name,
-        stream_mcap=path.read_bytes(),
-    )
 
 
 def stream_params(loaded: LoadedStream, scaling: str, overrides: list[str]) -> ScalingParams:
@@ -56,33 +32,32 @@ def stream_params(loaded: LoadedStream, scaling: str, overrides: list[str]) -> S
 def replay_stream(
     path: Path,
     method: str,
-    robot: Robot | None,
+    robot: Robot | str | None,
     scaling: str,
     overrides: list[str],
     out: Path | None,
     force: bool,
     command_line: list[str],
-    speed_override: SpeedOverride | None = None,
+    speed_override: SpeedOverride | str | None = None,
 ) -> tuple[RunResult, LoadedStream]:
-    """Run ``method`` against the recorded stream in ``path`` (``speed_override``, if
-    given, replaces the recording's own)."""
+    """Run ``method`` against the recorded stream in ``path``. ``robot`` (a robot, or a
+    profile name or path) replaces the embedded one, ``speed_override`` (an override, or a
+    CSV, TOML or bundled name) the recording's own, if given."""
+    if isinstance(robot, str):
+        robot = load_robot(robot)
+    if isinstance(speed_override, str):
+        speed_override = load_override(speed_override)
     loaded = load_stream(path, robot, speed_override=speed_override)
-    robot = loaded.stream.robot
+    stream = loaded.stream
     params = stream_params(loaded, scaling, overrides)
     if out is None:
-        result = run_stream(robot, loaded.stream, params, method, loaded.stream.name)
-    else:
-        result = run_logged(
-            robot,
-            loaded.stream,
-            params,
-            method,
-            loaded.stream.name,
-            out,
-            stream_source(loaded, robot, path),
-            command_line,
-            force,
-        )
+        return run_stream(stream.robot, stream, params, method, stream.name), loaded
+    source = RunSource.of_recording(
+        stream.robot, stream.name, loaded.task_toml, Path(path).name, Path(path).read_bytes()
+    )
+    result = run_logged(
+        stream.robot, stream, params, method, stream.name, out, source, command_line, force
+    )
     return result, loaded
 
 
@@ -98,6 +73,12 @@ class Reproduction:
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
+
+    def message(self) -> str:
+        """One line: reproduced exactly, or the first difference."""
+        if self.identical:
+            return f"{self.log}: all {self.cycles_logged} cycles reproduced exactly"
+        return f"{self.log}: NOT reproduced: first difference {self.first_mismatch}"
 
 
 def _first_difference(a: list, b: list) -> dict[str, Any] | None:
@@ -118,52 +99,23 @@ def _first_difference(a: list, b: list) -> dict[str, Any] | None:
 
 
 def rerun_log(path: Path) -> Reproduction:
-    """Re-execute a run log from the profiles embedded in it; compare every cycle."""
-    contents = read_mcap(path)
-    if contents.kind != KIND_RUN:
-        raise McapFileError(path, "not a drfctl run log")
-    meta = contents.metadata.get("drfctl", {})
-    try:
-        method, t_end = meta["method"], float(meta["t_end"])
-        command_line = json.loads(meta.get("command_line", "[]"))
-    except (KeyError, ValueError) as exc:
-        raise McapFileError(path, f"run metadata incomplete: {exc}") from None
-    override = None
-    if "speed_override" in contents.metadata:
-        ov = contents.metadata["speed_override"]
-        try:
-            rows = [tuple(r) for r in json.loads(ov.get("points", "[]"))]
-        except (ValueError, TypeError) as exc:
-            raise McapFileError(path, f"speed_override metadata: {exc}") from None
-        source = f"{path} (speed_override metadata)"
-        override = check_samples(source, rows, name=ov.get("name", ""))
-    with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp)
-        robot = embedded_robot(contents, folder)
-        params = embedded_scaling(contents)
-        rerun_path = folder / "rerun.mcap"
-        if "stream.mcap" in contents.attachments:
-            stream_file = folder / "stream.mcap"
-            stream_file.write_bytes(contents.attachments["stream.mcap"])
-            loaded = load_stream(stream_file, robot, speed_override=override)
-            source = stream_source(loaded, robot, stream_file)
-            stream, name = loaded.stream, loaded.stream.name
-        else:
-            task = embedded_task(contents, folder)
-            stream = SimulatedStream(robot, task, params, t_end, override)
-            urdf_name = contents.metadata["robot_profile"]["urdf"]
-            source = RunSource(
-                robot.name,
-                contents.metadata["robot_profile"]["toml"],
-                urdf_name,
-                contents.attachments[urdf_name],
-                task.name,
-                contents.metadata["task_profile"]["toml"],
-            )
-            name = task.name
-        run_logged(robot, stream, params, method, name, rerun_path, source, command_line)
-        again = read_mcap(rerun_path)
-    logged = contents.messages.get(CYCLE_TOPIC, [])
+    """Re-execute a run log from the profiles embedded in it, in memory; compare every
+    cycle with the logged one."""
+    run = open_run_log(path)
+    buffer = io.BytesIO()
+    task_name = run.header.task or run.stream.name
+    run_logged(
+        run.robot,
+        run.stream,
+        run.params,
+        run.method,
+        task_name,
+        buffer,
+        run.source,
+        run.header.command_line,
+    )
+    again = read_mcap(buffer.getvalue(), name=f"{path} (re-run)")
+    logged = run.contents.messages.get(CYCLE_TOPIC, [])
     rerun = again.messages.get(CYCLE_TOPIC, [])
     diff = _first_difference(logged, rerun)
     return Reproduction(str(path), len(logged), len(rerun), diff is None, diff)

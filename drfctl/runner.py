@@ -1,4 +1,4 @@
-"""One run end to end: stream, controller, closed loop, metrics, and the run log."""
+"""One run end to end: stream, controller, closed loop, record, metrics, and the run log."""
 
 from __future__ import annotations
 
@@ -7,34 +7,42 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path as FilePath
+from typing import IO
 
-from drfctl.errors import DrfctlError
-from drfctl.mcaplog import McapWriter
-from drfctl.metrics import RunMetrics, run_metrics
-from drfctl.profiles import ScalingParams, TaskProfile, load_robot, load_scaling, load_task
-from drfctl.robot import Robot
-from drfctl.runlog import (
+from drfctl.errors import DrfctlError, InterruptedRunError
+from drfctl.mcapio.framing import McapWriter
+from drfctl.mcapio.runlog import (
     STATUS_COMPLETED,
     STATUS_FAILED,
     STATUS_INTERRUPTED,
     RunLogger,
-    RunSource,
 )
+from drfctl.mcapio.source import RunSource
+from drfctl.metrics import RunMetrics, run_metrics
+from drfctl.profiles import ScalingParams, TaskProfile, load_robot, load_scaling, load_task
+from drfctl.record import PoseRecorder, RunRecord
+from drfctl.robot import Robot
 from drfctl.scaling import make_controller
 from drfctl.simulate import CycleHook, Trace, simulate
 from drfctl.stream import ControllerStream, SimulatedStream
 
+__all__ = ["InterruptedRunError", "RunResult", "run_case", "run_logged", "run_stream"]
+
 
 @dataclass(frozen=True)
 class RunResult:
-    """A finished run: its inputs, every cycle and the summary metrics."""
+    """A finished run: its inputs, its record (every cycle, tool poses) and the metrics."""
 
     robot: Robot
     params: ScalingParams
     method: str
     stream: ControllerStream
-    trace: Trace
+    record: RunRecord
     metrics: RunMetrics
+
+    @property
+    def trace(self) -> Trace:
+        return self.record.trace
 
 
 def run_stream(
@@ -45,11 +53,16 @@ def run_stream(
     task_name: str,
     on_cycle: CycleHook | None = None,
 ) -> RunResult:
-    """Scale ``stream`` with ``method`` on ``robot`` in closed loop and measure the run."""
+    """Scale ``stream`` with ``method`` on ``robot`` in closed loop and measure the run.
+
+    A hook that already computes the tool poses (the run logger) hands them to the record.
+    """
     controller = make_controller(method, robot, stream, params)
     trace = simulate(robot, stream, controller, params, on_cycle)
-    metrics = run_metrics(robot, stream.path, trace, task_name, method, params.singular_sigma)
-    return RunResult(robot, params, method, stream, trace, metrics)
+    poses = on_cycle.tool_poses() if isinstance(on_cycle, PoseRecorder) else None
+    record = RunRecord.of(robot, stream.path, trace, poses)
+    metrics = run_metrics(robot, record, task_name, method, params.singular_sigma)
+    return RunResult(robot, params, method, stream, record, metrics)
 
 
 def run_case(
@@ -79,14 +92,6 @@ def run_profiles(
     )
 
 
-class InterruptedRunError(DrfctlError):
-    """A logged run stopped by Ctrl-C or SIGTERM; its log was finished and marked."""
-
-    def __init__(self, log: FilePath) -> None:
-        self.log = log
-        super().__init__(f"interrupted; the log {log} is complete and marked interrupted")
-
-
 @contextmanager
 def _sigterm_as_interrupt() -> Iterator[None]:
     def handler(signum: int, frame: object) -> None:
@@ -109,26 +114,25 @@ def run_logged(
     params: ScalingParams,
     method: str,
     task_name: str,
-    log: FilePath,
+    log: FilePath | IO[bytes],
     source: RunSource,
     command_line: list[str],
     force: bool = False,
 ) -> RunResult:
-    """:func:`run_stream` with every cycle written to the MCAP run log ``log``.
+    """:func:`run_stream` with every cycle written to the MCAP run log ``log`` (a path,
+    or an open binary file).
 
     Whatever happens the log is finished and readable: its summary says completed,
     interrupted (Ctrl-C, SIGTERM) or failed, with the error.
     """
     with McapWriter(log, force) as writer:
-        logger = RunLogger(
-            writer, robot, stream, params, method, stream.t_end, source, command_line
-        )
+        logger = RunLogger(writer, robot, stream, params, method, source, command_line)
         try:
             with _sigterm_as_interrupt():
-                result = run_stream(robot, stream, params, method, task_name, logger.on_cycle)
+                result = run_stream(robot, stream, params, method, task_name, logger)
         except KeyboardInterrupt:
             logger.finish(STATUS_INTERRUPTED, error="interrupted by signal")
-            raise InterruptedRunError(log) from None
+            raise InterruptedRunError(writer.path) from None
         except DrfctlError as exc:
             logger.finish(STATUS_FAILED, error=str(exc))
             raise

@@ -10,20 +10,23 @@ errors. Several runs share one recording under ``runs/<label>`` entity paths.
 from __future__ import annotations
 
 import re
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from drfctl.errors import DrfctlError
-from drfctl.mcaplog import CYCLE_TOPIC, KIND_RUN, KIND_STREAM, McapFileError, read_mcap
+from drfctl.errors import DrfctlError, McapFileError
+from drfctl.limits import JointBox, default_limits
+from drfctl.mcapio.framing import KIND_RUN, KIND_STREAM, McapContents, read_mcap
+from drfctl.mcapio.recording import LoadedStream, load_stream
+from drfctl.mcapio.runlog import open_run_log
 from drfctl.override import SpeedOverride
 from drfctl.planner import JointTrajectory
-from drfctl.recording import embedded_robot, embedded_scaling, embedded_task, load_stream
+from drfctl.record import RunRecord
 from drfctl.robot import Robot
-from drfctl.stream import SimulatedStream
+from drfctl.scaling.feedforward import GAMMA_DOT_REF
+from drfctl.stream import ControllerStream, SimulatedStream
 
 PLANES = {"xy": (0, 1), "yz": (1, 2), "xz": (0, 2)}
 NOMINAL_COLOR = (40, 90, 220)  # dashed blue in the paper's figures
@@ -34,9 +37,18 @@ SATURATED_COLOR = (255, 120, 0)
 OVERRIDE_COLOR = (200, 0, 200)
 
 
-@dataclass
+def _empty(*shape: int) -> np.ndarray:
+    return np.zeros(shape)
+
+
+@dataclass(frozen=True)
 class ViewSource:
-    """What one file contributes to a recording (a run, or just a nominal stream)."""
+    """What one run or file contributes to a recording (a run, or just a nominal stream).
+
+    Per cycle: t [s], cycle index, q [rad], qdot [rad/s], qddot [rad/s^2], qdddot
+    [rad/s^3], speed_ratio gamma_dot / gamma_dot_ref [-], override [-], u [-], saturated
+    (some joint on a limit bound), tool position [m], path errors [m], [rad].
+    """
 
     label: str
     kind: str
@@ -46,98 +58,100 @@ class ViewSource:
     nominal: JointTrajectory  # on the nominal time axis
     t_end: float
     method: str = ""
-    t: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    t: np.ndarray = field(default_factory=lambda: _empty(0))
     cycle: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    q: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
-    qdot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
-    qddot: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
-    qdddot: np.ndarray | None = None  # [rad/s^3], where logged
-    speed_ratio: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    override: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [-] speed override
-    u: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    q: np.ndarray = field(default_factory=lambda: _empty(0, 6))
+    qdot: np.ndarray = field(default_factory=lambda: _empty(0, 6))
+    qddot: np.ndarray = field(default_factory=lambda: _empty(0, 6))
+    qdddot: np.ndarray | None = None
+    speed_ratio: np.ndarray = field(default_factory=lambda: _empty(0))
+    override: np.ndarray = field(default_factory=lambda: _empty(0))
+    u: np.ndarray = field(default_factory=lambda: _empty(0))
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    tool: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
-    e_translation: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    e_angle: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tool: np.ndarray = field(default_factory=lambda: _empty(0, 3))
+    e_translation: np.ndarray = field(default_factory=lambda: _empty(0))
+    e_angle: np.ndarray = field(default_factory=lambda: _empty(0))
     speed_override: SpeedOverride | None = None  # a recorded stream's override channel
 
 
-def _plane_of(task_toml: str | None) -> str:
-    match = re.search(r'^plane\s*=\s*"(\w+)"', task_toml or "", re.MULTILINE)
-    return match.group(1) if match and match.group(1) in PLANES else "xy"
+def _nominal_path(stream: ControllerStream) -> np.ndarray:
+    """Points along the nominal path: a task's curves finely, a recording's polyline as is."""
+    return stream.path.sample_positions(400 if isinstance(stream, SimulatedStream) else 2)
+
+
+def run_view(
+    label: str, stream: ControllerStream, method: str, plane: str, record: RunRecord
+) -> ViewSource:
+    """A run from its record (in memory, or rebuilt from a run log): the same either way."""
+    tr, robot = record.trace, stream.robot
+    zeros = np.zeros((1, robot.dof))
+    qdot_prev = np.vstack([zeros, tr.qdot[:-1]])
+    qddot_prev = np.vstack([zeros, tr.qddot[:-1]])
+    active = JointBox(default_limits(robot.limits)).active(
+        tr.qdot, tr.q, qdot_prev, tr.T, qddot_prev=qddot_prev
+    )
+    n = tr.cycles
+    return ViewSource(
+        label=label,
+        kind=KIND_RUN,
+        robot=robot,
+        plane=plane,
+        nominal_path=_nominal_path(stream),
+        nominal=stream.joint_trajectory,
+        t_end=stream.t_end,
+        method=method,
+        t=tr.t,
+        cycle=np.arange(n),
+        q=tr.q,
+        qdot=tr.qdot,
+        qddot=tr.qddot,
+        qdddot=tr.qdddot,
+        speed_ratio=tr.gamma_dot / GAMMA_DOT_REF,
+        override=tr.override,
+        u=tr.u,
+        saturated=np.any([m.any(axis=1) for m in active.values()], axis=0),
+        tool=record.tool.positions[:n],
+        e_translation=record.errors.translation_m[:n],
+        e_angle=record.errors.angle_rad[:n],
+    )
+
+
+def stream_view(label: str, loaded: LoadedStream) -> ViewSource:
+    """A stream recording: its nominal path and trajectory, and its speed override."""
+    stream = loaded.stream
+    return ViewSource(
+        label,
+        KIND_STREAM,
+        stream.robot,
+        loaded.plane or "xy",
+        _nominal_path(stream),
+        stream.joint_trajectory,
+        stream.t_end,
+        speed_override=stream.speed_override,
+    )
+
+
+def _run_file(path: Path, contents: McapContents) -> ViewSource:
+    run = open_run_log(path, contents)
+    if run.record is None:
+        raise McapFileError(path, "the run log holds no cycles")
+    return run_view(path.stem, run.stream, run.method, run.plane, run.record)
+
+
+def _stream_file(path: Path, contents: McapContents) -> ViewSource:
+    return stream_view(path.stem, load_stream(path, contents=contents))
+
+
+LOADERS = {KIND_RUN: _run_file, KIND_STREAM: _stream_file}
 
 
 def load_source(path: Path) -> ViewSource:
     """Read a run log or a stream recording into a :class:`ViewSource`."""
     contents = read_mcap(path)
-    with tempfile.TemporaryDirectory() as tmp:
-        folder = Path(tmp)
-        robot = embedded_robot(contents, folder)
-        task_toml = contents.metadata.get("task_profile", {}).get("toml")
-        if contents.kind == KIND_STREAM:
-            stream = load_stream(path, robot).stream
-            return ViewSource(
-                path.stem,
-                KIND_STREAM,
-                robot,
-                _plane_of(task_toml),
-                stream.path.sample_positions(2),
-                stream.joint_trajectory,
-                stream.t_end,
-                speed_override=stream.speed_override,
-            )
-        if contents.kind != KIND_RUN:
-            raise McapFileError(path, "neither a drfctl run log nor a controller stream")
-        meta = contents.metadata["drfctl"]
-        t_end = float(meta["t_end"])
-        if "stream.mcap" in contents.attachments:
-            stream_file = folder / "stream.mcap"
-            stream_file.write_bytes(contents.attachments["stream.mcap"])
-            loaded = load_stream(stream_file, robot)
-            stream, plane = (
-                loaded.stream,
-                _plane_of(loaded.contents.metadata.get("task_profile", {}).get("toml")),
-            )
-            nominal_path = stream.path.sample_positions(2)
-        else:
-            task = embedded_task(contents, folder)
-            stream = SimulatedStream(robot, task, embedded_scaling(contents), t_end)
-            plane, nominal_path = task.plane, stream.path.sample_positions(400)
-        nominal = stream.joint_trajectory
-    cycles = [m for _, m in contents.messages.get(CYCLE_TOPIC, [])]
-    if not cycles:
-        raise McapFileError(path, "the run log holds no cycles")
-
-    def col(key: str) -> np.ndarray:
-        return np.array([c[key] for c in cycles], dtype=float)
-
-    ratio = col("gamma_dot") / np.maximum(col("gamma_dot_ref"), 1e-12)
-    saturated = np.array(
-        [any(any(flags) for flags in c.get("active", {}).values()) for c in cycles]
-    )
-    return ViewSource(
-        label=path.stem,
-        kind=KIND_RUN,
-        robot=robot,
-        plane=plane,
-        nominal_path=nominal_path,
-        nominal=nominal,
-        t_end=t_end,
-        method=meta.get("method", ""),
-        t=col("t"),
-        cycle=np.array([c["cycle"] for c in cycles]),
-        q=col("q"),
-        qdot=col("qdot"),
-        qddot=col("qddot"),
-        qdddot=col("qdddot") if all("qdddot" in c for c in cycles) else None,
-        speed_ratio=ratio,
-        override=np.array([c.get("override", 1.0) for c in cycles], dtype=float),
-        u=col("u"),
-        saturated=saturated,
-        tool=np.array([c["tool_pose"]["position"] for c in cycles]),
-        e_translation=col("e_translation_m"),
-        e_angle=col("e_angle_rad"),
-    )
+    loader = LOADERS.get(contents.kind)
+    if loader is None:
+        raise McapFileError(path, "neither a drfctl run log nor a controller stream")
+    return loader(Path(path), contents)
 
 
 def skeleton(robot: Robot, qs: np.ndarray) -> list[np.ndarray]:

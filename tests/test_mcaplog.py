@@ -4,14 +4,9 @@ import numpy as np
 import pytest
 from conftest import run_rerun_mcap_check
 
-from drfctl.mcaplog import (
-    CYCLE_SCHEMA,
-    McapFileError,
-    McapWriter,
-    OutputExistsError,
-    read_mcap,
-    resolve_output,
-)
+from drfctl.errors import McapFileError, OutputExistsError
+from drfctl.mcapio.cycles import CYCLE_SCHEMA
+from drfctl.mcapio.framing import McapWriter, read_mcap, resolve_output
 
 
 def small_file(path, n=500):

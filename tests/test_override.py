@@ -8,12 +8,13 @@ import pytest
 
 from drfctl.cli import main
 from drfctl.errors import ProfileError
-from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
+from drfctl.mcapio.cycles import CYCLE_TOPIC
+from drfctl.mcapio.framing import read_mcap
+from drfctl.mcapio.recording import load_stream, record_stream
+from drfctl.mcapio.source import source_from_profiles
 from drfctl.override import OverrideError, SpeedOverride, gamma_dot_cap
 from drfctl.profiles import load_override, override_from_csv_text, override_from_toml_text
-from drfctl.recording import load_stream, record_stream
 from drfctl.replay import rerun_log
-from drfctl.runlog import source_from_profiles
 from drfctl.runner import run_logged, run_stream
 from drfctl.stream import SimulatedStream
 
@@ -211,7 +212,7 @@ def test_a_recorded_stream_carries_the_override(tmp_path, robot, circle, params)
 
 
 def test_a_bad_override_channel_names_the_message(tmp_path, robot, circle, params):
-    from drfctl.mcaplog import McapFileError
+    from drfctl.errors import McapFileError
 
     bad = SpeedOverride(np.array([0.5, 1.5]), np.array([0.3, 1.0]), "x")
     stream = SimulatedStream(robot, circle, params, 2.6, bad)

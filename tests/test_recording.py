@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 from conftest import run_rerun_mcap_check
 
-from drfctl.mcaplog import SETPOINT_SCHEMA, SETPOINT_TOPIC, McapWriter, read_mcap
-from drfctl.profiles import resolve
-from drfctl.recording import StreamError, load_stream, record_stream
+from drfctl.errors import StreamError
+from drfctl.mcapio.framing import McapWriter, read_mcap
+from drfctl.mcapio.recording import SETPOINT_SCHEMA, SETPOINT_TOPIC, load_stream, record_stream
+from drfctl.mcapio.source import RunSource
 from drfctl.replay import replay_stream
-from drfctl.runlog import source_from_profiles
 from drfctl.runner import run_case
 from drfctl.stream import SimulatedStream
 
@@ -22,9 +22,7 @@ RECORDINGS = Path(__file__).parent.parent / "recordings"
 def recorded(tmp_path_factory, robot, pentagon, params):
     path = tmp_path_factory.mktemp("rec") / "pentagon_2.20.mcap"
     stream = SimulatedStream(robot, pentagon, params, 2.2)
-    source = source_from_profiles(
-        resolve("robot", "er3a-c60"), Path(pentagon.source), robot, pentagon.name
-    )
+    source = RunSource.of(robot, pentagon)
     n = record_stream(stream, source, params, path, False, ["drfctl", "record"])
     return path, stream, n
 

@@ -13,10 +13,12 @@ import pytest
 from conftest import run_rerun_mcap_check
 
 from drfctl.inspection import inspect_file
-from drfctl.mcaplog import CYCLE_SCHEMA, CYCLE_TOPIC, NOMINAL_PATH_TOPIC, TOOL_POSE_TOPIC, read_mcap
-from drfctl.profiles import profiles_dir, resolve
+from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC
+from drfctl.mcapio.framing import McapWriter, read_mcap
+from drfctl.mcapio.runlog import NOMINAL_PATH_TOPIC, POSE_EVERY, TOOL_POSE_TOPIC
+from drfctl.mcapio.source import RunSource
+from drfctl.profiles import profiles_dir
 from drfctl.replay import rerun_log
-from drfctl.runlog import POSE_EVERY, source_from_profiles
 from drfctl.runner import run_logged
 from drfctl.stream import SimulatedStream
 
@@ -25,9 +27,7 @@ from drfctl.stream import SimulatedStream
 def logged(tmp_path_factory, robot, pentagon, params):
     path = tmp_path_factory.mktemp("log") / "pentagon_fb.mcap"
     stream = SimulatedStream(robot, pentagon, params, 1.6)
-    source = source_from_profiles(
-        resolve("robot", "er3a-c60"), Path(pentagon.source), robot, pentagon.name
-    )
+    source = RunSource.of(robot, pentagon)
     result = run_logged(
         robot,
         stream,
@@ -46,7 +46,8 @@ def test_every_cycle_is_logged_with_its_fields(logged):
     cycles = [m for _, m in c.messages[CYCLE_TOPIC]]
     tr = result.trace
     assert len(cycles) == tr.cycles
-    assert set(CYCLE_SCHEMA["properties"]) == set(cycles[0])
+    # envelope_cap is written only where finite: FB has no look-ahead envelope
+    assert set(CYCLE_SCHEMA["properties"]) - {"envelope_cap"} == set(cycles[0])
     np.testing.assert_array_equal([m["q"] for m in cycles], tr.q)
     np.testing.assert_array_equal([m["qdot"] for m in cycles], tr.qdot)
     np.testing.assert_allclose([m["qddot"] for m in cycles], tr.qddot, atol=1e-9)
@@ -94,8 +95,6 @@ def test_metadata_is_enough_to_rerun_and_the_rerun_is_exact(logged):
 def test_a_changed_log_is_not_reproduced(logged, tmp_path):
     _, _, c = logged
     # same metadata, one cycle tampered with: the re-execution must see the difference
-    from drfctl.mcaplog import McapWriter
-
     tampered = tmp_path / "t.mcap"
     with McapWriter(tampered) as w:
         w.channel(CYCLE_TOPIC, CYCLE_SCHEMA)

@@ -6,9 +6,10 @@ import pytest
 
 from drfctl.errors import SolverError
 from drfctl.limits import JointBox, default_limits
-from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
+from drfctl.mcapio.cycles import CYCLE_TOPIC
+from drfctl.mcapio.framing import read_mcap
+from drfctl.mcapio.source import source_from_profiles
 from drfctl.profiles import resolve
-from drfctl.runlog import source_from_profiles
 from drfctl.runner import run_stream
 from drfctl.scaling import DelayRecovery, Feedforward, QPScaler, SafeScaler
 from drfctl.simulate import simulate

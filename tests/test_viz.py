@@ -70,7 +70,8 @@ def test_recording_verifies(two_runs):
 
 
 def test_two_runs_are_kept_apart_with_every_cycle(two_runs):
-    from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
+    from drfctl.mcapio.cycles import CYCLE_TOPIC
+    from drfctl.mcapio.framing import read_mcap
 
     d, rrd = two_runs
     rows = entities(rrd)

@@ -9,7 +9,8 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from drfctl.mcaplog import SETPOINT_SCHEMA, SETPOINT_TOPIC, McapWriter, read_mcap
+from drfctl.mcapio.framing import McapWriter, read_mcap
+from drfctl.mcapio.recording import SETPOINT_SCHEMA, SETPOINT_TOPIC
 
 HERE = Path(__file__).parent
 ROOT = HERE.parent.parent

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -21,41 +20,64 @@ import numpy as np
 import pinocchio as pin
 
 from drfctl import __version__
-from drfctl.mcaplog import (
+from drfctl.errors import McapFileError, StreamError
+from drfctl.mcapio.foxglove import (
     FOXGLOVE_POSE_SCHEMA,
-    KIND_RUN,
-    KIND_STREAM,
-    OVERRIDE_SCHEMA,
-    OVERRIDE_TOPIC,
-    SETPOINT_POSE_TOPIC,
-    SETPOINT_SCHEMA,
-    SETPOINT_TOPIC,
-    McapContents,
-    McapFileError,
-    McapWriter,
+    JSON_SCHEMA,
+    NUM,
+    QUAT,
+    VEC3,
+    VECN,
     foxglove_pose,
-    read_mcap,
     seconds_to_ns,
 )
+from drfctl.mcapio.framing import (
+    KIND_RUN,
+    KIND_STREAM,
+    PROFILE,
+    McapContents,
+    McapWriter,
+    Source,
+    read_mcap,
+)
+from drfctl.mcapio.source import RunSource, embedded_robot
 from drfctl.override import OverrideError, SpeedOverride, check_samples
-from drfctl.profiles import ScalingParams, TaskProfile, check_scaling, load_robot, load_task
+from drfctl.profiles import ScalingParams
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
-from drfctl.runlog import RunSource
 from drfctl.stream import RecordedStream, SimulatedStream, StreamSamples
 
+SETPOINT_TOPIC = "/rp1/setpoint"
+SETPOINT_POSE_TOPIC = "/rp1/pose"
+OVERRIDE_TOPIC = "/rp1/override"
 
-class StreamError(McapFileError):
-    """A controller stream that cannot be replayed; names the message at fault.
+SETPOINT_SCHEMA: dict[str, Any] = {
+    "$schema": JSON_SCHEMA,
+    "title": "drfctl.RP1Setpoint",
+    "description": "One sample of the RP-1 controller stream: the planner's nominal setpoint.",
+    "type": "object",
+    "properties": {
+        "sample": {"type": "integer"},
+        "gamma": {**NUM, "description": "nominal time [s]"},
+        "position": {**VEC3, "description": "tool position setpoint [m]"},
+        "quaternion": QUAT,
+        "q": {**VECN, "description": "joint setpoint [rad], where known"},
+    },
+    "required": ["gamma", "position", "quaternion"],
+}
 
-    Attributes: path, index (0-based message index on the setpoint channel, or None),
-    reason.
-    """
-
-    def __init__(self, path: str | Path, reason: str, index: int | None = None) -> None:
-        self.index = index
-        where = f"{SETPOINT_TOPIC} message {index}: " if index is not None else ""
-        super().__init__(path, where + reason)
+OVERRIDE_SCHEMA: dict[str, Any] = {
+    "$schema": JSON_SCHEMA,
+    "title": "drfctl.SpeedOverride",
+    "description": "The safety system's speed override from this run time on, held until the "
+    "next message.",
+    "type": "object",
+    "properties": {
+        "t": {**NUM, "description": "run time [s]"},
+        "value": {**NUM, "description": "allowed fraction of nominal speed, in [0, 1]"},
+    },
+    "required": ["t", "value"],
+}
 
 
 def record_stream(
@@ -72,7 +94,7 @@ def record_stream(
         w.channel(SETPOINT_TOPIC, SETPOINT_SCHEMA)
         w.channel(SETPOINT_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
         w.metadata(
-            "drfctl",
+            PROFILE,
             {"kind": KIND_STREAM, "version": __version__, "command_line": json.dumps(command_line)},
         )
         w.metadata(
@@ -88,12 +110,7 @@ def record_stream(
                 f"a_max {params.planner_a_max} m/s^2, scaled to t_end",
             },
         )
-        w.metadata(
-            "robot_profile",
-            {"name": source.robot_name, "toml": source.robot_toml, "urdf": source.urdf_name},
-        )
-        w.metadata("task_profile", {"name": source.task_name, "toml": source.task_toml})
-        w.attachment(source.urdf_name, "application/xml", source.urdf)
+        source.write(w)
         if stream.speed_override is not None:
             w.channel(OVERRIDE_TOPIC, OVERRIDE_SCHEMA)
             for t, value in stream.speed_override.as_rows():
@@ -103,61 +120,34 @@ def record_stream(
         for k, (gamma, q, sp, quat) in enumerate(zip(traj.gamma, traj.q, sps, quats, strict=True)):
             t_ns = seconds_to_ns(float(gamma))
             pos = sp.position.tolist()
-            w.write(
-                SETPOINT_TOPIC,
-                t_ns,
-                {
-                    "sample": k,
-                    "gamma": float(gamma),
-                    "position": pos,
-                    "quaternion": quat,
-                    "q": q.tolist(),
-                },
-                sequence=k,
-            )
+            message = {"sample": k, "gamma": float(gamma), "position": pos, "quaternion": quat}
+            w.write(SETPOINT_TOPIC, t_ns, message | {"q": q.tolist()}, sequence=k)
             w.write(SETPOINT_POSE_TOPIC, t_ns, foxglove_pose(t_ns, "base", pos, quat), sequence=k)
     return len(traj.gamma)
 
 
-# ------------------------------------------------------------------ embedded profiles
-
-
-def embedded_robot(contents: McapContents, folder: Path) -> Robot:
-    """The robot profile and URDF embedded in a drfctl MCAP file, written to ``folder``."""
-    meta = contents.metadata.get("robot_profile")
-    if not meta or "toml" not in meta:
-        raise McapFileError(contents.path, "no embedded robot profile; give --robot")
-    urdf_name = meta.get("urdf", "")
-    if urdf_name not in contents.attachments:
-        raise McapFileError(contents.path, f"the URDF attachment {urdf_name!r} is missing")
-    profile = folder / "robot.toml"
-    profile.write_text(meta["toml"])
-    urdf = folder / Path(urdf_name).name
-    urdf.write_bytes(contents.attachments[urdf_name])
-    return load_robot(profile, urdf_override=urdf)
-
-
-def embedded_task(contents: McapContents, folder: Path) -> TaskProfile:
-    meta = contents.metadata.get("task_profile")
-    if not meta or not meta.get("toml"):
-        raise McapFileError(contents.path, "no embedded task profile")
-    path = folder / f"{meta.get('name') or 'task'}.toml"
-    path.write_text(meta["toml"])
-    return load_task(path)
-
-
-def embedded_scaling(contents: McapContents) -> ScalingParams:
-    raw = contents.metadata.get("scaling")
-    if raw is None:
-        raise McapFileError(contents.path, "no embedded scaling parameters")
-    try:
-        values = {k: json.loads(v) for k, v in raw.items()}
-    except json.JSONDecodeError as exc:
-        raise McapFileError(contents.path, f"scaling metadata: {exc}") from None
-    return check_scaling(f"{contents.path} (scaling metadata)", values)
-
-
 # ------------------------------------------------------------------ loading
+
+
+@dataclass(frozen=True)
+class LoadedStream:
+    """A recording read back: the stream, what the file said, and how much was intact."""
+
+    stream: RecordedStream
+    contents: McapContents
+    messages: int
+
+    @property
+    def task_toml(self) -> str:
+        """The text of the task profile the stream was recorded from ("" if not embedded)."""
+        return self.contents.metadata.get("task_profile", {}).get("toml", "")
+
+    @property
+    def plane(self) -> str | None:
+        """The working plane of the task the stream was recorded from, if embedded."""
+        from drfctl.mcapio.source import task_plane
+
+        return task_plane(self.contents)
 
 
 def _vector(path: Path, index: int, msg: dict, key: str, n: int | None) -> np.ndarray:
@@ -172,15 +162,6 @@ def _vector(path: Path, index: int, msg: dict, key: str, n: int | None) -> np.nd
     if not np.all(np.isfinite(arr)):
         raise StreamError(path, f"non-finite value in {key}: {value}", index)
     return arr
-
-
-@dataclass(frozen=True)
-class LoadedStream:
-    """A recording read back: the stream, what the file said, and how much was intact."""
-
-    stream: RecordedStream
-    contents: McapContents
-    messages: int
 
 
 def samples_from_messages(path: Path, messages: list[tuple[int, Any]], dof: int) -> StreamSamples:
@@ -241,25 +222,24 @@ def override_from_messages(path: Path, messages: list[tuple[int, Any]]) -> Speed
 
 
 def load_stream(
-    path: str | Path,
+    source: Source,
     robot: Robot | None = None,
-    folder: Path | None = None,
     speed_override: SpeedOverride | None = None,
+    name: str | Path | None = None,
+    contents: McapContents | None = None,
 ) -> LoadedStream:
-    """Load a controller stream recording; the robot defaults to the embedded profile.
-
-    ``speed_override`` replaces the recording's own override channel, if it has one.
-    """
-    path = Path(path)
-    contents = read_mcap(path)
+    """Load a controller stream recording (a path, or its bytes named ``name``; its
+    ``contents`` if already read); the robot defaults to the embedded profile.
+    ``speed_override`` replaces the recording's own override channel, if it has one."""
+    contents = contents or read_mcap(source, name)
+    path = contents.path
     if contents.kind == KIND_RUN:
         raise StreamError(path, "this is a run log, not a controller stream")
     if SETPOINT_TOPIC not in contents.messages:
         topics = sorted(contents.messages) or ["(none)"]
         raise StreamError(path, f"no {SETPOINT_TOPIC} channel; channels are {', '.join(topics)}")
     if robot is None:
-        with tempfile.TemporaryDirectory() as tmp:
-            robot = embedded_robot(contents, Path(folder or tmp))
+        robot = embedded_robot(contents)
     messages = contents.messages[SETPOINT_TOPIC]
     samples = samples_from_messages(path, messages, robot.dof)
     meta = contents.metadata.get("rp1_stream", {})
@@ -267,9 +247,9 @@ def load_stream(
         period = float(meta["sample_period"])
     except (KeyError, ValueError):
         period = float(np.median(np.diff(samples.gamma)))
-    name = meta.get("task") or path.stem
+    task_name = meta.get("task") or path.stem
     override = speed_override
     if override is None and contents.messages.get(OVERRIDE_TOPIC):
         override = override_from_messages(path, contents.messages[OVERRIDE_TOPIC])
-    stream = RecordedStream(robot, samples, period, name, override)
+    stream = RecordedStream(robot, samples, period, task_name, override)
     return LoadedStream(stream, contents, len(messages))

@@ -1,0 +1,322 @@
+"""The run log's cycle message (``/drf/cycle``): one field table builds its JSON Schema,
+writes each message from a batch of cycles, and parses logged messages back into columns.
+
+A new log field is one :class:`Field` in :data:`FIELDS` (key, schema, value of a cycle,
+value when absent) and one attribute of :class:`CycleColumns`. Fields added after the first
+logs (``override``, ``gamma_dot_cap``, ``qdddot``, ``envelope_cap``) have a value when
+absent, so older logs still read. A value of :data:`OMIT` leaves the key out of the message
+(one JSON type per field, which Foxglove's schema loader needs).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, fields
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from drfctl.errors import McapFileError
+from drfctl.mcapio.foxglove import BOOLS, JSON_SCHEMA, NUM, POSE, VECN
+from drfctl.planner import Setpoint
+from drfctl.record import ToolPoses
+from drfctl.scaling.base import Command, CycleState
+from drfctl.simulate import Trace
+
+CYCLE_TOPIC = "/drf/cycle"
+OMIT = object()  # a field value that leaves the key out of the message
+LIMIT_NAMES = ("position", "velocity", "acceleration", "jerk")
+
+
+class CycleBatch(NamedTuple):
+    """A batch of cycles about to be written, with what is computed for all of them at once.
+
+    Per cycle i: states[i], cmds[i], setpoints[i] (the desired pose x_d(gamma)); arrays with
+    one row per cycle: qddot [rad/s^2], qdddot [rad/s^3], tool poses and errors, tool_quat
+    and desired_quat (x, y, z, w), active (per limit name, the joints on a bound).
+    """
+
+    states: list[CycleState]
+    cmds: list[Command]
+    setpoints: list[Setpoint]
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    qdddot: np.ndarray
+    tool: ToolPoses
+    tool_quat: np.ndarray
+    desired_quat: np.ndarray
+    active: dict[str, np.ndarray]
+    singular_sigma: float
+
+
+Value = Callable[[CycleBatch, int], Any]
+
+
+@dataclass(frozen=True)
+class Field:
+    """One key of the cycle message: its schema, its value in cycle i of a batch, and the
+    value a log without it reads as (``None``: required, a log without it is refused)."""
+
+    key: str
+    schema: dict[str, Any]
+    value: Value
+    missing: Any = None
+
+
+def _finite_or_omit(x: float) -> Any:
+    return float(x) if math.isfinite(x) else OMIT
+
+
+def _pose(position: Any, quaternion: Any) -> dict[str, Any]:
+    return {"position": position, "quaternion": quaternion}
+
+
+def _num(description: str) -> dict[str, Any]:
+    return {**NUM, "description": description}
+
+
+FIELDS: tuple[Field, ...] = (
+    Field("cycle", {"type": "integer"}, lambda b, i: b.states[i].k),
+    Field("t", _num("run time [s]"), lambda b, i: b.states[i].t),
+    Field("gamma", _num("path parameter, nominal time [s]"), lambda b, i: b.states[i].gamma),
+    Field("gamma_ref", _num("reference of gamma [s]"), lambda b, i: b.cmds[i].gamma_ref),
+    Field("gamma_dot", _num("commanded scaling variable [-]"), lambda b, i: b.cmds[i].gamma_dot),
+    Field("gamma_dot_ref", NUM, lambda b, i: b.cmds[i].gamma_dot_ref),
+    Field("u", _num("input to the scaler, eq. (6)"), lambda b, i: b.cmds[i].u),
+    Field("u_f", _num("saturation fly-wheel term, eq. (7)"), lambda b, i: b.cmds[i].u_f),
+    Field("e_gamma", _num("gamma_ref - gamma [s]"), lambda b, i: b.cmds[i].e_gamma),
+    Field(
+        "override",
+        _num("speed override of the safety system: allowed fraction of nominal speed [-]"),
+        lambda b, i: b.states[i].override,
+        missing=1.0,
+    ),
+    Field(
+        "gamma_dot_cap",
+        {
+            "type": ["number", "null"],
+            "description": "upper bound on gamma_dot the scaler applied (override, u, "
+            "gamma_dot_max, end of path) [-]",
+        },
+        lambda b, i: b.cmds[i].step.gamma_dot_cap,
+        missing=math.nan,
+    ),
+    Field(
+        "envelope_cap",
+        _num("bound on gamma_dot from the look-ahead envelope [-]; absent without one"),
+        lambda b, i: _finite_or_omit(b.cmds[i].step.envelope_cap),
+        missing=math.nan,
+    ),
+    Field("q", {**VECN, "description": "joint positions [rad]"}, lambda b, i: b.q[i]),
+    Field(
+        "qdot",
+        {**VECN, "description": "commanded joint velocities [rad/s]"},
+        lambda b, i: b.qdot[i],
+    ),
+    Field(
+        "qddot",
+        {**VECN, "description": "joint accelerations of the cycle [rad/s^2]"},
+        lambda b, i: b.qddot[i],
+    ),
+    Field(
+        "qdddot",
+        {**VECN, "description": "joint jerks of the cycle [rad/s^3]"},
+        lambda b, i: b.qdddot[i],
+        missing=math.nan,
+    ),
+    Field(
+        "tool_pose",
+        POSE,
+        lambda b, i: _pose(b.tool.positions[i], b.tool_quat[i]),
+    ),
+    Field(
+        "desired_pose",
+        {**POSE, "description": "x_d(gamma)"},
+        lambda b, i: _pose(b.setpoints[i].position, b.desired_quat[i]),
+    ),
+    Field(
+        "e_translation_m",
+        _num("distance to the closest path point [m]"),
+        lambda b, i: float(b.tool.errors.translation_m[i]),
+    ),
+    Field(
+        "e_angle_rad",
+        _num("angle to the path frame there [rad]"),
+        lambda b, i: float(b.tool.errors.angle_rad[i]),
+    ),
+    Field(
+        "active",
+        {
+            "type": "object",
+            "description": "per limit, the joints whose command is on one of its bounds",
+            "properties": dict.fromkeys(LIMIT_NAMES, BOOLS),
+        },
+        lambda b, i: {name: mask[i] for name, mask in b.active.items()},
+        missing={},
+    ),
+    Field("qp_status", {"type": "string"}, lambda b, i: b.cmds[i].step.status, missing=""),
+    Field(
+        "solve_time_us",
+        _num("QP solve time [us]"),
+        lambda b, i: b.cmds[i].step.solve_time_us,
+        missing=math.nan,
+    ),
+    Field(
+        "sigma_min",
+        {
+            "type": ["number", "null"],
+            "description": "smallest singular value of the tool Jacobian",
+        },
+        lambda b, i: b.cmds[i].step.sigma_min,
+        missing=math.nan,
+    ),
+    Field(
+        "near_singular",
+        {"type": "boolean", "description": "sigma_min below singular_sigma: extra damping"},
+        lambda b, i: bool(b.cmds[i].step.sigma_min < b.singular_sigma),
+        missing=False,
+    ),
+)
+
+CYCLE_SCHEMA: dict[str, Any] = {
+    "$schema": JSON_SCHEMA,
+    "title": "drfctl.Cycle",
+    "description": "One control cycle of a drfctl run; state at the start of the cycle and "
+    "the command of the cycle.",
+    "type": "object",
+    "properties": {f.key: f.schema for f in FIELDS},
+    "required": [f.key for f in FIELDS if f.missing is None],
+}
+
+
+def cycle_messages(batch: CycleBatch) -> list[dict[str, Any]]:
+    """The cycle messages of a batch, in order."""
+    out = []
+    for i in range(len(batch.states)):
+        msg = {}
+        for f in FIELDS:
+            value = f.value(batch, i)
+            if value is not OMIT:
+                msg[f.key] = value
+        out.append(msg)
+    return out
+
+
+@dataclass(frozen=True)
+class CycleColumns:
+    """Logged cycle messages parsed back, one attribute per field of :data:`FIELDS`, one
+    row per cycle: numbers as (N,) arrays (NaN for null), vectors as (N, n) arrays, poses as
+    ``{"position": (N, 3), "quaternion": (N, 4)}``, ``active`` as per-limit (N, n) masks,
+    ``qp_status`` as a list of strings."""
+
+    cycle: np.ndarray
+    t: np.ndarray
+    gamma: np.ndarray
+    gamma_ref: np.ndarray
+    gamma_dot: np.ndarray
+    gamma_dot_ref: np.ndarray
+    u: np.ndarray
+    u_f: np.ndarray
+    e_gamma: np.ndarray
+    override: np.ndarray
+    gamma_dot_cap: np.ndarray
+    envelope_cap: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    qdddot: np.ndarray
+    tool_pose: dict[str, np.ndarray]
+    desired_pose: dict[str, np.ndarray]
+    e_translation_m: np.ndarray
+    e_angle_rad: np.ndarray
+    active: dict[str, np.ndarray]
+    qp_status: list[str]
+    solve_time_us: np.ndarray
+    sigma_min: np.ndarray
+    near_singular: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def saturated(self) -> np.ndarray:
+        """Cycles where some joint is on some limit bound (N,)."""
+        masks = [m.reshape(len(self), -1).any(axis=1) for m in self.active.values()]
+        return np.any(masks, axis=0) if masks else np.zeros(len(self), dtype=bool)
+
+    def trace(self, T: float, t_end: float) -> Trace:
+        """The :class:`Trace` of the logged cycles, final state from the last command, as
+        the closed loop computes it: q_N = q_{N-1} + qdot_{N-1} T."""
+        q_final = self.q[-1] + self.qdot[-1] * T
+        gamma_final = min(float(self.gamma[-1] + self.gamma_dot[-1] * T), t_end)
+        return Trace(
+            T=T,
+            t_end=t_end,
+            t=self.t,
+            gamma=self.gamma,
+            gamma_dot=self.gamma_dot,
+            u=self.u,
+            u_f=self.u_f,
+            e_gamma=self.e_gamma,
+            q=self.q,
+            qdot=self.qdot,
+            qddot=self.qddot,
+            solve_us=self.solve_time_us,
+            sigma_min=self.sigma_min,
+            override=self.override,
+            gamma_dot_cap=self.gamma_dot_cap,
+            q_final=q_final,
+            gamma_final=gamma_final,
+            envelope_cap=self.envelope_cap,
+        )
+
+
+def _column(values: list[Any]) -> Any:
+    """One field over every cycle: strings as a list, objects per key (a key some messages
+    lack is filled like the others: NaN, False), numbers and vectors as float arrays."""
+    known = [v for v in values if v is not None]
+    first = known[0] if known else None
+    if isinstance(first, str):
+        return values
+    if isinstance(first, dict):
+        keys = dict.fromkeys(k for v in known for k in v)
+        return {
+            k: _column([v.get(k) if isinstance(v, dict) else None for v in values]) for k in keys
+        }
+    if isinstance(first, list):
+        fill = [False if isinstance(x, bool) else math.nan for x in first]
+        values = [v if isinstance(v, list) else fill for v in values]
+    return np.array([math.nan if v is None else v for v in values], dtype=float)
+
+
+def parse_cycles(source: str, messages: list[dict[str, Any]]) -> CycleColumns:
+    """Columns of logged cycle messages; a required field missing is a :class:`McapFileError`."""
+    if not messages:
+        raise McapFileError(source, "the run log holds no cycles")
+    cols: dict[str, Any] = {}
+    for f in FIELDS:
+        if f.missing is None and any(f.key not in m for m in messages):
+            raise McapFileError(source, f"{CYCLE_TOPIC}: a message has no {f.key!r}")
+        try:
+            cols[f.key] = _column([m.get(f.key, f.missing) for m in messages])
+        except (ValueError, TypeError) as exc:
+            raise McapFileError(source, f"{CYCLE_TOPIC}: field {f.key!r}: {exc}") from None
+    if cols["qdddot"].ndim == 1:  # a log from before the jerk field
+        cols["qdddot"] = np.full_like(cols["q"], math.nan)
+    cols["cycle"] = cols["cycle"].astype(int)
+    cols["near_singular"] = cols["near_singular"].astype(bool)
+    cols["active"] = {k: v.astype(bool) for k, v in cols["active"].items()}
+    return CycleColumns(**cols)
+
+
+def check_table() -> None:
+    """The field table and :class:`CycleColumns` name the same fields, in the same order."""
+    names = [f.name for f in fields(CycleColumns)]
+    keys = [f.key for f in FIELDS]
+    if names != keys:
+        raise TypeError(f"CycleColumns {names} and FIELDS {keys} differ")
+
+
+check_table()

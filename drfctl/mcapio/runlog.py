@@ -1,0 +1,320 @@
+"""The run log: every control cycle of a run written to MCAP as it happens, and read back.
+
+Writing: :class:`RunLogger` is the cycle hook of a logged run; it writes the metadata and
+embedded profiles first (:class:`~drfctl.mcapio.source.RunSource`), then the cycles in
+batches, each batch's tool poses and path errors computed once (and kept for the run's
+:class:`~drfctl.record.RunRecord`). Reading: :func:`open_run_log` rebuilds a run's inputs
+(robot, scaling, stream, method, t_end, override) from what the log embeds and its record
+from the logged cycles, for replay, view, inspect and paper alike.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drfctl import __version__
+from drfctl.errors import McapFileError
+from drfctl.limits import JointBox, default_limits
+from drfctl.mcapio.cycles import (
+    CYCLE_SCHEMA,
+    CYCLE_TOPIC,
+    CycleBatch,
+    CycleColumns,
+    cycle_messages,
+    parse_cycles,
+)
+from drfctl.mcapio.foxglove import (
+    FOXGLOVE_POSE_SCHEMA,
+    FOXGLOVE_POSES_SCHEMA,
+    foxglove_pose,
+    foxglove_poses,
+    seconds_to_ns,
+)
+from drfctl.mcapio.framing import KIND_RUN, PROFILE, McapContents, McapWriter, Source, read_mcap
+from drfctl.mcapio.recording import LoadedStream, load_stream
+from drfctl.mcapio.source import (
+    STREAM_ATTACHMENT,
+    RunSource,
+    embedded_robot,
+    embedded_scaling,
+    embedded_task,
+)
+from drfctl.metrics import RunMetrics
+from drfctl.override import SpeedOverride, check_samples
+from drfctl.planner import Setpoint
+from drfctl.profiles import ScalingParams
+from drfctl.record import RunRecord, ToolPoses
+from drfctl.robot import Robot
+from drfctl.rotations import quaternions_xyzw
+from drfctl.scaling.base import Command, CycleState
+from drfctl.stream import ControllerStream, SimulatedStream
+
+TOOL_POSE_TOPIC = "/drf/tool_pose"
+NOMINAL_PATH_TOPIC = "/drf/nominal_path"
+BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
+POSE_EVERY = 5  # the Foxglove tool-pose channel at every 5th cycle (100 Hz at T = 2 ms)
+
+STATUS_COMPLETED = "completed"
+STATUS_INTERRUPTED = "interrupted"
+STATUS_FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class RunHeader:
+    """The inputs of a run a log names: method, nominal duration t_end [s], task name and
+    the command line; ``stream``: the replayed recording's file name, or "simulated"."""
+
+    method: str
+    t_end: float
+    task: str
+    stream: str
+    command_line: list[str]
+
+
+class RunLogger:
+    """Cycle hook that streams a run into an MCAP run log (call it with each cycle)."""
+
+    def __init__(
+        self,
+        writer: McapWriter,
+        robot: Robot,
+        stream: ControllerStream,
+        params: ScalingParams,
+        method: str,
+        source: RunSource,
+        command_line: list[str],
+    ) -> None:
+        self.writer = writer
+        self.robot = robot
+        self.stream = stream
+        self.T = params.T
+        self.singular_sigma = params.singular_sigma
+        self.box = JointBox(default_limits(robot.limits))
+        self._rows: list[tuple[CycleState, Command, Setpoint]] = []
+        self._poses: list[ToolPoses] = []
+        writer.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
+        writer.channel(TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
+        writer.channel(NOMINAL_PATH_TOPIC, FOXGLOVE_POSES_SCHEMA)
+        writer.metadata(
+            PROFILE,
+            {
+                "kind": KIND_RUN,
+                "version": __version__,
+                "command_line": json.dumps(command_line),
+                "method": method,
+                "t_end": repr(stream.t_end),
+                "robot": source.robot_name,
+                "task": source.task_name,
+                "stream": source.stream_name or "simulated",
+                "joint_names": json.dumps(robot.joint_names),
+            },
+        )
+        source.write(writer)
+        writer.metadata("scaling", {k: repr(v) for k, v in params.as_dict().items()})
+        if stream.speed_override is not None:
+            writer.metadata(
+                "speed_override",
+                {
+                    "name": stream.speed_override.name,
+                    "points": json.dumps(stream.speed_override.as_rows()),
+                },
+            )
+        # the nominal path once, every 10 ms of nominal time, for a 3D panel
+        gammas = np.append(np.arange(0.0, stream.t_end, 0.01), stream.t_end)
+        sps = [stream.setpoint(float(g)) for g in gammas]
+        positions = [sp.position.tolist() for sp in sps]
+        quats = quaternions_xyzw(np.array([sp.rotation for sp in sps]))
+        writer.write(NOMINAL_PATH_TOPIC, 0, foxglove_poses(0, "base", positions, quats))
+        writer.flush()
+
+    def __call__(self, state: CycleState, cmd: Command) -> None:
+        # the desired pose now, while the stream has it at hand from the controller's query
+        self._rows.append((state, cmd, self.stream.setpoint(state.gamma)))
+        if len(self._rows) >= BATCH:
+            self._write_batch()
+
+    on_cycle = __call__
+
+    def tool_poses(self) -> ToolPoses | None:
+        """Write what is buffered; the tool poses and errors of every cycle seen (None
+        before the first)."""
+        self._write_batch()
+        return ToolPoses.concat(self._poses) if self._poses else None
+
+    def _write_batch(self) -> None:
+        rows, self._rows = self._rows, []
+        if not rows:
+            return
+        T = self.T
+        states, cmds, sps = (list(x) for x in zip(*rows, strict=True))
+        q = np.array([s.q for s in states])
+        qdot = np.array([c.qdot for c in cmds])
+        qdot_prev = np.array([s.qdot_prev for s in states])
+        qddot_prev = np.array([s.qddot_prev for s in states])
+        tool = ToolPoses.of(self.robot, self.stream.path, q)
+        self._poses.append(tool)
+        qddot = (qdot - qdot_prev) / T
+        batch = CycleBatch(
+            states=states,
+            cmds=cmds,
+            setpoints=sps,
+            q=q,
+            qdot=qdot,
+            qddot=qddot,
+            qdddot=(qddot - qddot_prev) / T,
+            tool=tool,
+            tool_quat=quaternions_xyzw(tool.rotations),
+            desired_quat=quaternions_xyzw(np.array([sp.rotation for sp in sps])),
+            active=self.box.active(qdot, q, qdot_prev, T, qddot_prev=qddot_prev),
+            singular_sigma=self.singular_sigma,
+        )
+        for i, (state, message) in enumerate(zip(states, cycle_messages(batch), strict=True)):
+            t_ns = seconds_to_ns(state.t)
+            self.writer.write(CYCLE_TOPIC, t_ns, message, sequence=state.k)
+            if state.k % POSE_EVERY == 0:
+                pose = foxglove_pose(
+                    t_ns, "base", tool.positions[i].tolist(), batch.tool_quat[i].tolist()
+                )
+                self.writer.write(TOOL_POSE_TOPIC, t_ns, pose, sequence=state.k)
+        self.writer.flush()
+
+    def finish(
+        self,
+        status: str,
+        metrics: RunMetrics | None = None,
+        error: str = "",
+        q_final: np.ndarray | None = None,
+    ) -> None:
+        """Write what is buffered and the summary record (status, metrics, error)."""
+        self._write_batch()
+        summary: dict[str, Any] = {"status": status, "error": error}
+        if metrics is not None:
+            summary.update(metrics.as_dict())
+        if q_final is not None:
+            summary["q_final"] = q_final.tolist()
+        self.writer.metadata("summary", summary)
+
+
+@dataclass(frozen=True)
+class LoggedRun:
+    """A run log opened: the run's inputs rebuilt from what it embeds, and its cycles.
+
+    ``record`` (the trace rebuilt from the logged cycles, with tool poses and path errors)
+    and ``cycles`` (every logged field as columns) are None for a log without cycles;
+    ``loaded``: the replayed recording, for a run on a recorded stream; ``status``: the
+    summary's (completed, interrupted, failed), or "unfinished" for a truncated log.
+    """
+
+    path: Path
+    contents: McapContents
+    header: RunHeader
+    robot: Robot
+    params: ScalingParams
+    stream: ControllerStream
+    override: SpeedOverride | None
+    source: RunSource
+    loaded: LoadedStream | None
+    cycles: CycleColumns | None
+    record: RunRecord | None
+    status: str
+
+    @property
+    def method(self) -> str:
+        return self.header.method
+
+    @property
+    def t_end(self) -> float:
+        return self.header.t_end
+
+    @property
+    def plane(self) -> str:
+        """The task's working plane ("xy" if unknown)."""
+        if isinstance(self.stream, SimulatedStream):
+            return self.stream.task.plane
+        return (self.loaded.plane if self.loaded else None) or "xy"
+
+
+def _header(contents: McapContents) -> RunHeader:
+    meta = contents.metadata.get(PROFILE, {})
+    try:
+        return RunHeader(
+            method=meta["method"],
+            t_end=float(meta["t_end"]),
+            task=meta.get("task", ""),
+            stream=meta.get("stream", "simulated"),
+            command_line=json.loads(meta.get("command_line", "[]")),
+        )
+    except (KeyError, ValueError) as exc:
+        raise McapFileError(contents.path, f"run metadata incomplete: {exc}") from None
+
+
+def _override(contents: McapContents) -> SpeedOverride | None:
+    ov = contents.metadata.get("speed_override")
+    if ov is None:
+        return None
+    try:
+        rows = [tuple(r) for r in json.loads(ov.get("points", "[]"))]
+    except (ValueError, TypeError) as exc:
+        raise McapFileError(contents.path, f"speed_override metadata: {exc}") from None
+    source = f"{contents.path} (speed_override metadata)"
+    return check_samples(source, rows, name=ov.get("name", ""))
+
+
+def open_run_log(source: Source, contents: McapContents | None = None) -> LoggedRun:
+    """Open a run log (a path or its bytes; ``contents`` if already read): its robot,
+    scaling, stream and override rebuilt from the embedded profiles, its cycles parsed."""
+    contents = contents or read_mcap(source)
+    path = contents.path
+    if contents.kind != KIND_RUN:
+        raise McapFileError(path, "not a drfctl run log")
+    header = _header(contents)
+    override = _override(contents)
+    robot = embedded_robot(contents)
+    params = embedded_scaling(contents)
+    loaded = None
+    if STREAM_ATTACHMENT in contents.attachments:
+        loaded = load_stream(
+            contents.attachments[STREAM_ATTACHMENT],
+            robot,
+            speed_override=override,
+            name=f"{path} ({STREAM_ATTACHMENT} attachment)",
+        )
+        stream: ControllerStream = loaded.stream
+        override = loaded.stream.speed_override
+        run_source = RunSource.of_recording(
+            robot,
+            loaded.stream.name,
+            loaded.task_toml,
+            header.stream,
+            contents.attachments[STREAM_ATTACHMENT],
+        )
+    else:
+        task = embedded_task(contents)
+        stream = SimulatedStream(robot, task, params, header.t_end, override)
+        run_source = RunSource.of(robot, task)
+    messages = [m for _, m in contents.messages.get(CYCLE_TOPIC, [])]
+    cycles = parse_cycles(str(path), messages) if messages else None
+    record = None
+    if cycles is not None:
+        record = RunRecord.of(robot, stream.path, cycles.trace(params.T, header.t_end))
+    summary = contents.metadata.get("summary")
+    status = summary.get("status", "unfinished") if summary else "unfinished"
+    return LoggedRun(
+        path,
+        contents,
+        header,
+        robot,
+        params,
+        stream,
+        override,
+        run_source,
+        loaded,
+        cycles,
+        record,
+        status,
+    )

@@ -1,0 +1,153 @@
+"""What a ``run`` or ``record`` asks for, and the defaults that turn it into a run.
+
+:class:`RunSpec` holds the command line's choices as given (names or paths, ``None`` for
+"default"); :meth:`RunSpec.resolve` applies the defaults rules once for every command: the
+robot is the task's own if it is bundled, else ``er3a-c60``; t_end is the task's, else
+0.85 s; the method must be one of :data:`drfctl.scaling.METHODS`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from drfctl.errors import DrfctlError, UnknownMethodError
+from drfctl.mcapio.framing import check_output, default_log_name, resolve_output
+from drfctl.mcapio.source import RunSource
+from drfctl.override import SpeedOverride
+from drfctl.profiles import (
+    ScalingParams,
+    TaskProfile,
+    bundled,
+    load_override,
+    load_robot,
+    load_scaling,
+    load_task,
+)
+from drfctl.robot import Robot
+from drfctl.runner import RunResult, run_logged, run_stream
+from drfctl.scaling import METHODS
+from drfctl.stream import SimulatedStream
+
+DEFAULT_ROBOT = "er3a-c60"
+DEFAULT_T_END = 0.85  # [s]
+
+
+def check_method(method: str) -> str:
+    """``method`` if it names a scaling method, else :class:`UnknownMethodError`."""
+    if method not in METHODS:
+        raise UnknownMethodError(method, method_descriptions())
+    return method
+
+
+def method_descriptions() -> dict[str, str]:
+    """Method name -> one-line description, from the registry."""
+    return {name: description for name, (_, description) in METHODS.items()}
+
+
+def output_path(out: str | Path | None, default_name: str, force: bool) -> Path | None:
+    """An output option as a path (a folder gets ``default_name``), refused if the file
+    exists and not ``force``; None if the option was not given."""
+    if out is None:
+        return None
+    path = resolve_output(out, default_name)
+    check_output(path, force)
+    return path
+
+
+@dataclass(frozen=True)
+class ResolvedRun:
+    """A run's inputs loaded: robot, task, scaling parameters, t_end [s], the simulated
+    RP-1 stream (with the speed override, if any) and the method."""
+
+    robot: Robot
+    task: TaskProfile
+    params: ScalingParams
+    t_end: float
+    stream: SimulatedStream
+    method: str
+
+    @property
+    def source(self) -> RunSource:
+        """What a log or recording of this run embeds."""
+        return RunSource.of(self.robot, self.task)
+
+    def run(self, log: Path | None, command_line: list[str], force: bool) -> RunResult:
+        """Run it, logged to ``log`` if given."""
+        args = (self.robot, self.stream, self.params, self.method, self.task.name)
+        if log is None:
+            return run_stream(*args)
+        return run_logged(*args, log, self.source, command_line, force)
+
+    def render(self, result: RunResult, rrd: Path) -> None:
+        """A Rerun recording of the run, from its record in memory."""
+        from drfctl.viz import run_view, write_recording
+
+        write_recording(
+            [run_view("run", self.stream, self.method, self.task.plane, result.record)], rrd
+        )
+
+    def plan_summary(self) -> dict[str, float]:
+        """The nominal plan: planner time t_plan [s], lambda = t_end / t_plan, and its peak
+        velocity and acceleration ratios."""
+        plan = self.stream.plan_check
+        return {
+            "t_plan": plan.t_plan,
+            "lambda": self.t_end / plan.t_plan,
+            "nominal_peak_vel_ratio": plan.peak_vel_ratio,
+            "nominal_peak_acc_ratio": plan.peak_acc_ratio,
+        }
+
+    @property
+    def log_name(self) -> str:
+        return default_log_name(self.task.name, self.method, self.t_end)
+
+    @property
+    def recording_name(self) -> str:
+        return f"{self.task.name}_{self.t_end:.2f}.mcap"
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A run as asked for: profile names or paths, ``--set`` overrides, t_end [s] (None:
+    the default), a speed override (CSV, TOML or bundled name) and the method."""
+
+    task: str = "circle"
+    robot: str | None = None
+    scaling: str = "paper"
+    sets: tuple[str, ...] = ()
+    t_end: float | None = None
+    override: str | None = None
+    method: str = "drf"
+
+    @classmethod
+    def from_options(
+        cls,
+        task: str,
+        robot: str | None,
+        scaling: str,
+        sets: list[str] | None,
+        t_end: float | None,
+        override: str | None,
+        method: str = "drf",
+    ) -> RunSpec:
+        """The spec of command-line options (``sets`` may be None: no ``--set``)."""
+        return cls(task, robot, scaling, tuple(sets or ()), t_end, override, method)
+
+    def resolve(self) -> ResolvedRun:
+        """Check the choices, apply the defaults and load everything."""
+        check_method(self.method)
+        if self.t_end is not None and not self.t_end > 0:
+            raise DrfctlError(f"--t-end: must be > 0, got {self.t_end}")
+        task = load_task(self.task)
+        robot_name = self.robot
+        if robot_name is None:
+            robot_name = task.robot if task.robot in bundled("robot") else DEFAULT_ROBOT
+        t_end = self.t_end if self.t_end is not None else task.t_end or DEFAULT_T_END
+        robot = load_robot(robot_name)
+        params = load_scaling(self.scaling, list(self.sets))
+        speed_override: SpeedOverride | None = (
+            load_override(self.override) if self.override else None
+        )
+        stream = SimulatedStream(robot, task, params, t_end, speed_override)
+        return ResolvedRun(robot, task, params, t_end, stream, self.method)
