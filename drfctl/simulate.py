@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drfctl.errors import RunTimeoutError
-from drfctl.profiles import ScalingParams
+from drfctl.params import ScalingParams
 from drfctl.robot import Robot
 from drfctl.scaling.base import Command, Controller, CycleState
 from drfctl.stream import ControllerStream

@@ -17,6 +17,7 @@ import pinocchio as pin
 
 from drfctl.errors import DrfctlError, UnreachablePoseError
 from drfctl.override import SpeedOverride
+from drfctl.params import ScalingParams
 from drfctl.path import Move, OrientationSpline, Path, Polyline
 from drfctl.planner import (
     JointTrajectory,
@@ -28,8 +29,8 @@ from drfctl.planner import (
     nominal_joint_trajectory,
     start_configuration,
 )
-from drfctl.profiles import ScalingParams, TaskProfile
 from drfctl.robot import Robot
+from drfctl.task import TaskProfile
 
 
 class ControllerStream(Protocol):

@@ -7,17 +7,14 @@ import numpy as np
 import pytest
 
 from drfctl.cli import main
-from drfctl.mcaplog import CYCLE_TOPIC, read_mcap
-from drfctl.override import (
-    OverrideError,
-    SpeedOverride,
-    gamma_dot_cap,
-    load_override,
-    read_csv,
-)
-from drfctl.recording import load_stream, record_stream
+from drfctl.errors import ProfileError
+from drfctl.mcapio.cycles import CYCLE_TOPIC
+from drfctl.mcapio.framing import read_mcap
+from drfctl.mcapio.recording import load_stream, record_stream
+from drfctl.mcapio.source import source_from_profiles
+from drfctl.override import OverrideError, SpeedOverride, gamma_dot_cap
+from drfctl.profiles import load_override, override_from_csv_text, override_from_toml_text
 from drfctl.replay import rerun_log
-from drfctl.runlog import source_from_profiles
 from drfctl.runner import run_logged, run_stream
 from drfctl.stream import SimulatedStream
 
@@ -31,7 +28,7 @@ def write(tmp_path: Path, text: str) -> Path:
 
 
 def test_csv_values_are_held_between_rows_and_one_before_the_first(tmp_path):
-    ov = read_csv(write(tmp_path, "time,value\n0.2,0.5\n\n0.4,0\n1.0,1\n"))
+    ov = load_override(write(tmp_path, "time,value\n0.2,0.5\n\n0.4,0\n1.0,1\n"))
     assert [ov.at(t) for t in (0.0, 0.19, 0.2, 0.39, 0.4, 0.99, 1.0, 9.0)] == [
         1.0,
         1.0,
@@ -58,7 +55,7 @@ def test_csv_values_are_held_between_rows_and_one_before_the_first(tmp_path):
 )
 def test_bad_csv_names_the_row(tmp_path, text, row, reason):
     with pytest.raises(OverrideError) as info:
-        read_csv(write(tmp_path, text))
+        load_override(write(tmp_path, text))
     assert info.value.row == row and reason in info.value.reason
 
 
@@ -75,6 +72,32 @@ def test_named_profiles():
     ov = load_override("step-0.3")
     assert ov.name == "step-0.3" and ov.as_rows() == [(0.5, 0.3), (1.5, 1.0)]
     assert load_override("stop-and-go").at(0.5) == 0.0
+
+
+def test_csv_text_is_read_like_the_file(tmp_path):
+    text = "time,value\n0.2,0.5\n0.4,0\n"
+    a, b = load_override(write(tmp_path, text)), override_from_csv_text(text, "ov")
+    np.testing.assert_array_equal(a.times, b.times)
+    np.testing.assert_array_equal(a.values, [0.5, 0.0])
+    assert a.name == str(tmp_path / "ov.csv") and b.name == "ov"
+    crlf = override_from_csv_text(text.replace("\n", "\r\n"), "ov")
+    np.testing.assert_array_equal(crlf.values, b.values)
+    with pytest.raises(OverrideError, match=r"^<override csv>: row 3: value must be in"):
+        override_from_csv_text("time,value\n0,1\n1,7\n")
+
+
+def test_toml_text_errors_name_the_source_and_the_key():
+    with pytest.raises(OverrideError, match=r"^sso: points: row 2: times must increase"):
+        override_from_toml_text('name = "x"\npoints = [[1, 0.5], [0.5, 1]]\n', "sso")
+    with pytest.raises(ProfileError) as info:
+        override_from_toml_text('name = "x"\npoints = [[1, 0.5, 3]]\n')
+    assert (info.value.source, info.value.key) == ("<override profile>", "points")
+
+
+def test_a_missing_override_file_is_no_such_file(tmp_path):
+    for name in ("gone.csv", "gone.toml"):
+        with pytest.raises(ProfileError, match=r"gone\.(csv|toml): no such file$"):
+            load_override(str(tmp_path / name))
 
 
 def test_one_lifts_the_cap_and_below_one_caps():
@@ -189,7 +212,7 @@ def test_a_recorded_stream_carries_the_override(tmp_path, robot, circle, params)
 
 
 def test_a_bad_override_channel_names_the_message(tmp_path, robot, circle, params):
-    from drfctl.mcaplog import McapFileError
+    from drfctl.errors import McapFileError
 
     bad = SpeedOverride(np.array([0.5, 1.5]), np.array([0.3, 1.0]), "x")
     stream = SimulatedStream(robot, circle, params, 2.6, bad)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from drfctl.limits import JointBox, default_limits
-from drfctl.profiles import ScalingParams
+from drfctl.params import ScalingParams
 from drfctl.robot import Robot
 from drfctl.scaling.base import Command, Controller, CycleState, Scaler, ScalerStep
 from drfctl.scaling.drf import PID, DelayRecovery, FlyWheel

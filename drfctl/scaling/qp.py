@@ -26,7 +26,7 @@ import piqp
 from drfctl.errors import ProfileError, SolverError
 from drfctl.limits import JointBox, default_limits
 from drfctl.limits.jerk import anticipate
-from drfctl.profiles import ScalingParams
+from drfctl.params import ScalingParams
 from drfctl.robot import Robot
 from drfctl.scaling.base import CycleState, ScalerStep
 from drfctl.scaling.caps import (
