@@ -13,8 +13,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from drfctl.mcapio.source import source_from_profiles
-from drfctl.profiles import load_robot, load_scaling, load_task, resolve
+from drfctl.mcapio.source import RunSource
+from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_logged, run_stream
 from drfctl.stream import SimulatedStream
 
@@ -34,9 +34,7 @@ def main() -> None:
         ("pentagon", "drf", 1.0),
     ]:
         task = load_task(task_name)
-        source = source_from_profiles(
-            resolve("robot", "er3a-c60"), Path(task.source), robot, task.name
-        )
+        source = RunSource.of(robot, task)
         plain, logged, plain_cpu, logged_cpu = [], [], [], []
         with tempfile.TemporaryDirectory() as tmp:
             for i in range(args.repeat):

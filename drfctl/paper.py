@@ -9,8 +9,6 @@ paper's cases that do not activate the scaling).
 
 from __future__ import annotations
 
-import csv
-import json
 import os
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
@@ -22,40 +20,35 @@ from typing import Any
 import numpy as np
 
 from drfctl.mcapio.source import RunSource
+from drfctl.paper_tables import (
+    METHODS,
+    PAPER_T_END,
+    PAPER_TABLE_I,
+    PAPER_TABLE_II,
+    PAPER_TABLE_III,
+    SWEEPS,
+    T_BASE,
+    tables_markdown,
+    write_tables,
+)
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_logged
 from drfctl.stream import SimulatedStream
 
-METHODS = ("drf", "fb")
-SWEEPS = ("absolute", "relative")
-PAPER_T_END = {"circle": (1.45, 1.25, 1.05, 0.85, 0.65), "pentagon": (2.2, 1.6, 1.0)}
-T_BASE = {"circle": 1.45, "pentagon": 2.2}  # the paper's unscaled cases (Section IV)
-
-# The paper's results for the circle task, by t_end and method.
-# Table I: translation error e_max, e_mean [m]
-PAPER_TABLE_I = {
-    1.45: {"drf": (2.70e-4, 9.08e-5), "fb": (2.91e-4, 9.37e-5)},
-    1.25: {"drf": (3.68e-4, 1.19e-4), "fb": (3.77e-3, 5.59e-4)},
-    1.05: {"drf": (4.60e-4, 1.58e-4), "fb": (1.43e-2, 2.89e-3)},
-    0.85: {"drf": (5.89e-4, 2.18e-4), "fb": (2.44e-2, 6.06e-3)},
-    0.65: {"drf": (7.92e-4, 3.26e-4), "fb": (2.54e-2, 6.53e-3)},
-}
-# Table II: angular error e_max, e_mean [rad]
-PAPER_TABLE_II = {
-    1.45: {"drf": (1.65e-5, 5.68e-6), "fb": (1.72e-5, 5.92e-6)},
-    1.25: {"drf": (2.18e-5, 6.88e-6), "fb": (2.89e-4, 3.82e-4)},
-    1.05: {"drf": (2.69e-5, 7.71e-6), "fb": (1.01e-3, 2.01e-4)},
-    0.85: {"drf": (2.96e-5, 8.45e-6), "fb": (1.87e-3, 4.17e-4)},
-    0.65: {"drf": (2.96e-4, 8.81e-6), "fb": (1.99e-3, 4.45e-4)},
-}
-# Table III: t_real / t_end
-PAPER_TABLE_III = {
-    1.45: {"drf": 1.022, "fb": 1.003},
-    1.25: {"drf": 1.067, "fb": 1.009},
-    1.05: {"drf": 1.198, "fb": 1.312},
-    0.85: {"drf": 1.368, "fb": 1.868},
-    0.65: {"drf": 1.714, "fb": 2.400},
-}
+__all__ = [
+    "METHODS",
+    "PAPER_TABLE_I",
+    "PAPER_TABLE_II",
+    "PAPER_TABLE_III",
+    "PAPER_T_END",
+    "SWEEPS",
+    "T_BASE",
+    "Case",
+    "CaseResult",
+    "cases",
+    "run_paper",
+    "tables_markdown",
+]
 
 
 @dataclass(frozen=True)
@@ -230,120 +223,6 @@ def run_paper(
                 report("recordings", i + 1, len(views))
     write_tables(results, out_dir)
     return results
-
-
-# ------------------------------------------------------------------ tables
-
-
-def _sci(x: float) -> str:
-    return f"{x:.2e}"
-
-
-def _lookup(
-    results: list[CaseResult], task: str, sweep: str, paper_t: float, method: str
-) -> CaseResult:
-    return next(
-        r
-        for r in results
-        if (r.case.task, r.case.sweep, r.case.paper_t_end, r.case.method)
-        == (task, sweep, paper_t, method)
-    )
-
-
-def tables_markdown(results: list[CaseResult]) -> str:
-    """Tables I-III in the paper's layout, ours beside the paper's, per sweep; pentagon."""
-    lines: list[str] = []
-    for sweep in SWEEPS:
-        title = (
-            "paper's t_end in seconds"
-            if sweep == "absolute"
-            else "same lambda = t_end / 1.45 s applied to this model's t_plan"
-        )
-        r0 = _lookup(results, "circle", sweep, 1.45, "drf")
-        lines += [
-            f"### Circle task, {sweep} sweep ({title}; t_plan = {r0.t_plan:.3f} s, "
-            f"t_opt = {r0.t_opt:.3f} s)",
-            "",
-        ]
-        for label, key, paper, unit in (
-            ("Table I: translation error", "m", PAPER_TABLE_I, "m"),
-            ("Table II: angular error", "rad", PAPER_TABLE_II, "rad"),
-        ):
-            lines += [
-                f"**{label}** [{unit}]",
-                "",
-                "| paper t_end [s] | run t_end [s] | e_max DRF | e_max FB | e_mean DRF | "
-                "e_mean FB | paper e_max DRF | paper e_max FB | paper e_mean DRF | "
-                "paper e_mean FB |",
-                "|---" * 10 + "|",
-            ]
-            for t in PAPER_T_END["circle"]:
-                d = _lookup(results, "circle", sweep, t, "drf")
-                f = _lookup(results, "circle", sweep, t, "fb")
-                p = paper[t]
-                lines.append(
-                    f"| {t:.2f} | {d.case.t_end:.3f} | {_sci(d.metrics[f'e_max_{key}'])} | "
-                    f"{_sci(f.metrics[f'e_max_{key}'])} | {_sci(d.metrics[f'e_mean_{key}'])} | "
-                    f"{_sci(f.metrics[f'e_mean_{key}'])} | {_sci(p['drf'][0])} | "
-                    f"{_sci(p['fb'][0])} | {_sci(p['drf'][1])} | {_sci(p['fb'][1])} |"
-                )
-            lines.append("")
-        lines += [
-            "**Table III: t_real / t_end** (and t_real / t_opt)",
-            "",
-            "| paper t_end [s] | run t_end [s] | DRF | FB | paper DRF | paper FB | "
-            "DRF t_real/t_opt | FB t_real/t_opt |",
-            "|---" * 8 + "|",
-        ]
-        for t in PAPER_T_END["circle"]:
-            d = _lookup(results, "circle", sweep, t, "drf")
-            f = _lookup(results, "circle", sweep, t, "fb")
-            lines.append(
-                f"| {t:.2f} | {d.case.t_end:.3f} | {d.metrics['t_ratio']:.3f} | "
-                f"{f.metrics['t_ratio']:.3f} | {PAPER_TABLE_III[t]['drf']:.3f} | "
-                f"{PAPER_TABLE_III[t]['fb']:.3f} | {d.row()['t_real_over_t_opt']:.3f} | "
-                f"{f.row()['t_real_over_t_opt']:.3f} |"
-            )
-        lines.append("")
-    lines += [
-        "### Pentagon task (the paper reports it as figures only, Fig. 7)",
-        "",
-        "| sweep | paper t_end [s] | run t_end [s] | method | e_max [m] | e_mean [m] | "
-        "e_max [rad] | e_mean [rad] | t_real/t_end | t_real/t_opt |",
-        "|---" * 10 + "|",
-    ]
-    for sweep in SWEEPS:
-        for t in PAPER_T_END["pentagon"]:
-            for method in METHODS:
-                r = _lookup(results, "pentagon", sweep, t, method)
-                m = r.metrics
-                lines.append(
-                    f"| {sweep} | {t:.2f} | {r.case.t_end:.3f} | {method.upper()} | "
-                    f"{_sci(m['e_max_m'])} | {_sci(m['e_mean_m'])} | {_sci(m['e_max_rad'])} | "
-                    f"{_sci(m['e_mean_rad'])} | {m['t_ratio']:.3f} | "
-                    f"{r.row()['t_real_over_t_opt']:.3f} |"
-                )
-    return "\n".join(lines) + "\n"
-
-
-def write_tables(results: list[CaseResult], out_dir: Path) -> None:
-    rows = [r.row() for r in results]
-    with (out_dir / "results.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(rows[0]))
-        writer.writeheader()
-        writer.writerows(rows)
-    paper_rows = [
-        {"table": table, "t_end": t, "method": m, "value": ",".join(map(str, np.atleast_1d(v)))}
-        for table, data in (("I", PAPER_TABLE_I), ("II", PAPER_TABLE_II), ("III", PAPER_TABLE_III))
-        for t, by_method in data.items()
-        for m, v in by_method.items()
-    ]
-    with (out_dir / "paper_values.csv").open("w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=list(paper_rows[0]))
-        writer.writeheader()
-        writer.writerows(paper_rows)
-    (out_dir / "tables.md").write_text(tables_markdown(results))
-    (out_dir / "results.json").write_text(json.dumps(rows, indent=1))
 
 
 def figure_streams(

@@ -116,12 +116,9 @@ def test_inspect_recomputes_the_metrics(logged):
     report = inspect_file(path)
     assert report["kind"] == "run_log" and report["status"] == "completed"
     m = report["metrics"]
-    assert m["cycles"] == result.trace.cycles
-    assert m["e_max_m"] == pytest.approx(result.metrics.e_max_m, rel=1e-9)
-    # the run's mean also counts the final rest configuration, which is not a cycle
-    assert m["e_mean_m"] == pytest.approx(result.metrics.e_mean_m, rel=2.0 / m["cycles"])
-    assert m["t_ratio"] == pytest.approx(result.metrics.t_ratio)
-    assert m["peak_acc_ratio"] == pytest.approx(result.metrics.peak_acc_ratio)
+    # the same function on the trace rebuilt from the log: the same figures, to the bit
+    assert {k: m[k] for k in result.metrics.as_dict()} == result.metrics.as_dict()
+    assert report["duration_s"] == result.trace.t_real
     assert m["cycles_exceeding_limits"] == 0
     assert {c["topic"] for c in report["channels"]} == {
         CYCLE_TOPIC,

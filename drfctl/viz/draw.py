@@ -1,157 +1,25 @@
-"""Rerun recordings of run logs and stream recordings (``drfctl view``).
-
-Everything is logged with Rerun's columnar API (``send_columns``) on two timelines, the run
-time ``t`` and the ``cycle`` index, under a blueprint that lays out a 3D view (robot
-skeleton, nominal and performed paths), the path in its working plane, the speed ratio,
-per-joint position/velocity/acceleration with nominal trajectory and limits, and the path
-errors. Several runs share one recording under ``runs/<label>`` entity paths.
-"""
+"""Rerun recordings of :class:`~drfctl.viz.sources.ViewSource` s: the blueprint and the
+columnar logging (``send_columns``) on the ``t`` and ``cycle`` timelines."""
 
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from drfctl.errors import DrfctlError, McapFileError
-from drfctl.limits import JointBox, default_limits
-from drfctl.mcapio.framing import KIND_RUN, KIND_STREAM, McapContents, read_mcap
-from drfctl.mcapio.recording import LoadedStream, load_stream
-from drfctl.mcapio.runlog import open_run_log
-from drfctl.override import SpeedOverride
-from drfctl.planner import JointTrajectory
-from drfctl.record import RunRecord
+from drfctl.errors import DrfctlError
+from drfctl.mcapio.framing import KIND_RUN
 from drfctl.robot import Robot
-from drfctl.scaling.feedforward import GAMMA_DOT_REF
-from drfctl.stream import ControllerStream, SimulatedStream
+from drfctl.viz.sources import PLANES, ViewSource
 
-PLANES = {"xy": (0, 1), "yz": (1, 2), "xz": (0, 2)}
 NOMINAL_COLOR = (40, 90, 220)  # dashed blue in the paper's figures
 LIMIT_COLOR = (90, 140, 255)
 METHOD_COLORS = {"drf": (20, 20, 20), "fb": (220, 40, 40), "none": (40, 160, 60)}
 EXTRA_COLORS = [(230, 140, 0), (150, 60, 200), (0, 150, 160), (120, 120, 120)]
 SATURATED_COLOR = (255, 120, 0)
 OVERRIDE_COLOR = (200, 0, 200)
-
-
-def _empty(*shape: int) -> np.ndarray:
-    return np.zeros(shape)
-
-
-@dataclass(frozen=True)
-class ViewSource:
-    """What one run or file contributes to a recording (a run, or just a nominal stream).
-
-    Per cycle: t [s], cycle index, q [rad], qdot [rad/s], qddot [rad/s^2], qdddot
-    [rad/s^3], speed_ratio gamma_dot / gamma_dot_ref [-], override [-], u [-], saturated
-    (some joint on a limit bound), tool position [m], path errors [m], [rad].
-    """
-
-    label: str
-    kind: str
-    robot: Robot
-    plane: str
-    nominal_path: np.ndarray  # (M, 3) [m]
-    nominal: JointTrajectory  # on the nominal time axis
-    t_end: float
-    method: str = ""
-    t: np.ndarray = field(default_factory=lambda: _empty(0))
-    cycle: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
-    q: np.ndarray = field(default_factory=lambda: _empty(0, 6))
-    qdot: np.ndarray = field(default_factory=lambda: _empty(0, 6))
-    qddot: np.ndarray = field(default_factory=lambda: _empty(0, 6))
-    qdddot: np.ndarray | None = None
-    speed_ratio: np.ndarray = field(default_factory=lambda: _empty(0))
-    override: np.ndarray = field(default_factory=lambda: _empty(0))
-    u: np.ndarray = field(default_factory=lambda: _empty(0))
-    saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
-    tool: np.ndarray = field(default_factory=lambda: _empty(0, 3))
-    e_translation: np.ndarray = field(default_factory=lambda: _empty(0))
-    e_angle: np.ndarray = field(default_factory=lambda: _empty(0))
-    speed_override: SpeedOverride | None = None  # a recorded stream's override channel
-
-
-def _nominal_path(stream: ControllerStream) -> np.ndarray:
-    """Points along the nominal path: a task's curves finely, a recording's polyline as is."""
-    return stream.path.sample_positions(400 if isinstance(stream, SimulatedStream) else 2)
-
-
-def run_view(
-    label: str, stream: ControllerStream, method: str, plane: str, record: RunRecord
-) -> ViewSource:
-    """A run from its record (in memory, or rebuilt from a run log): the same either way."""
-    tr, robot = record.trace, stream.robot
-    zeros = np.zeros((1, robot.dof))
-    qdot_prev = np.vstack([zeros, tr.qdot[:-1]])
-    qddot_prev = np.vstack([zeros, tr.qddot[:-1]])
-    active = JointBox(default_limits(robot.limits)).active(
-        tr.qdot, tr.q, qdot_prev, tr.T, qddot_prev=qddot_prev
-    )
-    n = tr.cycles
-    return ViewSource(
-        label=label,
-        kind=KIND_RUN,
-        robot=robot,
-        plane=plane,
-        nominal_path=_nominal_path(stream),
-        nominal=stream.joint_trajectory,
-        t_end=stream.t_end,
-        method=method,
-        t=tr.t,
-        cycle=np.arange(n),
-        q=tr.q,
-        qdot=tr.qdot,
-        qddot=tr.qddot,
-        qdddot=tr.qdddot,
-        speed_ratio=tr.gamma_dot / GAMMA_DOT_REF,
-        override=tr.override,
-        u=tr.u,
-        saturated=np.any([m.any(axis=1) for m in active.values()], axis=0),
-        tool=record.tool.positions[:n],
-        e_translation=record.errors.translation_m[:n],
-        e_angle=record.errors.angle_rad[:n],
-    )
-
-
-def stream_view(label: str, loaded: LoadedStream) -> ViewSource:
-    """A stream recording: its nominal path and trajectory, and its speed override."""
-    stream = loaded.stream
-    return ViewSource(
-        label,
-        KIND_STREAM,
-        stream.robot,
-        loaded.plane or "xy",
-        _nominal_path(stream),
-        stream.joint_trajectory,
-        stream.t_end,
-        speed_override=stream.speed_override,
-    )
-
-
-def _run_file(path: Path, contents: McapContents) -> ViewSource:
-    run = open_run_log(path, contents)
-    if run.record is None:
-        raise McapFileError(path, "the run log holds no cycles")
-    return run_view(path.stem, run.stream, run.method, run.plane, run.record)
-
-
-def _stream_file(path: Path, contents: McapContents) -> ViewSource:
-    return stream_view(path.stem, load_stream(path, contents=contents))
-
-
-LOADERS = {KIND_RUN: _run_file, KIND_STREAM: _stream_file}
-
-
-def load_source(path: Path) -> ViewSource:
-    """Read a run log or a stream recording into a :class:`ViewSource`."""
-    contents = read_mcap(path)
-    loader = LOADERS.get(contents.kind)
-    if loader is None:
-        raise McapFileError(path, "neither a drfctl run log nor a controller stream")
-    return loader(Path(path), contents)
 
 
 def skeleton(robot: Robot, qs: np.ndarray) -> list[np.ndarray]:
@@ -408,10 +276,3 @@ def _log_run(rec, src: ViewSource, label: str, color, plane_axes: tuple[int, int
             series(f"joints/{name}/{key}/{label}", values[:, j], label)
     series(f"errors/translation/{label}", src.e_translation, f"{label} translation [m]")
     series(f"errors/angle/{label}", src.e_angle, f"{label} angle [rad]")
-
-
-def view(paths: list[Path], save: Path | None, spawn: bool = False) -> list[ViewSource]:
-    """``drfctl view``: read the files and write one recording of all of them."""
-    sources = [load_source(Path(p)) for p in paths]
-    write_recording(sources, save, spawn)
-    return sources
