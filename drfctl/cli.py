@@ -215,16 +215,9 @@ def paper(
     debug: DebugOpt = False,
 ) -> None:
     """Reproduce Tables I-III and the pentagon experiment, with t_opt and figures."""
-    from drfctl.figures import write_figures
     from drfctl.mcapio.framing import check_output
-    from drfctl.paper import (
-        default_workers,
-        figure_streams,
-        progress_bars,
-        run_paper,
-        tables_markdown,
-    )
-    from drfctl.profiles import load_robot
+    from drfctl.paper import default_workers, paper_figures, progress_bars, run_paper
+    from drfctl.paper_tables import tables_markdown
 
     if workers < 0:
         raise DrfctlError(f"--workers: must be >= 0, got {workers}")
@@ -233,8 +226,7 @@ def paper(
     t0 = time.perf_counter()
     with progress_bars() as report:
         results = run_paper(out, workers or default_workers(), robot, scaling, report, rerun)
-    streams = figure_streams(results, robot, scaling)
-    figures = write_figures(results, out, load_robot(robot), streams)
+    figures = paper_figures(results, out, robot, scaling)
     elapsed = time.perf_counter() - t0
     if as_json:
         typer.echo(json.dumps([r.row() for r in results]))

@@ -245,6 +245,14 @@ def figure_streams(
     return streams
 
 
+def paper_figures(results: list[CaseResult], out_dir: Path, robot: str, scaling: str) -> list[Path]:
+    """Write the figures of the sweep (matplotlib); returns their paths."""
+    from drfctl.figures import write_figures
+
+    streams = figure_streams(results, robot, scaling)
+    return write_figures(results, out_dir, load_robot(robot), streams)
+
+
 @contextmanager
 def progress_bars() -> Iterator[Callable[[str, int, int], None]]:
     """A progress reporter (stage, done, total) drawing one bar per stage on stderr."""
