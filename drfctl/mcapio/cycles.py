@@ -240,12 +240,6 @@ class CycleColumns:
     def __len__(self) -> int:
         return len(self.t)
 
-    @property
-    def saturated(self) -> np.ndarray:
-        """Cycles where some joint is on some limit bound (N,)."""
-        masks = [m.reshape(len(self), -1).any(axis=1) for m in self.active.values()]
-        return np.any(masks, axis=0) if masks else np.zeros(len(self), dtype=bool)
-
     def trace(self, T: float, t_end: float) -> Trace:
         """The :class:`Trace` of the logged cycles, final state from the last command, as
         the closed loop computes it: q_N = q_{N-1} + qdot_{N-1} T."""
