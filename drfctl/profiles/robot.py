@@ -68,34 +68,13 @@ def load_robot_text(
     resolved by :func:`resolve_urdf` against ``base_dir`` and the file read. The URDF is
     parsed in memory. Position and velocity limits the profile leaves out are the URDF's.
     """
-    return _robot(text, source, base_dir, urdf, urdf_name, None)
-
-
-def load_robot(name_or_path: str | Path, urdf_override: Path | None = None) -> Robot:
-    """A robot from a bundled profile's name or a TOML path (URDF relative to the file).
-
-    ``urdf_override`` replaces the profile's URDF file; prefer
-    ``load_robot_text(text, urdf=...)``, which needs no file.
-    """
-    path = resolve("robot", name_or_path)
-    return _robot(read_file(path), str(path), path.parent, None, None, urdf_override)
-
-
-def _robot(
-    text: str,
-    source: str,
-    base_dir: Path | None,
-    urdf: bytes | None,
-    urdf_name: str | None,
-    urdf_file: Path | None,
-) -> Robot:
     t = Table(source, read_toml(text, source), keys=_KEYS)
     name = t.str("name")
     t.str("description", "")
     urdf_ref = t.str("urdf")
     urdf_path: Path | None = None
     if urdf is None:
-        urdf_path = urdf_file if urdf_file is not None else resolve_urdf(urdf_ref, base_dir, source)
+        urdf_path = resolve_urdf(urdf_ref, base_dir, source)
         if not urdf_path.is_file():
             raise t.error("urdf", f"file not found: {urdf_path}")
         try:
@@ -160,3 +139,9 @@ def _robot(
     if q_posture is not None and not robot.within_limits(q_posture):
         raise t.error("q_posture", "outside the joint position limits")
     return robot
+
+
+def load_robot(name_or_path: str | Path) -> Robot:
+    """A robot from a bundled profile's name or a TOML path (URDF relative to the file)."""
+    path = resolve("robot", name_or_path)
+    return load_robot_text(read_file(path), str(path), base_dir=path.parent)
