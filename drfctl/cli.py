@@ -85,7 +85,9 @@ def run(
     if rrd is not None:
         case.render(result, rrd)
     plan = case.stream.plan_check
-    payload = result.metrics.as_dict() | case.plan_summary() | {"log": str(log) if log else None}
+    extra = case.method_summary(result)
+    payload = result.metrics.as_dict() | case.plan_summary() | extra
+    payload["log"] = str(log) if log else None
     if as_json:
         typer.echo(json.dumps(payload))
         return
@@ -96,6 +98,11 @@ def run(
         f"peaks {plan.peak_vel_ratio:.2f} x qdot_max, {plan.peak_acc_ratio:.2f} x qddot_max)"
     )
     typer.echo(m.summary())
+    if extra:
+        typer.echo(
+            f"  envelope built in {extra['envelope_build_s']:.2f} s; time-optimal bound t_opt "
+            f"{extra['t_opt']:.3f} s, t_real/t_opt {m.t_real / extra['t_opt']:.3f}"
+        )
     for label, path in (("log", log), ("rerun", rrd)):
         if path:
             typer.echo(f"  {label}: {path}")

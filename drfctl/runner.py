@@ -31,7 +31,9 @@ __all__ = ["InterruptedRunError", "RunResult", "run_case", "run_logged", "run_st
 
 @dataclass(frozen=True)
 class RunResult:
-    """A finished run: its inputs, its record (every cycle, tool poses) and the metrics."""
+    """A finished run: its inputs, its record (every cycle, tool poses) and the metrics;
+    build_s [s]: the time the method's controller took to set up before the first cycle
+    (the look-ahead envelope's computation; about 0 for the feedback methods)."""
 
     robot: Robot
     params: ScalingParams
@@ -39,6 +41,7 @@ class RunResult:
     stream: ControllerStream
     record: RunRecord
     metrics: RunMetrics
+    build_s: float = 0.0
 
     @property
     def trace(self) -> Trace:
@@ -62,7 +65,7 @@ def run_stream(
     poses = on_cycle.tool_poses() if isinstance(on_cycle, PoseRecorder) else None
     record = RunRecord.of(robot, stream.path, trace, poses)
     metrics = run_metrics(robot, record, task_name, method, params.singular_sigma)
-    return RunResult(robot, params, method, stream, record, metrics)
+    return RunResult(robot, params, method, stream, record, metrics, controller.setup_s)
 
 
 def run_case(

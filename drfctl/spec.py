@@ -98,6 +98,16 @@ class ResolvedRun:
             "nominal_peak_acc_ratio": plan.peak_acc_ratio,
         }
 
+    def method_summary(self, result: RunResult) -> dict[str, float]:
+        """Method-specific figures: for ``envelope`` the time-optimal bound t_opt [s]
+        (TOPP-RA, every move rest to rest) and the envelope's build time [s]."""
+        if self.method != "envelope":
+            return {}
+        from drfctl.topp import time_optimal
+
+        t_opt = time_optimal(self.robot, self.stream.path, self.stream.q_start).t_opt
+        return {"t_opt": t_opt, "envelope_build_s": result.build_s}
+
     @property
     def log_name(self) -> str:
         return default_log_name(self.task.name, self.method, self.t_end)

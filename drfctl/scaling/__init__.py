@@ -59,7 +59,9 @@ def _envelope(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Contr
         override_hard=not p.envelope_override_decel,
     )
     scaler = SafeScaler(qp, box, robot.limits.qddot_max, p.T)
-    return DelayRecovery(scaler, p.envelope_K, p.Ki, p.Kd, p.Kf, p.Ff, p.T, wind_on_cap=True)
+    controller = DelayRecovery(scaler, p.envelope_K, p.Ki, p.Kd, p.Kf, p.Ff, p.T, wind_on_cap=True)
+    controller.setup_s = envelope.build_s
+    return controller
 
 
 def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:

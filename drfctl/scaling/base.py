@@ -87,6 +87,12 @@ class Command:
 
 
 class Controller(Protocol):
-    """What the closed loop calls every cycle."""
+    """What the closed loop calls every cycle.
+
+    setup_s [s]: what the method computed before the first cycle took (the look-ahead
+    envelope; 0 for the feedback methods).
+    """
+
+    setup_s: float
 
     def step(self, state: CycleState) -> Command: ...

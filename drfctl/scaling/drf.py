@@ -61,11 +61,13 @@ class DelayRecovery:
         Ff: int,
         T: float,
         wind_on_cap: bool = False,
+        setup_s: float = 0.0,
     ) -> None:
         self.scaler = scaler
         self.controller = PID(K, Ki, Kd, T)
         self.flywheel = FlyWheel(Kf, Ff, T)
         self.wind_on_cap = wind_on_cap
+        self.setup_s = setup_s  # [s] what the scaler computed before the first cycle
 
     def step(self, state: CycleState) -> Command:
         gamma_ref = state.t

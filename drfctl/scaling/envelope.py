@@ -88,7 +88,8 @@ class SpeedEnvelope:
     gamma (N,) [s]: grid; v_max (N,) [-]: sqrt(K_hi), the largest gamma_dot from which the
     path can still be braked within the limits; dq (N, n) [rad/s], ddq (N, n) [rad/s^2]:
     q' and q'' there; qdot_max, qddot_max: the limits it was built for (margin included);
-    build_s [s]: the time its TOPP-RA computation took (0 when scaled from the cache).
+    build_s [s]: the time its computation took (IK along the path where the envelope
+    computed it, and TOPP-RA; toppra's import excluded; 0 when scaled from the cache).
     """
 
     t_end: float
@@ -243,6 +244,8 @@ def planner_envelope(
     full_key = (*key, margin, qdot_max.tobytes(), qddot_max.tobytes())
     hit = _CACHE.get(full_key)
     if hit is None:
+        import toppra  # noqa: F401  (its import, ~1 s once per process, is not the build)
+
         t0 = time.perf_counter()
         unit = Planner(planner.path, 1.0, planner.v_max, planner.a_max)
         traj = nominal_joint_trajectory(robot, unit.setpoint, planner_grid(unit), q_start)

@@ -10,6 +10,8 @@ GAMMA_DOT_REF = 1.0  # gamma is the nominal time, so the nominal speed ratio is 
 class Feedforward:
     """Outer loop of FB: the scaler is given the nominal rate, nothing else."""
 
+    setup_s = 0.0  # [s] nothing computed before the first cycle
+
     def __init__(self, scaler: Scaler) -> None:
         self.scaler = scaler
 

@@ -27,6 +27,8 @@ class Unscaled:
     lower: the nominal timing law slowed by the safety system, with no scaling.
     """
 
+    setup_s = 0.0  # [s] nothing computed before the first cycle
+
     def __init__(
         self,
         stream: ControllerStream,
