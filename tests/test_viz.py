@@ -187,3 +187,24 @@ def test_a_recorded_override_is_drawn_as_a_step(tmp_path):
     assert main(["view", str(rec), "--save", str(rrd)]) == 0
     values = scalars(rrd, "/speed/rec/override")
     np.testing.assert_array_equal(values, [1.0, 1.0, 0.3, 0.3, 1.0, 1.0])
+
+
+def test_the_envelope_cap_is_logged_and_drawn_on_the_speed_plot(tmp_path):
+    import numpy as np
+
+    from drfctl.mcapio.runlog import open_run_log
+
+    log, rrd = tmp_path / "e.mcap", tmp_path / "e.rrd"
+    assert main(["run", "--method", "envelope", "--out", str(log)]) == 0
+    assert main(["view", str(log), "--save", str(rrd)]) == 0
+    logged = open_run_log(log).record.trace
+    cap = scalars(rrd, "/speed/envelope/envelope")
+    ratio = scalars(rrd, "/speed/envelope/ratio")
+    assert len(cap) == len(ratio) == logged.cycles
+    np.testing.assert_allclose(cap, logged.envelope_cap)
+    assert np.all(np.isfinite(cap)) and np.all(ratio <= cap + 1e-9)
+    # a method without the envelope draws no cap
+    fb_log, fb_rrd = tmp_path / "f.mcap", tmp_path / "f.rrd"
+    assert main(["run", "--method", "fb", "--out", str(fb_log)]) == 0
+    assert main(["view", str(fb_log), "--save", str(fb_rrd)]) == 0
+    assert "/speed/fb/envelope" not in entities(fb_rrd)

@@ -16,10 +16,16 @@ from drfctl.viz.sources import PLANES, ViewSource
 
 NOMINAL_COLOR = (40, 90, 220)  # dashed blue in the paper's figures
 LIMIT_COLOR = (90, 140, 255)
-METHOD_COLORS = {"drf": (20, 20, 20), "fb": (220, 40, 40), "none": (40, 160, 60)}
+METHOD_COLORS = {
+    "drf": (20, 20, 20),
+    "fb": (220, 40, 40),
+    "none": (40, 160, 60),
+    "envelope": (30, 100, 230),
+}
 EXTRA_COLORS = [(230, 140, 0), (150, 60, 200), (0, 150, 160), (120, 120, 120)]
 SATURATED_COLOR = (255, 120, 0)
 OVERRIDE_COLOR = (200, 0, 200)
+ENVELOPE_COLOR = (0, 150, 160)  # the look-ahead envelope's cap on gamma_dot
 
 
 def skeleton(robot: Robot, qs: np.ndarray) -> list[np.ndarray]:
@@ -79,7 +85,8 @@ def blueprint(joint_names: list[str], plane: str, jerk: bool = False):
             ),
             rrb.Vertical(
                 rrb.TimeSeriesView(
-                    origin="speed", name="speed ratio gamma_dot / gamma_dot_ref, u, speed override"
+                    origin="speed",
+                    name="speed ratio gamma_dot / gamma_dot_ref, u, envelope cap, speed override",
                 ),
                 rrb.Tabs(*joint_tabs, name="joints"),
                 rrb.Horizontal(
@@ -264,6 +271,9 @@ def _log_run(rec, src: ViewSource, label: str, color, plane_axes: tuple[int, int
     series(f"speed/{label}/u", src.u, f"{label} u", tuple(int(0.5 * c + 110) for c in color), 1.0)
     sat = np.where(src.saturated, src.speed_ratio, np.nan)
     series(f"speed/{label}/saturated", sat, f"{label} limit active", SATURATED_COLOR, 3.0)
+    if np.any(np.isfinite(src.envelope_cap)):  # the look-ahead envelope's braking cap
+        name = f"{label} envelope cap"
+        series(f"speed/{label}/envelope", src.envelope_cap, name, ENVELOPE_COLOR, 1.5)
     if np.any(src.override < 1.0):  # the safety system's cap, where it caps
         capped = np.where(src.override < 1.0, src.override, np.nan)
         series(f"speed/{label}/override", capped, f"{label} speed override", OVERRIDE_COLOR, 2.5)

@@ -33,7 +33,8 @@ class ViewSource:
 
     Per cycle: t [s], cycle index, q [rad], qdot [rad/s], qddot [rad/s^2], qdddot
     [rad/s^3], speed_ratio gamma_dot / gamma_dot_ref [-], override [-], u [-], saturated
-    (some joint on a limit bound), tool position [m], path errors [m], [rad].
+    (some joint on a limit bound), envelope_cap [-] (the look-ahead envelope's bound on
+    gamma_dot, NaN without it), tool position [m], path errors [m], [rad].
     """
 
     label: str
@@ -54,6 +55,7 @@ class ViewSource:
     override: np.ndarray = field(default_factory=lambda: _empty(0))
     u: np.ndarray = field(default_factory=lambda: _empty(0))
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    envelope_cap: np.ndarray = field(default_factory=lambda: _empty(0))
     tool: np.ndarray = field(default_factory=lambda: _empty(0, 3))
     e_translation: np.ndarray = field(default_factory=lambda: _empty(0))
     e_angle: np.ndarray = field(default_factory=lambda: _empty(0))
@@ -96,6 +98,7 @@ def run_view(
         override=tr.override,
         u=tr.u,
         saturated=np.any([m.any(axis=1) for m in active.values()], axis=0),
+        envelope_cap=tr.envelope_cap,
         tool=record.tool.positions[:n],
         e_translation=record.errors.translation_m[:n],
         e_angle=record.errors.angle_rad[:n],
