@@ -13,7 +13,17 @@ NOMINAL = dict(color="#2850dc", ls="--", lw=1.2, label="nominal")
 STYLE = {
     "drf": dict(color="black", lw=1.1, label="DRF"),
     "fb": dict(color="#dc2828", lw=1.1, label="FB"),
+    "envelope": dict(color="#1e64e6", lw=1.1, label="envelope"),
 }
+DRAW_ORDER = ("fb", "drf", "envelope")  # the last drawn on top
+
+
+def _methods(results: list[CaseResult]) -> list[str]:
+    """The methods of the sweep, in drawing order."""
+    present = {r.case.method for r in results}
+    return [m for m in DRAW_ORDER if m in present]
+
+
 LIMIT = dict(color="#2850dc", ls="--", lw=0.8)
 
 
@@ -38,14 +48,14 @@ def _plt():
 def paths_figure(
     results, nominal_paths, task: str, sweep: str, t_ends, plane: str, out: Path, title: str
 ) -> Path:
-    """Performed paths in the working plane, nominal vs DRF vs FB (Fig. 5 / Fig. 7)."""
+    """Performed paths in the working plane, nominal vs each method (Fig. 5 / Fig. 7)."""
     plt = _plt()
     a, b = PLANES[plane]
     fig, axes = plt.subplots(1, len(t_ends), figsize=(4.2 * len(t_ends), 4.2))
     for ax, t in zip(np.atleast_1d(axes), t_ends, strict=True):
         nom = nominal_paths[task]
         ax.plot(nom[:, a], nom[:, b], **NOMINAL)
-        for method in ("fb", "drf"):
+        for method in _methods(results):
             r = _pick(results, task, sweep, t, method)
             ax.plot(r.tool[:, a], r.tool[:, b], **STYLE[method])
         r = _pick(results, task, sweep, t, "drf")
@@ -66,7 +76,7 @@ def joints_figure(results, nominal, limits, sweep: str, t: float, out: Path) -> 
     """Joints 1-3: position, velocity, acceleration with nominal and limits (Fig. 6)."""
     plt = _plt()
     fig, axes = plt.subplots(3, 3, figsize=(12, 8), sharex=True)
-    runs = {m: _pick(results, "circle", sweep, t, m) for m in ("drf", "fb")}
+    runs = {m: _pick(results, "circle", sweep, t, m) for m in _methods(results)}
     keys = (
         ("q", "position [rad]", limits.q_min, limits.q_max),
         ("qdot", "velocity [rad/s]", -limits.qdot_max, limits.qdot_max),
@@ -83,8 +93,7 @@ def joints_figure(results, nominal, limits, sweep: str, t: float, out: Path) -> 
                 lw=1.0,
                 label="nominal",
             )
-            for method in ("fb", "drf"):
-                r = runs[method]
+            for method, r in runs.items():
                 ax.plot(r.t, getattr(r, key)[:, j], **STYLE[method])
             ax.axhline(lo[j], **LIMIT)
             ax.axhline(hi[j], **LIMIT)
@@ -112,7 +121,7 @@ def speed_figure(results, sweep: str, t: float, out: Path) -> Path:
     """Speed ratio gamma_dot / gamma_dot_ref over time (Fig. 1a)."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(8, 3.2))
-    for method in ("fb", "drf"):
+    for method in _methods(results):
         r = _pick(results, "circle", sweep, t, method)
         ax.plot(r.t, r.speed_ratio, **STYLE[method])
     ax.axhline(1.0, color="gray", lw=0.8)

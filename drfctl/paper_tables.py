@@ -12,7 +12,7 @@ import numpy as np
 if TYPE_CHECKING:
     from drfctl.paper import CaseResult
 
-METHODS = ("drf", "fb")
+METHODS = ("drf", "fb", "envelope")  # ours; the paper has the first two
 SWEEPS = ("absolute", "relative")
 PAPER_T_END = {"circle": (1.45, 1.25, 1.05, 0.85, 0.65), "pentagon": (2.2, 1.6, 1.0)}
 T_BASE = {"circle": 1.45, "pentagon": 2.2}  # the paper's unscaled cases (Section IV)
@@ -59,16 +59,29 @@ def _lookup(
     )
 
 
+LABELS = {"drf": "DRF", "fb": "FB", "envelope": "ENV"}
+PAPER_METHODS = ("drf", "fb")  # the methods the paper reports
+
+
+def _row(cells: list[str]) -> str:
+    return "| " + " | ".join(cells) + " |"
+
+
 def tables_markdown(results: list[CaseResult]) -> str:
-    """Tables I-III in the paper's layout, ours beside the paper's, per sweep; pentagon."""
+    """Tables I-III in the paper's layout, ours beside the paper's, per sweep; pentagon.
+
+    Our columns for every method of :data:`METHODS` (ENV: the look-ahead envelope, which the
+    paper does not have), the paper's for DRF and FB.
+    """
     lines: list[str] = []
+    ours = [m for m in METHODS if any(r.case.method == m for r in results)]
     for sweep in SWEEPS:
         title = (
             "paper's t_end in seconds"
             if sweep == "absolute"
             else "same lambda = t_end / 1.45 s applied to this model's t_plan"
         )
-        r0 = _lookup(results, "circle", sweep, 1.45, "drf")
+        r0 = _lookup(results, "circle", sweep, 1.45, ours[0])
         lines += [
             f"### Circle task, {sweep} sweep ({title}; t_plan = {r0.t_plan:.3f} s, "
             f"t_opt = {r0.t_opt:.3f} s)",
@@ -78,41 +91,36 @@ def tables_markdown(results: list[CaseResult]) -> str:
             ("Table I: translation error", "m", PAPER_TABLE_I, "m"),
             ("Table II: angular error", "rad", PAPER_TABLE_II, "rad"),
         ):
-            lines += [
-                f"**{label}** [{unit}]",
-                "",
-                "| paper t_end [s] | run t_end [s] | e_max DRF | e_max FB | e_mean DRF | "
-                "e_mean FB | paper e_max DRF | paper e_max FB | paper e_mean DRF | "
-                "paper e_mean FB |",
-                "|---" * 10 + "|",
-            ]
+            header = ["paper t_end [s]", "run t_end [s]"]
+            header += [f"e_max {LABELS[m]}" for m in ours] + [f"e_mean {LABELS[m]}" for m in ours]
+            header += [f"paper e_max {LABELS[m]}" for m in PAPER_METHODS]
+            header += [f"paper e_mean {LABELS[m]}" for m in PAPER_METHODS]
+            lines += [f"**{label}** [{unit}]", "", _row(header), "|---" * len(header) + "|"]
             for t in PAPER_T_END["circle"]:
-                d = _lookup(results, "circle", sweep, t, "drf")
-                f = _lookup(results, "circle", sweep, t, "fb")
-                p = paper[t]
-                lines.append(
-                    f"| {t:.2f} | {d.case.t_end:.3f} | {_sci(d.metrics[f'e_max_{key}'])} | "
-                    f"{_sci(f.metrics[f'e_max_{key}'])} | {_sci(d.metrics[f'e_mean_{key}'])} | "
-                    f"{_sci(f.metrics[f'e_mean_{key}'])} | {_sci(p['drf'][0])} | "
-                    f"{_sci(p['fb'][0])} | {_sci(p['drf'][1])} | {_sci(p['fb'][1])} |"
-                )
+                runs = [_lookup(results, "circle", sweep, t, m) for m in ours]
+                cells = [f"{t:.2f}", f"{runs[0].case.t_end:.3f}"]
+                cells += [_sci(r.metrics[f"e_max_{key}"]) for r in runs]
+                cells += [_sci(r.metrics[f"e_mean_{key}"]) for r in runs]
+                cells += [_sci(paper[t][m][0]) for m in PAPER_METHODS]
+                cells += [_sci(paper[t][m][1]) for m in PAPER_METHODS]
+                lines.append(_row(cells))
             lines.append("")
+        header = ["paper t_end [s]", "run t_end [s]", *[LABELS[m] for m in ours]]
+        header += [f"paper {LABELS[m]}" for m in PAPER_METHODS]
+        header += [f"{LABELS[m]} t_real/t_opt" for m in ours]
         lines += [
             "**Table III: t_real / t_end** (and t_real / t_opt)",
             "",
-            "| paper t_end [s] | run t_end [s] | DRF | FB | paper DRF | paper FB | "
-            "DRF t_real/t_opt | FB t_real/t_opt |",
-            "|---" * 8 + "|",
+            _row(header),
+            "|---" * len(header) + "|",
         ]
         for t in PAPER_T_END["circle"]:
-            d = _lookup(results, "circle", sweep, t, "drf")
-            f = _lookup(results, "circle", sweep, t, "fb")
-            lines.append(
-                f"| {t:.2f} | {d.case.t_end:.3f} | {d.metrics['t_ratio']:.3f} | "
-                f"{f.metrics['t_ratio']:.3f} | {PAPER_TABLE_III[t]['drf']:.3f} | "
-                f"{PAPER_TABLE_III[t]['fb']:.3f} | {d.row()['t_real_over_t_opt']:.3f} | "
-                f"{f.row()['t_real_over_t_opt']:.3f} |"
-            )
+            runs = [_lookup(results, "circle", sweep, t, m) for m in ours]
+            cells = [f"{t:.2f}", f"{runs[0].case.t_end:.3f}"]
+            cells += [f"{r.metrics['t_ratio']:.3f}" for r in runs]
+            cells += [f"{PAPER_TABLE_III[t][m]:.3f}" for m in PAPER_METHODS]
+            cells += [f"{r.row()['t_real_over_t_opt']:.3f}" for r in runs]
+            lines.append(_row(cells))
         lines.append("")
     lines += [
         "### Pentagon task (the paper reports it as figures only, Fig. 7)",
@@ -123,11 +131,11 @@ def tables_markdown(results: list[CaseResult]) -> str:
     ]
     for sweep in SWEEPS:
         for t in PAPER_T_END["pentagon"]:
-            for method in METHODS:
+            for method in ours:
                 r = _lookup(results, "pentagon", sweep, t, method)
                 m = r.metrics
                 lines.append(
-                    f"| {sweep} | {t:.2f} | {r.case.t_end:.3f} | {method.upper()} | "
+                    f"| {sweep} | {t:.2f} | {r.case.t_end:.3f} | {LABELS[method]} | "
                     f"{_sci(m['e_max_m'])} | {_sci(m['e_mean_m'])} | {_sci(m['e_max_rad'])} | "
                     f"{_sci(m['e_mean_rad'])} | {m['t_ratio']:.3f} | "
                     f"{r.row()['t_real_over_t_opt']:.3f} |"

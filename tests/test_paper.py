@@ -28,7 +28,7 @@ KEYS = {
 
 def test_case_list_covers_both_sweeps():
     todo = cases({"circle": 2.0, "pentagon": 1.5})
-    assert len(todo) == 2 * 2 * (5 + 3)
+    assert len(todo) == 3 * 2 * (5 + 3)  # methods x sweeps x cases
     rel = [c for c in todo if c.sweep == "relative" and c.task == "circle"]
     assert {c.t_end for c in rel} == {round(t / 1.45 * 2.0, 6) for t in PAPER_T_END["circle"]}
     assert T_BASE == {"circle": 1.45, "pentagon": 2.2}
@@ -49,11 +49,11 @@ def sweep(tmp_path_factory):
 
 def test_json_rows_and_files(sweep):
     out, rows = sweep
-    assert len(rows) == 32
+    assert len(rows) == 48
     assert all(set(r) >= KEYS for r in rows)
     for name in ("tables.md", "results.csv", "paper_values.csv", "results.json"):
         assert (out / name).is_file()
-    assert len(list((out / "logs").glob("*.mcap"))) == 32
+    assert len(list((out / "logs").glob("*.mcap"))) == 48
     assert len(list((out / "rerun").glob("*.rrd"))) == 16
     assert len(list(out.glob("fig*.png"))) == 8
     assert all((out / "logs").joinpath(r["log"].split("/")[-1]).is_file() for r in rows)
@@ -81,3 +81,26 @@ def test_the_unscaled_relative_cases_follow_the_path(sweep):
         if r["sweep"] == "relative" and r["paper_t_end"] == T_BASE[r["task"]]:
             assert r["lambda"] == pytest.approx(1.0)
             assert r["e_max_m"] < 1e-4 and r["t_ratio"] < 1.02
+
+
+def test_the_envelope_keeps_the_path_near_the_time_optimal_bound(sweep):
+    """Issue 12's acceptance on the relative sweep at the defaults: e_max within 3 x the
+    base case (lambda = 1), angle within 3 x base + 1e-4 rad, t_real / t_opt <= 1.06 at
+    lambda <= 0.6, and fewer than DRF's path errors everywhere the scaling acts."""
+    _, rows = sweep
+    rel = [r for r in rows if r["sweep"] == "relative"]
+    for task in ("circle", "pentagon"):
+        env = [r for r in rel if r["task"] == task and r["method"] == "envelope"]
+        base = next(r for r in env if r["paper_t_end"] == T_BASE[task])
+        for r in env:
+            assert r["e_max_m"] <= 3 * base["e_max_m"], r
+            assert r["e_max_rad"] <= 3 * base["e_max_rad"] + 1e-4, r
+            if r["lambda"] <= 0.6:
+                assert r["t_real_over_t_opt"] <= 1.06, r
+            drf = next(
+                x
+                for x in rel
+                if (x["task"], x["method"], x["paper_t_end"]) == (task, "drf", r["paper_t_end"])
+            )
+            if r["lambda"] < 0.95:
+                assert r["e_max_m"] < drf["e_max_m"] / 10, (r, drf)
