@@ -38,7 +38,7 @@ def test_run_json_of_the_envelope_has_t_opt_and_its_build_time(capsys):
     assert set(out) >= KEYS | {"t_opt", "envelope_build_s"}
     assert out["t_opt"] == pytest.approx(1.586, abs=2e-3)  # README, TOPP-RA on this model
     assert out["t_opt"] < out["t_real"] < 1.2 * out["t_opt"]
-    assert 0.0 < out["envelope_build_s"]
+    assert out["envelope_build_s"] > 0.0
     assert main(["run", "--task", "pentagon", "--method", "fb", "--json"]) == 0
     assert "t_opt" not in json.loads(capsys.readouterr().out)
 
