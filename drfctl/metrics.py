@@ -7,14 +7,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drfctl.path import Path
+from drfctl.path import CartesianPath
 from drfctl.record import PathErrors, RunRecord, ToolPoses, pose_errors
 from drfctl.robot import Robot
 
 __all__ = ["PathErrors", "RunMetrics", "path_errors", "pose_errors", "run_metrics"]
 
 
-def path_errors(robot: Robot, path: Path, q: np.ndarray) -> PathErrors:
+def path_errors(robot: Robot, path: CartesianPath, q: np.ndarray) -> PathErrors:
     """Path errors of the tool at each configuration of ``q`` (N, n) [rad]; see
     :func:`~drfctl.record.pose_errors`."""
     return ToolPoses.of(robot, path, q).errors

@@ -213,7 +213,7 @@ class Move:
         return pin.SE3(self.orientation.rotation(ell), self.curve.position(ell))
 
 
-class Path:
+class CartesianPath:
     """A task's path: moves executed in order, each ending at rest."""
 
     def __init__(self, moves: list[Move], name: str = "path", plane: str = "xy") -> None:
@@ -222,7 +222,7 @@ class Path:
         self.plane = plane
 
     @staticmethod
-    def from_task(task: TaskProfile) -> Path:
+    def from_task(task: TaskProfile) -> CartesianPath:
         moves: list[Move] = []
         current: Pose = task.poses[task.start]
         for i, spec in enumerate(task.moves):
@@ -246,7 +246,7 @@ class Path:
                 )
             moves.append(Move(curve, orient, current.name, end.name))
             current = end
-        return Path(moves, task.name, task.plane)
+        return CartesianPath(moves, task.name, task.plane)
 
     @property
     def length(self) -> float:

@@ -17,7 +17,7 @@ import numpy as np
 import pinocchio as pin
 
 from drfctl.errors import DrfctlError, UnreachablePoseError
-from drfctl.path import Path
+from drfctl.path import CartesianPath
 from drfctl.robot import Robot
 
 
@@ -83,7 +83,7 @@ class PathPoint:
 class TimingLaw:
     """Nominal timing law of a path over [0, t_end] [s], one trapezoid per move."""
 
-    def __init__(self, path: Path, t_end: float, v_max: float, a_max: float) -> None:
+    def __init__(self, path: CartesianPath, t_end: float, v_max: float, a_max: float) -> None:
         base = [Trapezoid.plan(m.length, v_max, a_max) for m in path.moves]
         self.t_planner = sum(p.t_total for p in base)  # the planner's own time, lambda = 1
         lam = t_end / self.t_planner
@@ -138,7 +138,7 @@ class Setpoint:
 class Planner:
     """The RP-1 planner of one task: path + timing law, queried at any gamma."""
 
-    def __init__(self, path: Path, t_end: float, v_max: float, a_max: float) -> None:
+    def __init__(self, path: CartesianPath, t_end: float, v_max: float, a_max: float) -> None:
         self.path = path
         self.v_max = v_max  # [m/s] Cartesian cruise speed before the scaling to t_end
         self.a_max = a_max  # [m/s^2]

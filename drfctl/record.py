@@ -9,7 +9,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from drfctl.path import Path
+from drfctl.path import CartesianPath
 from drfctl.robot import Robot
 from drfctl.rotations import angles_between
 from drfctl.simulate import Trace
@@ -23,7 +23,7 @@ class PathErrors:
     angle_rad: np.ndarray
 
 
-def pose_errors(path: Path, positions: np.ndarray, rotations: np.ndarray) -> PathErrors:
+def pose_errors(path: CartesianPath, positions: np.ndarray, rotations: np.ndarray) -> PathErrors:
     """Errors of tool positions (N, 3) [m] and rotation matrices (N, 3, 3) w.r.t. ``path``.
 
     Translation: distance from the tool position to the closest point of the path (not to
@@ -46,7 +46,7 @@ class ToolPoses:
     errors: PathErrors
 
     @classmethod
-    def of(cls, robot: Robot, path: Path, q: np.ndarray) -> ToolPoses:
+    def of(cls, robot: Robot, path: CartesianPath, q: np.ndarray) -> ToolPoses:
         """Poses and errors of configurations ``q`` (N, n) [rad]."""
         positions, rotations = robot.tool_poses(q)
         return cls(positions, rotations, pose_errors(path, positions, rotations))
@@ -85,7 +85,7 @@ class RunRecord:
 
     @classmethod
     def of(
-        cls, robot: Robot, path: Path, trace: Trace, cycles: ToolPoses | None = None
+        cls, robot: Robot, path: CartesianPath, trace: Trace, cycles: ToolPoses | None = None
     ) -> RunRecord:
         """The record of ``trace``; ``cycles``: the poses of its N cycles, if already
         computed (by the logger during the run), else computed here."""

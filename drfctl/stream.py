@@ -18,7 +18,7 @@ import pinocchio as pin
 from drfctl.errors import DrfctlError, UnreachablePoseError
 from drfctl.override import SpeedOverride
 from drfctl.params import ScalingParams
-from drfctl.path import Move, OrientationSpline, Path, Polyline
+from drfctl.path import CartesianPath, Move, OrientationSpline, Polyline
 from drfctl.planner import (
     JointTrajectory,
     PlanCheck,
@@ -48,7 +48,7 @@ class ControllerStream(Protocol):
     name: str
     t_end: float
     sample_period: float
-    path: Path
+    path: CartesianPath
     q_start: np.ndarray
     speed_override: SpeedOverride | None
 
@@ -99,7 +99,7 @@ class SimulatedStream(_Override):
         self.task = task
         self.name = task.name
         self.sample_period = params.T
-        self.path = Path.from_task(task)
+        self.path = CartesianPath.from_task(task)
         self.planner = Planner(self.path, t_end, params.planner_v_max, params.planner_a_max)
         self.t_end = self.planner.t_end
         self.q_start = start_configuration(robot, self.planner, task.start)
@@ -213,7 +213,7 @@ class RecordedStream(_Override):
             domega=np.zeros(3),
         )
 
-    def _polyline_path(self) -> Path:
+    def _polyline_path(self) -> CartesianPath:
         g = self.samples.gamma
         fine = np.concatenate(
             [np.linspace(a, b, self.SUBSAMPLES, endpoint=False) for a, b in itertools.pairwise(g)]
@@ -228,7 +228,7 @@ class RecordedStream(_Override):
             raise DrfctlError(f"{self.name}: the stream does not move")
         curve = Polyline(pts)
         orient = OrientationSpline(tuple(curve.knots), tuple(rots))
-        return Path([Move(curve, orient, "start", "end")], self.name)
+        return CartesianPath([Move(curve, orient, "start", "end")], self.name)
 
     @cached_property
     def joint_trajectory(self) -> JointTrajectory:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drfctl.errors import DrfctlError, UnreachablePoseError
-from drfctl.path import Path
+from drfctl.path import CartesianPath
 from drfctl.robot import Robot
 
 SAMPLES_PER_MOVE = 200  # IK samples of each move's joint path
@@ -28,7 +28,7 @@ class TimeOptimal:
 
 
 def joint_path(
-    robot: Robot, path: Path, q_start: np.ndarray, samples: int = SAMPLES_PER_MOVE
+    robot: Robot, path: CartesianPath, q_start: np.ndarray, samples: int = SAMPLES_PER_MOVE
 ) -> list[tuple[np.ndarray, np.ndarray]]:
     """Per move: arc lengths (samples,) [m] and joint configurations (samples, n) [rad]."""
     out = []
@@ -73,7 +73,7 @@ def min_time_rest_to_rest(
     return float(traj.duration)
 
 
-def time_optimal(robot: Robot, path: Path, q_start: np.ndarray) -> TimeOptimal:
+def time_optimal(robot: Robot, path: CartesianPath, q_start: np.ndarray) -> TimeOptimal:
     """t_opt of the task: every move from rest to rest within qdot_max and qddot_max."""
     lim = robot.limits
     per_move = tuple(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drfctl.path import Path
+from drfctl.path import CartesianPath
 from drfctl.profiles import load_robot, load_scaling, load_task
 
 
@@ -42,7 +42,7 @@ def pentagon():
 
 @pytest.fixture(scope="session")
 def circle_path(circle):
-    return Path.from_task(circle)
+    return CartesianPath.from_task(circle)
 
 
 @pytest.fixture

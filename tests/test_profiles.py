@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from drfctl.errors import ProfileError, UnknownProfileError
-from drfctl.path import Path as GeoPath
+from drfctl.path import CartesianPath
 from drfctl.profiles import (
     KINDS,
     bundled,
@@ -154,7 +154,7 @@ def test_bad_task_profiles_name_the_key(task_copy, old, new, key, reason):
 def test_degenerate_arc_names_the_move(task_copy):
     edit(task_copy, "X2 = [0.4, 0.2, 0.5,", "X2 = [0.4, 0.0, 0.5,")  # collinear with X1, X3
     with pytest.raises(ProfileError, match=r"moves\[0\]: arc: the three points are collinear"):
-        GeoPath.from_task(load_task(task_copy))
+        CartesianPath.from_task(load_task(task_copy))
 
 
 def test_scaling_overrides_are_checked():
