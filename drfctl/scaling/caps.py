@@ -15,6 +15,8 @@ from typing import NamedTuple, Protocol
 from drfctl.override import gamma_dot_cap
 from drfctl.scaling.base import CycleState
 
+_NO_LIFT = -math.inf
+
 
 class SpeedBounds(NamedTuple):
     """One cap's bounds on v [-]: lower (-inf: none) <= v <= upper (inf: none)."""
@@ -42,7 +44,7 @@ class GammaDotMax:
         self.gamma_dot_max = gamma_dot_max
 
     def bounds(self, state: CycleState, u: float) -> SpeedBounds:
-        return SpeedBounds(upper=self.gamma_dot_max)
+        return SpeedBounds(_NO_LIFT, self.gamma_dot_max)
 
 
 class EndOfPath:
@@ -56,7 +58,7 @@ class EndOfPath:
         self.T = T  # [s]
 
     def bounds(self, state: CycleState, u: float) -> SpeedBounds:
-        return SpeedBounds(upper=max((self.t_end - state.gamma) / self.T, 0.0))
+        return SpeedBounds(_NO_LIFT, max((self.t_end - state.gamma) / self.T, 0.0))
 
 
 class BelowRequest:
@@ -67,7 +69,7 @@ class BelowRequest:
     hard = False
 
     def bounds(self, state: CycleState, u: float) -> SpeedBounds:
-        return SpeedBounds(upper=max(u, 0.0))
+        return SpeedBounds(_NO_LIFT, max(u, 0.0))
 
 
 class SpeedOverrideCap:
@@ -83,7 +85,7 @@ class SpeedOverrideCap:
         self.hard = hard
 
     def bounds(self, state: CycleState, u: float) -> SpeedBounds:
-        return SpeedBounds(upper=gamma_dot_cap(state.override))
+        return SpeedBounds(_NO_LIFT, gamma_dot_cap(state.override))
 
 
 class CombinedBounds(NamedTuple):
@@ -99,14 +101,15 @@ def combine(caps: Sequence[Cap], state: CycleState, u: float) -> CombinedBounds:
 
     A lift may raise v above a soft cap (v <= u) but never above a hard one.
     """
-    each = {cap.name: cap.bounds(state, u) for cap in caps}
+    each: dict[str, SpeedBounds] = {}
     hard_up = soft_up = math.inf
     lift = -math.inf
     for cap in caps:
-        b = each[cap.name]
-        lift = max(lift, b.lower)
+        lower, upper = each[cap.name] = cap.bounds(state, u)
+        if lower > lift:
+            lift = lower
         if cap.hard:
-            hard_up = min(hard_up, b.upper)
+            hard_up = min(hard_up, upper)
         else:
-            soft_up = min(soft_up, b.upper)
+            soft_up = min(soft_up, upper)
     return CombinedBounds(lift, min(hard_up, max(soft_up, lift)), each)

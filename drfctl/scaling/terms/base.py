@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 import numpy as np
@@ -19,8 +18,7 @@ class Objective(NamedTuple):
     c: np.ndarray
 
 
-@dataclass(frozen=True)
-class CycleContext:
+class CycleContext(NamedTuple):
     """What the terms of one cycle see.
 
     state: the cycle state; u [-]: the speed ratio asked of the QP; v_lin [-]: the

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drfctl.scaling.terms.base import CycleContext, Objective, zeros
+from drfctl.scaling.terms.base import CycleContext, Objective
 
 
 class Damping:
@@ -18,6 +18,7 @@ class Damping:
         self.damping = damping
         self.singular_sigma = singular_sigma
         self.singular_damping = singular_damping
+        self._joints: np.ndarray | None = None  # diag(1 .. 1, 0), made on first use
 
     def weight(self, sigma_min: float) -> float:
         """The damping weight d [s^2/rad^2] at smallest singular value ``sigma_min``."""
@@ -28,7 +29,8 @@ class Damping:
     def objective(self, ctx: CycleContext) -> Objective:
         n = ctx.n
         d = self.weight(ctx.sigma_min)
-        obj = zeros(n)
-        obj.P[np.arange(n), np.arange(n)] = d
-        obj.c[:n] = -(d * ctx.state.qdot_prev)
-        return obj
+        if self._joints is None or len(self._joints) != n + 1:
+            self._joints = np.diag(np.append(np.ones(n), 0.0))  # I on qdot, 0 on v
+        c = np.zeros(n + 1)
+        c[:n] = -(d * ctx.state.qdot_prev)
+        return Objective(d * self._joints, c)
