@@ -1,11 +1,13 @@
 """The look-ahead speed envelope: TOPP-RA's controllable set, its scaling, its cap in the QP."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from drfctl.planner import JointTrajectory, Planner, nominal_joint_trajectory
+from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_case
 from drfctl.scaling.base import CycleState
 from drfctl.scaling.caps import BelowRequest, SpeedOverrideCap, combine
@@ -142,3 +144,31 @@ def test_unit_planner_matches_itself(robot, circle, params):
     unit = Planner(stream.planner.path, 1.0, stream.planner.v_max, stream.planner.a_max)
     for g in (0.1, 0.37, 0.9):
         np.testing.assert_allclose(unit.setpoint(g).position, stream.setpoint(g).position)
+
+
+DATA = Path(__file__).parent / "data" / "robots"
+
+
+@pytest.mark.parametrize(
+    ("robot_name", "task_name", "t_end"),
+    [
+        ("panda", "panda-circle", 1.0),  # 7 joints, jerk limits
+        (str(DATA / "ur5.toml"), str(DATA / "ur5-circle.toml"), 1.2),  # not bundled
+    ],
+)
+def test_other_robots_keep_the_path_within_3_times_their_base_case(robot_name, task_name, t_end):
+    """Issue 12: e_max <= 3 x the base case (t_end = t_plan) and every limit held, on the
+    redundant, jerk-limited Panda and on a 6-joint URDF robot nobody tuned for."""
+    robot, task = load_robot(robot_name), load_task(task_name)
+    params = load_scaling("paper")
+    t_plan = SimulatedStream(robot, task, params, t_end).plan_check.t_plan
+    base = run_case(robot, task, params, "envelope", t_plan).metrics
+    fast = run_case(robot, task, params, "envelope", t_end).metrics
+    assert fast.e_max_m <= 3 * base.e_max_m
+    assert fast.e_max_rad <= 3 * base.e_max_rad + 1e-4
+    lim = robot.limits
+    for m in (base, fast):
+        assert m.peak_vel_ratio <= 1 + 1e-9 and m.peak_acc_ratio <= 1 + 1e-9
+        if lim.qdddot_max is not None:
+            assert m.peak_jerk_ratio <= 1 + 1e-9
+    assert fast.t_real < 1.2 * t_plan  # far faster than the nominal's feasible duration
