@@ -30,6 +30,8 @@ def enveloped(robot, pentagon, params):
     real = runner.make_controller
 
     class Enveloped:
+        setup_s = 0.0  # [s] the Controller protocol's setup time
+
         def __init__(self, inner):
             self.inner = inner
 
