@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -10,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from drfctl import strict_json
 from drfctl.cli_options import (
     DebugOpt,
     ForceOpt,
@@ -89,7 +89,7 @@ def run(
     payload = result.metrics.as_dict() | case.plan_summary() | extra
     payload["log"] = str(log) if log else None
     if as_json:
-        typer.echo(json.dumps(payload))
+        typer.echo(strict_json.dumps(payload))
         return
     m = result.metrics
     typer.echo(
@@ -163,7 +163,7 @@ def replay(
         if override:
             raise DrfctlError("--override: a run log is re-executed with its own override")
         rep = rerun_log(path)
-        typer.echo(json.dumps(rep.as_dict()) if as_json else rep.message())
+        typer.echo(strict_json.dumps(rep.as_dict()) if as_json else rep.message())
         raise typer.Exit(0 if rep.identical else 1)
     log = output_path(out, f"{path.stem}_{check_method(method)}.mcap", force)
     sets = list(set_ or [])
@@ -176,7 +176,7 @@ def replay(
         )
     payload = result.metrics.as_dict() | {"stream": str(path), "log": str(log) if log else None}
     if as_json:
-        typer.echo(json.dumps(payload))
+        typer.echo(strict_json.dumps(payload))
         return
     m = result.metrics
     typer.echo(
@@ -236,7 +236,7 @@ def paper(
     figures = paper_figures(results, out, robot, scaling)
     elapsed = time.perf_counter() - t0
     if as_json:
-        typer.echo(json.dumps([r.row() for r in results]))
+        typer.echo(strict_json.dumps([r.row() for r in results]))
         return
     typer.echo(tables_markdown(results))
     typer.echo(
@@ -257,7 +257,7 @@ def inspect(
     from drfctl.inspection import format_report, inspect_file
 
     report = inspect_file(file)
-    typer.echo(json.dumps(report) if as_json else format_report(report))
+    typer.echo(strict_json.dumps(report) if as_json else format_report(report))
 
 
 app.add_typer(profiles_app, name="profiles")

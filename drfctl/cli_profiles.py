@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import json
 from typing import Annotated
 
 import typer
 
+from drfctl import strict_json
 from drfctl.cli_options import DebugOpt, JsonOpt
 
 profiles_app = typer.Typer(
@@ -23,7 +23,7 @@ def profiles_list(ctx: typer.Context, as_json: JsonOpt = False, debug: DebugOpt 
 
     cat = catalog()
     if as_json:
-        typer.echo(json.dumps(cat))
+        typer.echo(strict_json.dumps(cat))
         return
     typer.echo("robots:")
     for r in cat["robots"]:
@@ -52,4 +52,4 @@ def profiles_show(
     from drfctl.catalog import show
 
     resolved = show(name)
-    typer.echo(json.dumps(resolved) if as_json else json.dumps(resolved, indent=2))
+    typer.echo(strict_json.dumps(resolved) if as_json else strict_json.dumps(resolved, indent=2))

@@ -108,3 +108,42 @@ SCALING_RULES: dict[str, Rule] = {
     "envelope_override_decel": Rule(nonnegative=True, integer=True),
     "second_order": Rule(nonnegative=True, integer=True),
 }
+
+
+# ------------------------------------------------------------------ work bounds
+#: the longest ring buffer of the fly-wheel (7) [samples]: 200 s at T = 2 ms, 800 kB
+FF_MAX = 100_000
+#: the shortest control period [s]: 10 kHz
+T_MIN = 1.0e-4
+#: the largest timeout factor: the run budget is timeout_factor x the feasible duration
+TIMEOUT_FACTOR_MAX = 100.0
+#: the most control cycles one run may be budgeted: 10 000 s at T = 2 ms
+MAX_CYCLES = 5_000_000
+
+
+def _size(n_bytes: float) -> str:
+    for unit, scale in (("GB", 1e9), ("MB", 1e6), ("kB", 1e3)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes:.0f} B"
+
+
+def work_bound_error(key: str, value: float) -> str | None:
+    """Why ``value`` of ``key`` asks for too much work (memory, cycles), or None: each
+    message says how much was asked."""
+    if key == "Ff" and value > FF_MAX:
+        return (
+            f"{value:.0f} samples is a fly-wheel ring buffer of {_size(8 * value)}; must be "
+            f"<= {FF_MAX} ({_size(8 * FF_MAX)})"
+        )
+    if key == "T" and value < T_MIN:
+        return (
+            f"{value:g} s is {1 / value:.3g} control cycles per second of motion; must be "
+            f">= {T_MIN:g} s ({1 / T_MIN:g} cycles per second)"
+        )
+    if key == "timeout_factor" and value > TIMEOUT_FACTOR_MAX:
+        return (
+            f"{value:g} budgets a run {value:g} times its feasible duration; must be "
+            f"<= {TIMEOUT_FACTOR_MAX:g}"
+        )
+    return None

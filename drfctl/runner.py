@@ -23,7 +23,7 @@ from drfctl.profiles import ScalingParams, TaskProfile, load_robot, load_scaling
 from drfctl.record import PoseRecorder, RunRecord
 from drfctl.robot import Robot
 from drfctl.scaling import make_controller
-from drfctl.simulate import CycleHook, Trace, simulate
+from drfctl.simulate import CycleHook, Trace, cycle_budget, simulate
 from drfctl.stream import ControllerStream, SimulatedStream
 
 __all__ = ["InterruptedRunError", "RunResult", "run_case", "run_logged", "run_stream"]
@@ -60,6 +60,7 @@ def run_stream(
 
     A hook that already computes the tool poses (the run logger) hands them to the record.
     """
+    cycle_budget(params, stream.t_end)  # the work bound, before the controller's set-up
     controller = make_controller(method, robot, stream, params)
     trace = simulate(robot, stream, controller, params, on_cycle)
     poses = on_cycle.tool_poses() if isinstance(on_cycle, PoseRecorder) else None

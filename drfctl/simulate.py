@@ -3,6 +3,12 @@
 The robot model is the paper's simulation model (Section IV-A): it integrates the commanded
 joint velocity exactly, q_next = q + qdot T. The run ends at the first cycle after which
 gamma is at t_end and every joint is at rest, or fails after a timeout.
+
+The run budget is timeout_factor x the feasible duration max(t_end, t_plan) + 1 s, t_plan
+the stream's planner time at the robot's limits (simulated streams; t_end for the others).
+t_plan costs a dense IK of the nominal path, so it is computed only if a run outlives the
+budget of t_end alone; a budget above :data:`~drfctl.params.MAX_CYCLES` is refused before
+any cycle (or before the extension).
 """
 
 from __future__ import annotations
@@ -12,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drfctl.errors import RunTimeoutError
-from drfctl.params import ScalingParams
+from drfctl.errors import DrfctlError, RunTimeoutError
+from drfctl.params import MAX_CYCLES, ScalingParams
 from drfctl.robot import Robot
 from drfctl.scaling.base import Command, Controller, CycleState
 from drfctl.stream import ControllerStream
@@ -111,6 +117,26 @@ class Trace:
         return np.vstack([self.q, self.q_final])
 
 
+def feasible_duration(stream: ControllerStream) -> float:
+    """max(t_end, t_plan) [s]: t_plan of a simulated stream's plan check, else t_end."""
+    plan = getattr(stream, "plan_check", None)
+    return max(stream.t_end, plan.t_plan) if plan is not None else stream.t_end
+
+
+def cycle_budget(params: ScalingParams, duration: float) -> int:
+    """The most cycles a run of feasible ``duration`` [s] may take; refused (one line that
+    says how many) above :data:`~drfctl.params.MAX_CYCLES`."""
+    T = params.T
+    cycles = float(np.ceil((params.timeout_factor * duration + 1.0) / T))
+    if not cycles <= MAX_CYCLES:
+        raise DrfctlError(
+            f"run budget of {cycles:.4g} cycles (timeout_factor {params.timeout_factor:g} x "
+            f"{duration:g} s + 1 s at T = {T * 1e3:g} ms) is above the cap of {MAX_CYCLES} "
+            "cycles; shorten t_end or raise T"
+        )
+    return int(cycles)
+
+
 def simulate(
     robot: Robot,
     stream: ControllerStream,
@@ -120,7 +146,7 @@ def simulate(
 ) -> Trace:
     """Run the closed loop from the stream's start configuration until the task is done."""
     T, t_end, n = params.T, stream.t_end, robot.dof
-    max_cycles = int(np.ceil((params.timeout_factor * t_end + 1.0) / T))
+    max_cycles = cycle_budget(params, t_end)
     q = stream.q_start.copy()
     qdot_prev = np.zeros(n)
     qddot_prev = np.zeros(n)
@@ -128,7 +154,14 @@ def simulate(
     rows: list[tuple[float, ...]] = []
     qs, qdots = [], []
     done = False
-    for k in range(max_cycles):
+    k = -1
+    while True:
+        k += 1
+        if k >= max_cycles:
+            budget = cycle_budget(params, feasible_duration(stream))
+            if budget <= max_cycles:
+                break
+            max_cycles = budget
         t = k * T
         state = CycleState(
             k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev, stream.override(t)

@@ -8,6 +8,7 @@ robot is the task's own if it is bundled, else ``er3a-c60``; t_end is the task's
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,6 +32,11 @@ from drfctl.stream import SimulatedStream
 
 DEFAULT_ROBOT = "er3a-c60"
 DEFAULT_T_END = 0.85  # [s]
+#: the sample period must resolve the task: below this many cycles of nominal time per
+#: move, one cycle's step along the path is too long for the one-step QP, gamma jumps to
+#: t_end before the tool has moved, and a run "ends" without having traversed its path
+MIN_CYCLES_PER_MOVE = 4
+MAX_MOVES = 200  # moves of one task: its plan check is a dense IK of 400 samples per move
 
 
 def check_method(method: str) -> str:
@@ -53,6 +59,18 @@ def output_path(out: str | Path | None, default_name: str, force: bool) -> Path 
     path = resolve_output(out, default_name)
     check_output(path, force)
     return path
+
+
+def check_resolution(t_end: float, T: float, moves: int) -> None:
+    """Refuse a t_end [s] the sample period T [s] does not resolve: fewer than
+    :data:`MIN_CYCLES_PER_MOVE` cycles per move."""
+    need = MIN_CYCLES_PER_MOVE * moves * T
+    if t_end < need * (1 - 1e-9):
+        raise DrfctlError(
+            f"--t-end: {t_end:g} s is {t_end / T:.3g} cycles of {T * 1e3:g} ms for {moves} "
+            f"move(s); the sample period must resolve the task: at least "
+            f"{MIN_CYCLES_PER_MOVE} cycles per move (t_end >= {need:g} s)"
+        )
 
 
 @dataclass(frozen=True)
@@ -147,15 +165,21 @@ class RunSpec:
     def resolve(self) -> ResolvedRun:
         """Check the choices, apply the defaults and load everything."""
         check_method(self.method)
-        if self.t_end is not None and not self.t_end > 0:
-            raise DrfctlError(f"--t-end: must be > 0, got {self.t_end}")
+        if self.t_end is not None and not (self.t_end > 0 and math.isfinite(self.t_end)):
+            raise DrfctlError(f"--t-end: must be finite and > 0, got {self.t_end}")
         task = load_task(self.task)
+        if len(task.moves) > MAX_MOVES:
+            raise DrfctlError(
+                f"{task.source}: {len(task.moves)} moves (a plan check of "
+                f"{400 * len(task.moves)} IK samples); at most {MAX_MOVES} moves per task"
+            )
         robot_name = self.robot
         if robot_name is None:
             robot_name = task.robot if task.robot in bundled("robot") else DEFAULT_ROBOT
         t_end = self.t_end if self.t_end is not None else task.t_end or DEFAULT_T_END
         robot = load_robot(robot_name)
         params = load_scaling(self.scaling, list(self.sets))
+        check_resolution(t_end, params.T, len(task.moves))
         speed_override: SpeedOverride | None = (
             load_override(self.override) if self.override else None
         )

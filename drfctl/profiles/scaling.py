@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from drfctl.errors import ProfileError
-from drfctl.params import SCALING_RULES, ScalingParams
+from drfctl.params import SCALING_RULES, ScalingParams, work_bound_error
 from drfctl.profiles.registry import read_file, resolve
 from drfctl.profiles.table import Table, read_toml
 
@@ -23,6 +23,8 @@ def check_scaling(source: Path | str, values: dict[str, Any]) -> ScalingParams:
             v = t.number(
                 key, positive=rule.positive, nonnegative=rule.nonnegative, integer=rule.integer
             )
+            if (why := work_bound_error(key, v)) is not None:
+                raise ProfileError(source, key, why)
             kwargs[key] = int(v) if rule.integer else v
     t.done()
     params = ScalingParams(**kwargs)
