@@ -76,9 +76,15 @@ def run(
     debug: DebugOpt = False,
 ) -> None:
     """Run the scaling of a task on the simulated RP-1 controller and print the metrics."""
+    from drfctl.mcapio.framing import resolve_output
+    from drfctl.outputs import distinct
     from drfctl.spec import RunSpec, output_path
 
     case = RunSpec.from_options(task, robot, scaling, set_, t_end, override, method).resolve()
+    distinct(
+        ("--out", resolve_output(out, case.log_name) if out else None),
+        ("--rerun", resolve_output(rerun, "run.rrd") if rerun else None),
+    )
     log = output_path(out, case.log_name, force)
     rrd = output_path(rerun, "run.rrd", force)
     result = case.run(log, _argv, force)
@@ -266,10 +272,19 @@ app.add_typer(profiles_app, name="profiles")
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turn every error into one line and a non-zero exit code."""
     global _argv
+    from drfctl import outputs
+
     args = sys.argv[1:] if argv is None else argv
     if not args:
         args = ["--help"]
     _argv = ["drfctl", *args]
+    try:
+        return _main(args)
+    finally:
+        outputs.release_all()  # the placeholders of outputs a failed command never wrote
+
+
+def _main(args: list[str]) -> int:
     try:
         code = app(args=args, standalone_mode=False, prog_name="drfctl")
     except DrfctlError as exc:

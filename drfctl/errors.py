@@ -128,11 +128,14 @@ class OutputExistsError(DrfctlError):
 
 
 class InterruptedRunError(DrfctlError):
-    """A logged run stopped by Ctrl-C or SIGTERM; its log was finished and marked."""
+    """A logged run stopped by Ctrl-C or SIGTERM; its log was finished and marked, and kept
+    beside ``unchanged`` (a completed log ``--force`` would have replaced), if given."""
 
-    def __init__(self, log: Path) -> None:
+    def __init__(self, log: Path, unchanged: Path | None = None) -> None:
         self.log = log
-        super().__init__(f"interrupted; the log {log} is complete and marked interrupted")
+        self.unchanged = unchanged
+        beside = f" ({unchanged} is unchanged)" if unchanged is not None else ""
+        super().__init__(f"interrupted; the log {log} is complete and marked interrupted{beside}")
 
 
 class UnknownMethodError(DrfctlError):

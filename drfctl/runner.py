@@ -19,6 +19,7 @@ from drfctl.mcapio.runlog import (
 )
 from drfctl.mcapio.source import RunSource
 from drfctl.metrics import RunMetrics, run_metrics
+from drfctl.outputs import OutputWriteError
 from drfctl.profiles import ScalingParams, TaskProfile, load_robot, load_scaling, load_task
 from drfctl.record import PoseRecorder, RunRecord
 from drfctl.robot import Robot
@@ -127,18 +128,34 @@ def run_logged(
     or an open binary file).
 
     Whatever happens the log is finished and readable: its summary says completed,
-    interrupted (Ctrl-C, SIGTERM) or failed, with the error.
+    interrupted (Ctrl-C, SIGTERM) or failed, with the error. A path ``log`` is written to
+    its partial name and renamed into place when finished; with ``force`` an interrupted
+    or failed run's log is not renamed over an existing file but kept beside it
+    (``NAME.interrupted.mcap``, ``NAME.failed.mcap``), and the error says where. A write
+    error (full disk, ...) leaves no file: one line naming the log.
     """
-    with McapWriter(log, force) as writer:
+    writer = McapWriter(log, force)
+    try:
         logger = RunLogger(writer, robot, stream, params, method, source, command_line)
         try:
             with _sigterm_as_interrupt():
                 result = run_stream(robot, stream, params, method, task_name, logger)
         except KeyboardInterrupt:
             logger.finish(STATUS_INTERRUPTED, error="interrupted by signal")
-            raise InterruptedRunError(writer.path) from None
+            kept = writer.keep(STATUS_INTERRUPTED)
+            raise InterruptedRunError(kept, writer.path if kept != writer.path else None) from None
+        except OutputWriteError:
+            raise
         except DrfctlError as exc:
             logger.finish(STATUS_FAILED, error=str(exc))
+            kept = writer.keep(STATUS_FAILED)
+            if kept != writer.path:
+                exc.args = (
+                    f"{exc}; its log is kept as {kept}, marked failed ({writer.path} is unchanged)",
+                )
             raise
         logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+        writer.commit()
+    finally:
+        writer.discard()  # a no-op once the log is in place
     return result

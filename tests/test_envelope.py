@@ -172,3 +172,32 @@ def test_other_robots_keep_the_path_within_3_times_their_base_case(robot_name, t
         if lim.qdddot_max is not None:
             assert m.peak_jerk_ratio <= 1 + 1e-9
     assert fast.t_real < 1.2 * t_plan  # far faster than the nominal's feasible duration
+
+
+RECORDINGS = Path(__file__).parent.parent / "recordings"
+
+
+def test_a_recorded_stream_gets_its_envelope_from_its_own_joint_path(robot, params):
+    """replay: the envelope comes from the recording's joint setpoints, or from IK of its
+    poses where it has none; both keep the path and the limits, and agree."""
+    from dataclasses import replace
+
+    from drfctl.mcapio.recording import load_stream
+    from drfctl.runner import run_stream
+    from drfctl.stream import RecordedStream
+
+    recorded = load_stream(RECORDINGS / "circle_0.85.mcap").stream
+    poses_only = RecordedStream(
+        recorded.robot,
+        replace(recorded.samples, q=None),
+        recorded.sample_period,
+        recorded.name,
+    )
+    base = run_case(robot, load_task("circle"), params, "envelope", 2.351).metrics
+    runs = [
+        run_stream(robot, s, params, "envelope", "circle").metrics for s in (recorded, poses_only)
+    ]
+    for m in runs:
+        assert m.peak_vel_ratio <= 1 + 1e-9 and m.peak_acc_ratio <= 1 + 1e-9
+        assert m.e_max_m <= 3 * base.e_max_m
+    assert runs[0].t_real == pytest.approx(runs[1].t_real, rel=0.02)

@@ -9,6 +9,7 @@ chunk before the damage is recovered and the file is reported as truncated.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import os
@@ -24,8 +25,8 @@ from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata,
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
-from drfctl import __version__
-from drfctl.errors import McapFileError, OutputExistsError
+from drfctl import __version__, outputs
+from drfctl.errors import McapFileError
 
 PROFILE = "drfctl"
 CHUNK_SIZE = 32 * 1024  # [bytes]: ~20 cycles of 2 ms per chunk
@@ -41,9 +42,9 @@ Source = str | Path | bytes | IO[bytes]  # a file path, a whole file in memory, 
 
 
 def check_output(path: Path, force: bool) -> None:
-    """Refuse to overwrite ``path`` unless ``force``: the one check of every output."""
-    if path.exists() and not force:
-        raise OutputExistsError(path)
+    """Refuse to overwrite ``path`` unless ``force``, and claim it: the one check of every
+    output (see :func:`drfctl.outputs.claim`)."""
+    outputs.claim(path, force)
 
 
 class McapWriter:
@@ -54,22 +55,29 @@ class McapWriter:
     """
 
     def __init__(self, target: Path | IO[bytes], force: bool = False) -> None:
-        """``target``: a file path (refused if it exists, unless ``force``) or an open
-        binary file (e.g. ``io.BytesIO``, left open on :meth:`close`)."""
+        """``target``: a file path (refused if it exists, unless ``force``; written to
+        its partial name and renamed into place by :meth:`commit`, see
+        :mod:`drfctl.outputs`) or an open binary file (e.g. ``io.BytesIO``, left open on
+        :meth:`close`)."""
         self._owned = isinstance(target, str | os.PathLike)
+        self.force = force
         if self._owned:
             path = Path(target)
-            check_output(path, force)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            self._file: IO[bytes] = path.open("wb")
+            outputs.claim(path, force)
+            self._file: IO[bytes] = outputs.GuardedFile(outputs.open_partial(path), path)
         else:
             path, self._file = Path(getattr(target, "name", "(in memory)")), target
         self.path = path
         self._writer = Writer(self._file, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
-        self._writer.start(profile=PROFILE, library=f"drfctl {__version__}")
         self._channels: dict[str, int] = {}
         self._count = 0
         self._closed = False
+        self._settled = not self._owned  # renamed into place, kept or discarded
+        try:
+            self._writer.start(profile=PROFILE, library=f"drfctl {__version__}")
+        except BaseException:
+            self.discard()
+            raise
 
     def channel(self, topic: str, schema: dict[str, Any]) -> int:
         schema_id = self._writer.register_schema(
@@ -109,17 +117,68 @@ class McapWriter:
         self._writer.flush()
 
     def close(self) -> None:
+        """Finish the file (summary, footer); a path target stays under its partial name
+        until :meth:`commit` or :meth:`keep`."""
         if not self._closed:
             self._closed = True
-            self._writer.finish()
-            if self._owned:
-                self._file.close()
+            try:
+                self._writer.finish()
+            finally:
+                if self._owned:
+                    self._file.close()
+
+    def commit(self) -> Path:
+        """Finish the file and rename it into place; returns its path."""
+        if not self._settled:
+            try:
+                self.close()
+            except BaseException:
+                self.discard()
+                raise
+            self._settled = True
+            outputs.commit(self.path)
+        else:
+            self.close()
+        return self.path
+
+    def keep(self, status: str) -> Path:
+        """Finish the file of a run that did not complete (``status``: interrupted or
+        failed) and put it in place, unless ``--force`` would rename it over an existing
+        file: it is then kept beside it as ``NAME.STATUS.mcap``. Returns where it is."""
+        if self._settled:
+            self.close()
+            return self.path
+        try:
+            self.close()
+        except BaseException:
+            self.discard()
+            raise
+        self._settled = True
+        dest = self.path
+        if not outputs.claimed(self.path) and self.path.exists():
+            dest = outputs.kept_path(self.path, status)
+        return outputs.commit(self.path, dest)
+
+    def discard(self) -> None:
+        """Give up a path target: close the file unfinished, remove the partial file and
+        the placeholder."""
+        if self._settled:
+            return
+        self._settled = self._closed = True
+        with contextlib.suppress(Exception):
+            self._file.close()
+        outputs.discard(self.path)
 
     def __enter__(self) -> McapWriter:
         return self
 
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+    def __exit__(self, exc_type: object, *exc: object) -> None:
+        if exc_type is None:
+            self.commit()
+        elif self._owned:
+            self.discard()
+        else:
+            self.close()
 
 
 @dataclass

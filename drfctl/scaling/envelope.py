@@ -271,7 +271,14 @@ def stream_envelope(robot: Robot, stream: ControllerStream, margin: float) -> Sp
         p = stream.planner
         key = (id(robot), id(stream.task), p.v_max, p.a_max, stream.q_start.tobytes())
         return planner_envelope(robot, p, stream.q_start, margin, key)
-    return trajectory_envelope(stream.joint_trajectory, robot.limits, margin)
+    # q' and q'' by differences of the joint samples, recorded or solved by IK: a recording's
+    # interpolated poses have no usable second derivative (slerp's is zero), so the analytic
+    # J^-1 (x'' - J' q') of its setpoints would misplace the braking
+    traj = stream.joint_trajectory
+    g, q = traj.gamma, traj.q
+    qdot = np.gradient(q, g, axis=0)
+    sampled = JointTrajectory(g, q, qdot, np.gradient(qdot, g, axis=0))
+    return trajectory_envelope(sampled, robot.limits, margin)
 
 
 class EnvelopeCap:

@@ -11,6 +11,7 @@ import pinocchio as pin
 
 from drfctl.errors import DrfctlError
 from drfctl.mcapio.framing import KIND_RUN
+from drfctl.outputs import atomic_path
 from drfctl.robot import Robot
 from drfctl.viz.sources import PLANES, ViewSource
 
@@ -102,17 +103,28 @@ def blueprint(joint_names: list[str], plane: str, jerk: bool = False):
 
 
 def write_recording(sources: list[ViewSource], save: Path | None, spawn: bool = False) -> None:
-    """Log ``sources`` into one Rerun recording, saved to ``save`` and/or sent to a viewer."""
-    import rerun as rr
+    """Log ``sources`` into one Rerun recording, saved to ``save`` and/or sent to a viewer.
 
+    ``save`` is claimed (unless the command claimed it already), written under its
+    partial name and renamed into place once the recording is flushed and not empty."""
     if not sources:
         raise DrfctlError("nothing to view")
+    if save is None:
+        _write_recording(sources, None, spawn)
+        return
+    # written to the partial name, its existence and size checked, then renamed into place
+    with atomic_path(save, force=True) as partial:
+        _write_recording(sources, partial, spawn)
+
+
+def _write_recording(sources: list[ViewSource], save: Path | None, spawn: bool) -> None:
+    import rerun as rr
+
     robot = sources[0].robot
     plane = sources[0].plane
     rec = rr.RecordingStream("drfctl", recording_id=None)
     bp = blueprint(robot.joint_names, plane, robot.limits.qdddot_max is not None)
     if save is not None:
-        save.parent.mkdir(parents=True, exist_ok=True)
         rec.save(save, default_blueprint=bp)
     if spawn:
         rec.spawn(default_blueprint=bp)
