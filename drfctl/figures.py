@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drfctl.outputs import atomic_path
 from drfctl.paper import CaseResult
 from drfctl.viz import PLANES
 
@@ -67,7 +68,8 @@ def paths_figure(
     np.atleast_1d(axes)[0].legend(fontsize=8)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    with atomic_path(out, True) as tmp:
+        fig.savefig(tmp, dpi=110, format=out.suffix.lstrip("."))
     plt.close(fig)
     return out
 
@@ -112,7 +114,8 @@ def joints_figure(results, nominal, limits, sweep: str, t: float, out: Path) -> 
         fontsize=10,
     )
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    with atomic_path(out, True) as tmp:
+        fig.savefig(tmp, dpi=110, format=out.suffix.lstrip("."))
     plt.close(fig)
     return out
 
@@ -135,7 +138,8 @@ def speed_figure(results, sweep: str, t: float, out: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(out, dpi=110)
+    with atomic_path(out, True) as tmp:
+        fig.savefig(tmp, dpi=110, format=out.suffix.lstrip("."))
     plt.close(fig)
     return out
 

@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from drfctl.outputs import atomic_path
+
 if TYPE_CHECKING:
     from drfctl.paper import CaseResult
 
@@ -145,7 +147,7 @@ def tables_markdown(results: list[CaseResult]) -> str:
 
 def write_tables(results: list[CaseResult], out_dir: Path) -> None:
     rows = [r.row() for r in results]
-    with (out_dir / "results.csv").open("w", newline="") as f:
+    with atomic_path(out_dir / "results.csv", True) as tmp, tmp.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
@@ -155,9 +157,11 @@ def write_tables(results: list[CaseResult], out_dir: Path) -> None:
         for t, by_method in data.items()
         for m, v in by_method.items()
     ]
-    with (out_dir / "paper_values.csv").open("w", newline="") as f:
+    with atomic_path(out_dir / "paper_values.csv", True) as tmp, tmp.open("w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=list(paper_rows[0]))
         writer.writeheader()
         writer.writerows(paper_rows)
-    (out_dir / "tables.md").write_text(tables_markdown(results))
-    (out_dir / "results.json").write_text(json.dumps(rows, indent=1))
+    with atomic_path(out_dir / "tables.md", True) as tmp:
+        tmp.write_text(tables_markdown(results))
+    with atomic_path(out_dir / "results.json", True) as tmp:
+        tmp.write_text(json.dumps(rows, indent=1))

@@ -165,8 +165,10 @@ class RunSpec:
     def resolve(self) -> ResolvedRun:
         """Check the choices, apply the defaults and load everything."""
         check_method(self.method)
-        if self.t_end is not None and not (self.t_end > 0 and math.isfinite(self.t_end)):
-            raise DrfctlError(f"--t-end: must be finite and > 0, got {self.t_end}")
+        if self.t_end is not None and not self.t_end > 0:
+            raise DrfctlError(f"--t-end: must be > 0, got {self.t_end}")
+        if self.t_end is not None and not math.isfinite(self.t_end):
+            raise DrfctlError(f"--t-end: must be finite, got {self.t_end}")
         task = load_task(self.task)
         if len(task.moves) > MAX_MOVES:
             raise DrfctlError(

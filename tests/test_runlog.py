@@ -138,10 +138,17 @@ def _start_long_run(out: Path) -> subprocess.Popen:
     )
 
 
+def _partial(out: Path, proc: subprocess.Popen) -> Path:
+    """Where a running writer writes ``out`` until it is complete."""
+    return out.with_name(f".{out.name}.partial-{proc.pid}")
+
+
 def _wait_for_cycles(out: Path, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
     t0 = time.monotonic()
+    partial = _partial(out, proc)
     while time.monotonic() - t0 < timeout_s:
-        if out.exists() and out.stat().st_size > 200_000:
+        if partial.exists() and partial.stat().st_size > 200_000:
+            assert out.stat().st_size == 0  # the claimed name: an empty placeholder
             return
         assert proc.poll() is None, proc.communicate()
         time.sleep(0.05)
@@ -170,6 +177,10 @@ def test_killed_writer_loses_at_most_the_last_fraction_of_a_second(tmp_path):
     _wait_for_cycles(out, proc)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=60)
+    # the killed writer never renamed its file into place: the target is still the empty
+    # placeholder it claimed, the cycles are in the partial file beside it
+    assert out.stat().st_size == 0
+    out = _partial(out, proc)
     report = inspect_file(out)
     assert report["truncated"] and report["status"] == "unfinished"
     cycles = report["metrics"]["cycles"]

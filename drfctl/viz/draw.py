@@ -148,6 +148,7 @@ def _write_recording(sources: list[ViewSource], save: Path | None, spawn: bool) 
             _log_run(rec, src, label, _color(src, index), (a, b))
         elif src.speed_override is not None:
             _log_stream_override(rec, src, label)
+    rec.flush()  # everything on disk before the partial file is checked and renamed
     rec.disconnect()
 
 
