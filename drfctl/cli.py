@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -35,6 +36,7 @@ app = typer.Typer(
 )
 
 EXIT_ERROR = 2
+WORKERS_PER_CPU = 4  # paper --workers: at most this many processes per CPU
 _argv: list[str] = []
 
 
@@ -234,6 +236,12 @@ def paper(
 
     if workers < 0:
         raise DrfctlError(f"--workers: must be >= 0, got {workers}")
+    cpus = os.cpu_count() or 1
+    if workers > WORKERS_PER_CPU * cpus:
+        raise DrfctlError(
+            f"--workers: {workers} worker processes asked (one robot model each); at most "
+            f"{WORKERS_PER_CPU} per CPU, {WORKERS_PER_CPU * cpus} on this machine's {cpus}"
+        )
     out = Path(out_dir)
     check_output(out / "results.csv", force)
     t0 = time.perf_counter()

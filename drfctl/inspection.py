@@ -63,6 +63,9 @@ def run_report(run: LoggedRun) -> dict[str, Any]:
     task = run.header.task or run.stream.name
     m = run_metrics(run.robot, run.record, task, run.method, run.params.singular_sigma)
     report["duration_s"] = trace.t_real
+    # the smallest sigma_min(J) of the run: NaN (null in --json) where the method does not
+    # compute it (none)
+    report["sigma_min_smallest"] = float(np.min(trace.sigma_min))
     report["metrics"] = m.as_dict() | {
         "cycles_exceeding_limits": cycles_exceeding(trace, run.robot.limits)
     }
