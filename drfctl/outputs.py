@@ -41,7 +41,10 @@ class OutputWriteError(DrfctlError):
 
 
 def _key(path: Path) -> Path:
-    return Path(os.path.abspath(path)).resolve()
+    try:
+        return Path(os.path.abspath(path)).resolve()
+    except OSError:  # e.g. a name too long to resolve: refused by claim's checks
+        return Path(os.path.abspath(path))
 
 
 def partial_path(path: Path) -> Path:
@@ -137,19 +140,19 @@ def open_partial(path: Path) -> IO[bytes]:
     return os.fdopen(fd, "wb")
 
 
-def commit(path: Path, dest: Path | None = None) -> Path:
+def commit(path: Path, dest: Path | None = None, writer: str = "the writer") -> Path:
     """Rename the complete partial file of ``path`` to ``dest`` (default ``path``); the
-    partial file must exist and not be empty (a writer that wrote nothing failed)."""
+    partial file must exist and not be empty (``writer`` wrote nothing: it failed)."""
     tmp = partial_path(path)
     dest = path if dest is None else dest
     try:
         size = tmp.stat().st_size
     except OSError:
         discard(path)
-        raise OutputWriteError(path, "the writer left no file") from None
+        raise OutputWriteError(path, f"{writer} left no file") from None
     if size == 0:
         discard(path)
-        raise OutputWriteError(path, "the writer left an empty file")
+        raise OutputWriteError(path, f"{writer} left an empty file")
     try:
         os.replace(tmp, dest)
     except OSError as exc:
@@ -170,7 +173,7 @@ def discard(path: Path) -> None:
 
 
 @contextmanager
-def atomic_path(path: Path, force: bool) -> Iterator[Path]:
+def atomic_path(path: Path, force: bool, writer: str = "the writer") -> Iterator[Path]:
     """Claim ``path``, yield its partial name to write to, rename it into place when the
     block ends normally; on any error the partial file and the placeholder are removed,
     an ``OSError`` becomes :class:`OutputWriteError` naming ``path``."""
@@ -183,7 +186,7 @@ def atomic_path(path: Path, force: bool) -> Iterator[Path]:
     except BaseException:
         discard(path)
         raise
-    commit(path)
+    commit(path, writer=writer)
 
 
 def _write(f: IO[bytes], data: bytes) -> int:

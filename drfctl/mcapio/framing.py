@@ -313,6 +313,10 @@ def resolve_output(out: str | Path, default_name: str) -> Path:
     """``--out`` as a file path; a folder (existing, or given with a trailing /) gets
     ``default_name`` inside it."""
     path = Path(out)
-    if path.is_dir() or str(out).endswith(os.sep):
+    try:
+        is_dir = path.is_dir()
+    except OSError:  # a name too long, ...: not a folder; the output's claim says why
+        is_dir = False
+    if is_dir or str(out).endswith(os.sep):
         return path / default_name
     return path

@@ -113,7 +113,7 @@ def write_recording(sources: list[ViewSource], save: Path | None, spawn: bool = 
         _write_recording(sources, None, spawn)
         return
     # written to the partial name, its existence and size checked, then renamed into place
-    with atomic_path(save, force=True) as partial:
+    with atomic_path(save, force=True, writer="the Rerun writer") as partial:
         _write_recording(sources, partial, spawn)
 
 
