@@ -60,6 +60,17 @@ def _root(
     """drfctl: FB and DRF trajectory scaling (Faroni et al., UR 2020)."""
 
 
+def _warn_untraversed(m) -> None:
+    """Method none only (a scaler that does not traverse its path fails): say so."""
+    if not m.traversed:
+        print(
+            f"drfctl: warning: the tool did not traverse the path: it stayed "
+            f"{m.path_miss_m:.3f} m from a point of it (path_miss_m; e_max_m "
+            f"{m.e_max_m:.3g} m is only its distance to the path)",
+            file=sys.stderr,
+        )
+
+
 @app.command()
 def run(
     robot: RobotOpt = None,
@@ -92,6 +103,7 @@ def run(
     result = case.run(log, _argv, force)
     if rrd is not None:
         case.render(result, rrd)
+    _warn_untraversed(result.metrics)
     plan = case.stream.plan_check
     extra = case.method_summary(result)
     payload = result.metrics.as_dict() | case.plan_summary() | extra
@@ -176,6 +188,7 @@ def replay(
     log = output_path(out, f"{path.stem}_{check_method(method)}.mcap", force)
     sets = list(set_ or [])
     result, loaded = replay_stream(path, method, robot, scaling, sets, log, force, _argv, override)
+    _warn_untraversed(result.metrics)
     if loaded.contents.truncated:
         print(
             f"drfctl: warning: {path} is truncated; replayed the {loaded.messages} intact "

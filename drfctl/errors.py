@@ -88,6 +88,19 @@ class RunTimeoutError(DrfctlError):
         )
 
 
+class PathNotTraversedError(DrfctlError):
+    """A scaled run came to rest at t_end with the tool far from part of its path."""
+
+    def __init__(self, path_miss_m: float, e_max_m: float) -> None:
+        self.path_miss_m = path_miss_m
+        self.e_max_m = e_max_m
+        super().__init__(
+            f"the run reached t_end at rest without traversing its path: the tool stayed "
+            f"{path_miss_m:.3f} m from a point of it (path_miss_m), its path error e_max is "
+            f"{e_max_m:.3g} m"
+        )
+
+
 class SolverError(DrfctlError):
     """The per-cycle QP did not return a usable solution."""
 

@@ -61,7 +61,9 @@ def run_report(run: LoggedRun) -> dict[str, Any]:
         return report
     trace = run.record.trace
     task = run.header.task or run.stream.name
-    m = run_metrics(run.robot, run.record, task, run.method, run.params.singular_sigma)
+    m = run_metrics(
+        run.robot, run.record, task, run.method, run.params.singular_sigma, run.stream.path
+    )
     report["duration_s"] = trace.t_real
     # the smallest sigma_min(J) of the run: NaN (null in --json) where the method does not
     # compute it (none)

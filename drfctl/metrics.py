@@ -30,7 +30,14 @@ class RunMetrics:
     sample_period [s]; max_delay_s [s]: largest t - gamma; qp_solve_us_median [us];
     near_singular_cycles: cycles with sigma_min(J) below singular_sigma;
     peak_jerk_ratio: max |qdddot| / qdddot_max (None without jerk limits);
-    override_cycles: cycles the speed override capped (value below 1).
+    override_cycles: cycles the speed override capped (value below 1);
+    path_miss_m [m]: path progress as a distance, the largest distance from a point of the
+    path (every :data:`MISS_SPACING_M` of arc length) to the nearest tool position of the run;
+    about e_max_m or less for a run that traversed its path, about the path's size for
+    one that ended without (e_max_m, the tool's distance to the path, cannot tell);
+    traversed: path_miss_m <= 2 e_max_m + the tool's largest step between two cycles (a
+    tool that follows the path within e_max_m from its start to its end passes within
+    e_max_m of every point of it, 1.4 e_max_m of a right-angled corner it cuts).
     """
 
     robot: str
@@ -52,6 +59,8 @@ class RunMetrics:
     near_singular_cycles: int
     peak_jerk_ratio: float | None = None
     override_cycles: int = 0
+    path_miss_m: float = 0.0
+    traversed: bool = True
 
     def as_dict(self) -> dict[str, float | int | str]:
         return dataclasses.asdict(self)
@@ -81,13 +90,49 @@ class RunMetrics:
         return "\n".join(lines)
 
 
+#: arc length between the points of the path at which path_miss_m is measured [m]
+MISS_SPACING_M = 0.005
+
+
+def traversed(path_miss_m: float, e_max_m: float, tool: np.ndarray) -> bool:
+    """Whether the tool positions ``tool`` (N, 3) traversed the path: see
+    :class:`RunMetrics`."""
+    step = float(np.linalg.norm(np.diff(tool, axis=0), axis=1).max()) if len(tool) > 1 else 0.0
+    return bool(path_miss_m <= 2.0 * e_max_m + step)
+
+
+def path_miss(path: CartesianPath, tool: np.ndarray) -> float:
+    """Largest distance [m] from a point of ``path`` (one every :data:`MISS_SPACING_M`) to
+    the nearest of the tool positions ``tool`` (N, 3): 0 if the tool passed every point."""
+    points = np.array(
+        [
+            m.curve.position(e)
+            for m in path.moves
+            for e in np.linspace(0.0, m.length, max(2, int(np.ceil(m.length / MISS_SPACING_M))))
+        ]
+    )
+    nearest = np.full(len(points), np.inf)
+    for start in range(0, len(tool), 4096):  # bounded memory for long runs
+        chunk = tool[start : start + 4096]
+        d = np.linalg.norm(points[:, None, :] - chunk[None, :, :], axis=2).min(axis=1)
+        nearest = np.minimum(nearest, d)
+    return float(nearest.max())
+
+
 def run_metrics(
-    robot: Robot, record: RunRecord, task: str, method: str, singular_sigma: float = 0.02
+    robot: Robot,
+    record: RunRecord,
+    task: str,
+    method: str,
+    singular_sigma: float = 0.02,
+    path: CartesianPath | None = None,
 ) -> RunMetrics:
     """Metrics of a run over all its configurations q_0 .. q_N (``drfctl run`` and
-    ``drfctl inspect`` alike)."""
+    ``drfctl inspect`` alike); ``path``: the task's, for path_miss_m (NaN without)."""
     trace, err = record.trace, record.errors
     lim = robot.limits
+    e_max_m = float(err.translation_m.max())
+    miss = np.nan if path is None else path_miss(path, record.tool.positions)
     return RunMetrics(
         robot=robot.name,
         task=task,
@@ -95,7 +140,7 @@ def run_metrics(
         t_end=trace.t_end,
         t_real=trace.t_real,
         t_ratio=trace.t_real / trace.t_end,
-        e_max_m=float(err.translation_m.max()),
+        e_max_m=e_max_m,
         e_mean_m=float(err.translation_m.mean()),
         e_max_rad=float(err.angle_rad.max()),
         e_mean_rad=float(err.angle_rad.mean()),
@@ -110,4 +155,6 @@ def run_metrics(
         if lim.qdddot_max is None
         else float(np.max(np.abs(trace.qdddot) / lim.qdddot_max)),
         override_cycles=int(np.sum(trace.override < 1.0)),
+        path_miss_m=miss,
+        traversed=path is None or traversed(miss, e_max_m, record.tool.positions),
     )

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import IO
 
-from drfctl.errors import DrfctlError, InterruptedRunError
+from drfctl.errors import DrfctlError, InterruptedRunError, PathNotTraversedError
 from drfctl.mcapio.framing import McapWriter
 from drfctl.mcapio.runlog import (
     STATUS_COMPLETED,
@@ -26,6 +26,8 @@ from drfctl.robot import Robot
 from drfctl.scaling import make_controller
 from drfctl.simulate import CycleHook, Trace, cycle_budget, simulate
 from drfctl.stream import ControllerStream, SimulatedStream
+
+UNSCALED = "none"  # the method that sends the nominal trajectory as it is
 
 __all__ = ["InterruptedRunError", "RunResult", "run_case", "run_logged", "run_stream"]
 
@@ -66,7 +68,9 @@ def run_stream(
     trace = simulate(robot, stream, controller, params, on_cycle)
     poses = on_cycle.tool_poses() if isinstance(on_cycle, PoseRecorder) else None
     record = RunRecord.of(robot, stream.path, trace, poses)
-    metrics = run_metrics(robot, record, task_name, method, params.singular_sigma)
+    metrics = run_metrics(robot, record, task_name, method, params.singular_sigma, stream.path)
+    if not metrics.traversed and method != UNSCALED:  # a scaler's one job; none: a warning
+        raise PathNotTraversedError(metrics.path_miss_m, metrics.e_max_m)
     return RunResult(robot, params, method, stream, record, metrics, controller.setup_s)
 
 
