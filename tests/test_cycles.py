@@ -69,3 +69,43 @@ def test_envelope_cap_is_written_only_where_finite_and_reads_back_as_nan(envelop
 def test_a_required_field_missing_is_refused():
     with pytest.raises(McapFileError, match="a message has no 'gamma'"):
         parse_cycles("x.mcap", [{"cycle": 0, "t": 0.0}])
+
+
+def _types(schema, where="$"):
+    """Every (path, type) of a JSON Schema, recursively through properties and items."""
+    if "type" in schema:
+        yield where, schema["type"]
+    for key, sub in schema.get("properties", {}).items():
+        yield from _types(sub, f"{where}.{key}")
+    if isinstance(schema.get("items"), dict):
+        yield from _types(schema["items"], f"{where}[]")
+
+
+def test_every_schema_drfctl_writes_has_one_type_per_field(tmp_path):
+    """Foxglove's JSON-schema loader (parseJsonSchema) rejects a channel whose schema gives
+    a field a list of types (e.g. ["number", "null"]): every field has one."""
+    import json
+
+    from drfctl.cli import main
+
+    log, rec = tmp_path / "run.mcap", tmp_path / "rec.mcap"
+    base = ["--task", "pentagon", "--t-end", "3", "--set", "T=0.008"]
+    assert (
+        main(["run", *base, "--method", "none", "--override", "step-0.3", "--out", str(log)]) == 0
+    )
+    assert main(["record", *base, "--override", "step-0.3", "-o", str(rec)]) == 0
+    seen = set()
+    for path in (log, rec):
+        contents = read_mcap(path)
+        assert contents.schemas
+        for schema in contents.schemas.values():
+            seen.add(schema.name)
+            types = list(_types(json.loads(schema.data)))
+            assert types, schema.name
+            bad = [(w, t) for w, t in types if not isinstance(t, str)]
+            assert not bad, (schema.name, bad)
+    assert {"drfctl.Cycle", "drfctl.RP1Setpoint", "drfctl.SpeedOverride"} <= seen
+    # method none has no sigma_min and no cap: the keys are left out, read back as NaN
+    messages = [m for _, m in read_mcap(log).messages[CYCLE_TOPIC]]
+    assert all("sigma_min" not in m for m in messages)
+    assert np.isnan(open_run_log(log).record.trace.sigma_min).all()

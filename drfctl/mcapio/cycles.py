@@ -95,12 +95,11 @@ FIELDS: tuple[Field, ...] = (
     ),
     Field(
         "gamma_dot_cap",
-        {
-            "type": ["number", "null"],
-            "description": "upper bound on gamma_dot the scaler applied (override, u, "
-            "gamma_dot_max, end of path) [-]",
-        },
-        lambda b, i: b.cmds[i].step.gamma_dot_cap,
+        _num(
+            "upper bound on gamma_dot the scaler applied (override, u, gamma_dot_max, end "
+            "of path) [-]; absent where the method has none"
+        ),
+        lambda b, i: _finite_or_omit(b.cmds[i].step.gamma_dot_cap),
         missing=math.nan,
     ),
     Field(
@@ -165,11 +164,8 @@ FIELDS: tuple[Field, ...] = (
     ),
     Field(
         "sigma_min",
-        {
-            "type": ["number", "null"],
-            "description": "smallest singular value of the tool Jacobian",
-        },
-        lambda b, i: b.cmds[i].step.sigma_min,
+        _num("smallest singular value of the tool Jacobian; absent where not computed"),
+        lambda b, i: _finite_or_omit(b.cmds[i].step.sigma_min),
         missing=math.nan,
     ),
     Field(
