@@ -159,3 +159,11 @@ class UnknownMethodError(DrfctlError):
         self.methods = methods
         listing = "; ".join(f"{k}: {v}" for k, v in methods.items())
         super().__init__(f"--method: unknown method {name!r}; methods are {listing}")
+
+
+class EnvelopeError(DrfctlError):
+    """TOPP-RA found no controllable set for the path (it cannot be braked in time)."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+        super().__init__(f"speed envelope: {where}")

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drfctl.errors import DrfctlError
+from drfctl.errors import EnvelopeError
 from drfctl.planner import JointTrajectory, Planner, nominal_joint_trajectory
 from drfctl.robot import JointLimits, Robot
 from drfctl.scaling.base import CycleState
@@ -43,14 +43,6 @@ from drfctl.stream import ControllerStream, SimulatedStream
 SAMPLES_PER_MOVE = 400  # nominal joint path samples strictly inside each move
 JERK_FACTOR = 0.8  # with a jerk limit: the envelope plans with 80 % of qddot_max
 _FLAT = 1e-9  # [rad] |q'| below which a joint does not move with gamma (at the stops)
-
-
-class EnvelopeError(DrfctlError):
-    """TOPP-RA found no controllable set for the path (it cannot be braked in time)."""
-
-    def __init__(self, where: str) -> None:
-        self.where = where
-        super().__init__(f"speed envelope: {where}")
 
 
 class _SampledPath:
@@ -231,15 +223,21 @@ def planner_grid(planner: Planner, samples_per_move: int = SAMPLES_PER_MOVE) -> 
     )
 
 
-_CACHE: dict[tuple, tuple[object, SpeedEnvelope]] = {}
+_CACHE: dict[tuple, tuple[tuple[object, ...], SpeedEnvelope]] = {}
 CACHE_SIZE = 16  # envelopes kept per process (a paper worker needs 2)
 
 
 def planner_envelope(
-    robot: Robot, planner: Planner, q_start: np.ndarray, margin: float, key: tuple
+    robot: Robot,
+    planner: Planner,
+    q_start: np.ndarray,
+    margin: float,
+    key: tuple,
+    owners: tuple[object, ...] = (),
 ) -> SpeedEnvelope:
     """The envelope of a planner's task at its t_end, computed once at unit duration per
-    ``key`` (robot, task, planner parameters) and scaled (eq. 9)."""
+    ``key`` (robot, task, planner parameters) and scaled (eq. 9). ``owners``: the objects
+    whose ids the key holds, kept alive with the cache entry so no id is reused."""
     qdot_max, qddot_max = envelope_limits(robot.limits, margin)
     full_key = (*key, margin, qdot_max.tobytes(), qddot_max.tobytes())
     hit = _CACHE.get(full_key)
@@ -253,7 +251,7 @@ def planner_envelope(
         build_s = time.perf_counter() - t0  # IK along the path + TOPP-RA
         if len(_CACHE) >= CACHE_SIZE:
             del _CACHE[next(iter(_CACHE))]  # the oldest
-        _CACHE[full_key] = (robot, env)  # the robot is kept alive: its id is in the key
+        _CACHE[full_key] = (owners, env)  # kept alive: their ids are in the key
         return dataclasses.replace(env.scaled(planner.t_end), build_s=build_s)
     return hit[1].scaled(planner.t_end)
 
@@ -270,7 +268,7 @@ def stream_envelope(robot: Robot, stream: ControllerStream, margin: float) -> Sp
     if isinstance(stream, SimulatedStream):
         p = stream.planner
         key = (id(robot), id(stream.task), p.v_max, p.a_max, stream.q_start.tobytes())
-        return planner_envelope(robot, p, stream.q_start, margin, key)
+        return planner_envelope(robot, p, stream.q_start, margin, key, (robot, stream.task))
     # q' and q'' by differences of the joint samples, recorded or solved by IK: a recording's
     # interpolated poses have no usable second derivative (slerp's is zero), so the analytic
     # J^-1 (x'' - J' q') of its setpoints would misplace the braking
