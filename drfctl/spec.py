@@ -28,6 +28,7 @@ from drfctl.profiles import (
 from drfctl.robot import Robot
 from drfctl.runner import RunResult, run_logged, run_stream
 from drfctl.scaling import METHODS
+from drfctl.simulate import cycle_budget
 from drfctl.stream import SimulatedStream
 
 DEFAULT_ROBOT = "er3a-c60"
@@ -182,6 +183,7 @@ class RunSpec:
         robot = load_robot(robot_name)
         params = load_scaling(self.scaling, list(self.sets))
         check_resolution(t_end, params.T, len(task.moves))
+        cycle_budget(params, t_end)  # before the stream, its samples and the log's path
         speed_override: SpeedOverride | None = (
             load_override(self.override) if self.override else None
         )

@@ -28,3 +28,47 @@ def test_a_value_outside_its_rule_is_refused(key, value, reason):
         check_scaling("src", {key: value})
     assert (info.value.source, info.value.key) == ("src", key) and reason in info.value.reason
     assert check_scaling("src", {}) == ScalingParams()
+
+
+# ------------------------------------------------------------------ work bounds
+
+
+@pytest.mark.parametrize(
+    ("item", "message"),
+    [
+        (
+            "T=1e-7",
+            "--set: T: 1e-07 s is 1e+07 control cycles per second of motion; must be "
+            ">= 0.0001 s (10000 cycles per second)",
+        ),
+        (
+            "Ff=1e9",
+            "--set: Ff: 1000000000 samples is a fly-wheel ring buffer of 8 GB; must be "
+            "<= 100000 (800 kB)",
+        ),
+        (
+            "timeout_factor=1e6",
+            "--set: timeout_factor: 1e+06 budgets a run 1e+06 times its feasible duration; "
+            "must be <= 100",
+        ),
+        ("T=1e309", "--set: T: must be finite, got inf"),
+        ("Kf=inf", "--set: Kf: must be finite, got inf"),
+        ("Ff=inf", "--set: Ff: must be a whole number, got inf"),
+    ],
+)
+def test_values_that_size_work_are_bounded_up_front(tmp_path, capsys, item, message):
+    from drfctl.cli import main
+
+    out = tmp_path / "x.mcap"
+    assert main(["run", "--set", item, "--out", str(out)]) == 2
+    assert capsys.readouterr().err == f"drfctl: error: {message}\n"
+    assert not out.exists()  # refused before the output was claimed
+
+
+def test_the_work_bounds_themselves_are_allowed():
+    from drfctl.params import FF_MAX, T_MIN, TIMEOUT_FACTOR_MAX
+
+    p = check_scaling("src", {"T": T_MIN, "Ff": FF_MAX, "timeout_factor": TIMEOUT_FACTOR_MAX})
+    assert (p.T, p.Ff, p.timeout_factor) == (1e-4, 100_000, 100.0)
+    with pytest.raises(ProfileError, match="ring buffer of 800 kB"):
+        check_scaling("src", {"Ff": FF_MAX + 1})

@@ -109,3 +109,40 @@ def test_panda_feasible_case_is_exact(panda, panda_circle, params):
     t_plan = SimulatedStream(panda, panda_circle, params, 1.0).plan_check.t_plan
     m = run_case(panda, panda_circle, params, "drf", 1.1 * t_plan).metrics
     assert m.e_max_m < 5e-5 and m.t_ratio == pytest.approx(1.0, abs=0.01)
+
+
+# ------------------------------------------------------------------ budget and traversal
+
+
+def test_the_run_budget_follows_the_feasible_duration(robot, circle, params):
+    from drfctl.simulate import cycle_budget, feasible_duration
+
+    assert cycle_budget(params, 0.85) == 4750  # ceil((10 x 0.85 s + 1 s) / 2 ms)
+    stream = SimulatedStream(robot, circle, params, 0.05)
+    assert feasible_duration(stream) == pytest.approx(2.351, abs=1e-3)  # t_plan
+    assert cycle_budget(params, feasible_duration(stream)) == 12256
+    # t_plan (a dense IK of the path) is computed only when the budget of t_end runs out
+    r = run_case(robot, circle, params, "drf", 0.85)
+    assert "plan_check" not in r.stream.__dict__
+    r = run_case(robot, circle, params, "drf", 0.05)
+    assert "plan_check" in r.stream.__dict__ and r.metrics.cycles == 1255
+
+
+def test_a_run_that_ends_without_traversing_its_path_is_not_done(robot, circle, params):
+    from drfctl.errors import PathNotTraversedError
+
+    # below the sample period's resolution (refused by the command line): gamma jumps to
+    # t_end in 3 cycles while the tool has not moved, and the closed circle ends where it
+    # starts; the metrics alone (e_max 1.5e-5 m) would call this a perfect run
+    with pytest.raises(PathNotTraversedError) as info:
+        run_case(robot, circle, params, "drf", 0.003)
+    assert str(info.value) == (
+        "the run reached t_end at rest without traversing its path: the tool stayed 0.250 m "
+        "from a point of it (path_miss_m), its path error e_max is 1.55e-05 m"
+    )
+    # method none sends the nominal trajectory as it is: reported, not refused
+    m = run_case(robot, circle, params, "none", 0.03).metrics
+    assert (m.traversed, m.cycles) == (False, 33)
+    assert m.path_miss_m == pytest.approx(0.25, abs=1e-3) and m.e_max_m < 1e-3
+    m = run_case(robot, circle, params, "none", 0.85).metrics
+    assert m.traversed and m.path_miss_m == pytest.approx(0.1357, abs=1e-3)
