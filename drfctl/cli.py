@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from pathlib import Path
@@ -18,12 +17,14 @@ from drfctl.cli_options import (
     MethodOpt,
     OutOpt,
     OverrideOpt,
+    RecordOutOpt,
     RobotOpt,
     ScalingOpt,
     SetOpt,
     TaskOpt,
     TEndOpt,
 )
+from drfctl.cli_paper import paper
 from drfctl.cli_profiles import profiles_app
 from drfctl.errors import DrfctlError
 
@@ -36,7 +37,6 @@ app = typer.Typer(
 )
 
 EXIT_ERROR = 2
-WORKERS_PER_CPU = 4  # paper --workers: at most this many processes per CPU
 _argv: list[str] = []
 
 
@@ -136,7 +136,7 @@ def record(
     t_end: TEndOpt = None,
     set_: SetOpt = None,
     override: OverrideOpt = None,
-    out: OutOpt = None,
+    out: RecordOutOpt = None,
     force: ForceOpt = False,
     debug: DebugOpt = False,
 ) -> None:
@@ -145,7 +145,7 @@ def record(
     from drfctl.spec import RunSpec, output_path
 
     if out is None:
-        raise DrfctlError("--out: give the file to write, e.g. -o recordings/circle_0.85.mcap")
+        raise DrfctlError("--out: give the file to write, e.g. -o runs/circle_0.85.mcap")
     case = RunSpec.from_options(task, robot, scaling, set_, t_end, override).resolve()
     path = output_path(out, case.recording_name, force)
     n = record_stream(case.stream, case.source, case.params, path, force, _argv)
@@ -232,49 +232,6 @@ def view(
 
 
 @app.command()
-def paper(
-    out_dir: Annotated[str, typer.Option(help="Folder for tables, figures, logs.")] = "paper",
-    workers: Annotated[int, typer.Option(help="Parallel worker processes (0: auto).")] = 0,
-    robot: RobotOpt = "er3a-c60",
-    scaling: ScalingOpt = "paper",
-    rerun: Annotated[bool, typer.Option(help="Write one Rerun recording per case.")] = True,
-    force: ForceOpt = False,
-    as_json: Annotated[bool, typer.Option("--json", help="Print one JSON array.")] = False,
-    debug: DebugOpt = False,
-) -> None:
-    """Reproduce Tables I-III and the pentagon experiment, with t_opt and figures."""
-    from drfctl.mcapio.framing import check_output
-    from drfctl.paper import default_workers, paper_figures, progress_bars, run_paper
-    from drfctl.paper_tables import tables_markdown
-
-    if workers < 0:
-        raise DrfctlError(f"--workers: must be >= 0, got {workers}")
-    cpus = os.cpu_count() or 1
-    if workers > WORKERS_PER_CPU * cpus:
-        raise DrfctlError(
-            f"--workers: {workers} worker processes asked (one robot model each); at most "
-            f"{WORKERS_PER_CPU} per CPU, {WORKERS_PER_CPU * cpus} on this machine's {cpus}"
-        )
-    out = Path(out_dir)
-    check_output(out / "results.csv", force)
-    t0 = time.perf_counter()
-    with progress_bars() as report:
-        results = run_paper(out, workers or default_workers(), robot, scaling, report, rerun)
-    figures = paper_figures(results, out, robot, scaling)
-    elapsed = time.perf_counter() - t0
-    if as_json:
-        typer.echo(strict_json.dumps([r.row() for r in results]))
-        return
-    typer.echo(tables_markdown(results))
-    typer.echo(
-        f"{len(results)} runs in {elapsed:.1f} s with {workers or default_workers()} "
-        f"workers; tables, CSV, {len(figures)} figures, logs"
-        + (" and Rerun recordings" if rerun else "")
-        + f" in {out}/"
-    )
-
-
-@app.command()
 def inspect(
     file: Annotated[str, typer.Argument(help="An MCAP file.")],
     as_json: JsonOpt = False,
@@ -287,6 +244,7 @@ def inspect(
     typer.echo(strict_json.dumps(report) if as_json else format_report(report))
 
 
+app.command()(paper)
 app.add_typer(profiles_app, name="profiles")
 
 

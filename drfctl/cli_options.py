@@ -40,6 +40,10 @@ OutOpt = Annotated[
     str | None,
     typer.Option("--out", "-o", help="Write every cycle to this MCAP file (or folder)."),
 ]
+RecordOutOpt = Annotated[
+    str | None,
+    typer.Option("--out", "-o", help="Write the stream's setpoints to this MCAP file (or folder)."),
+]
 ForceOpt = Annotated[bool, typer.Option(help="Overwrite an existing output file.")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print one JSON object.")]
 # every command takes --debug; main() reads it from the arguments, before parsing
