@@ -35,7 +35,7 @@ __all__ = ["InterruptedRunError", "RunResult", "run_case", "run_logged", "run_st
 @dataclass(frozen=True)
 class RunResult:
     """A finished run: its inputs, its record (every cycle, tool poses) and the metrics;
-    build_s [s]: the time the method's controller took to set up before the first cycle
+    setup_s [s]: the time the method's controller took to set up before the first cycle
     (the look-ahead envelope's computation; about 0 for the feedback methods)."""
 
     robot: Robot
@@ -44,7 +44,7 @@ class RunResult:
     stream: ControllerStream
     record: RunRecord
     metrics: RunMetrics
-    build_s: float = 0.0
+    setup_s: float = 0.0
 
     @property
     def trace(self) -> Trace:

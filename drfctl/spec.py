@@ -125,7 +125,7 @@ class ResolvedRun:
         from drfctl.topp import time_optimal
 
         t_opt = time_optimal(self.robot, self.stream.path, self.stream.q_start).t_opt
-        return {"t_opt": t_opt, "envelope_build_s": result.build_s}
+        return {"t_opt": t_opt, "envelope_build_s": result.setup_s}
 
     @property
     def log_name(self) -> str:

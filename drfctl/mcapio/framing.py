@@ -127,33 +127,32 @@ class McapWriter:
                 if self._owned:
                     self._file.close()
 
-    def commit(self) -> Path:
-        """Finish the file and rename it into place; returns its path."""
-        if not self._settled:
-            try:
-                self.close()
-            except BaseException:
-                self.discard()
-                raise
-            self._settled = True
-            outputs.commit(self.path)
-        else:
-            self.close()
-        return self.path
-
-    def keep(self, status: str) -> Path:
-        """Finish the file of a run that did not complete (``status``: interrupted or
-        failed) and put it in place, unless ``--force`` would rename it over an existing
-        file: it is then kept beside it as ``NAME.STATUS.mcap``. Returns where it is."""
+    def _settle(self) -> bool:
+        """Finish the file; True the first time (it is then to be put in place), False if
+        it was settled before. A file that cannot be finished is discarded."""
         if self._settled:
             self.close()
-            return self.path
+            return False
         try:
             self.close()
         except BaseException:
             self.discard()
             raise
         self._settled = True
+        return True
+
+    def commit(self) -> Path:
+        """Finish the file and rename it into place; returns its path."""
+        if self._settle():
+            outputs.commit(self.path)
+        return self.path
+
+    def keep(self, status: str) -> Path:
+        """Finish the file of a run that did not complete (``status``: interrupted or
+        failed) and put it in place, unless ``--force`` would rename it over an existing
+        file: it is then kept beside it as ``NAME.STATUS.mcap``. Returns where it is."""
+        if not self._settle():
+            return self.path
         dest = self.path
         if not outputs.claimed(self.path) and self.path.exists():
             dest = outputs.kept_path(self.path, status)

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 from drfctl.limits import JointBox, default_limits
 from drfctl.params import ScalingParams
 from drfctl.robot import Robot
 from drfctl.scaling.base import Command, Controller, CycleState, Scaler, ScalerStep
+from drfctl.scaling.caps import Cap
 from drfctl.scaling.drf import PID, DelayRecovery, FlyWheel
 from drfctl.scaling.feedforward import Feedforward
 from drfctl.scaling.qp import QPProblem, QPScaler
@@ -34,10 +35,19 @@ __all__ = [
 ]
 
 
-def safe_qp(robot: Robot, stream: ControllerStream, p: ScalingParams) -> SafeScaler:
-    """The QP scaler behind the solver-fault fallback: what FB and DRF scale with."""
+def safe_qp(
+    robot: Robot,
+    stream: ControllerStream,
+    p: ScalingParams,
+    caps: Sequence[Cap] = (),
+    lookahead: bool = False,
+    override_hard: bool = True,
+) -> SafeScaler:
+    """The QP scaler behind the solver-fault fallback: what FB, DRF and the envelope scale
+    with (``caps``, ``lookahead``, ``override_hard``: as for :class:`QPScaler`)."""
     box = JointBox(default_limits(robot.limits))
-    return SafeScaler(QPScaler(robot, stream, p, box), box, robot.limits.qddot_max, p.T)
+    qp = QPScaler(robot, stream, p, box, caps, lookahead, override_hard)
+    return SafeScaler(qp, box, robot.limits.qddot_max, p.T)
 
 
 def _drf(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:
@@ -48,20 +58,25 @@ def _envelope(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Contr
     from drfctl.scaling.envelope import EnvelopeCap, stream_envelope
 
     envelope = stream_envelope(robot, stream, p.envelope_margin)
-    box = JointBox(default_limits(robot.limits))
-    qp = QPScaler(
+    scaler = safe_qp(
         robot,
         stream,
         p,
-        box,
         caps=[EnvelopeCap(envelope, p.T, p.gamma_dot_max)],
         lookahead=True,
         override_hard=not p.envelope_override_decel,
     )
-    scaler = SafeScaler(qp, box, robot.limits.qddot_max, p.T)
-    controller = DelayRecovery(scaler, p.envelope_K, p.Ki, p.Kd, p.Kf, p.Ff, p.T, wind_on_cap=True)
-    controller.setup_s = envelope.build_s
-    return controller
+    return DelayRecovery(
+        scaler,
+        p.envelope_K,
+        p.Ki,
+        p.Kd,
+        p.Kf,
+        p.Ff,
+        p.T,
+        wind_on_cap=True,
+        setup_s=envelope.build_s,
+    )
 
 
 def _fb(robot: Robot, stream: ControllerStream, p: ScalingParams) -> Controller:

@@ -150,7 +150,7 @@ class QPScaler:
             params.track_alpha,
             t_ramp,
         )
-        self.damping = Damping(params.damping, params.singular_sigma, params.singular_damping)
+        self.damping = Damping(n, params.damping, params.singular_sigma, params.singular_damping)
         self.terms: list[Term] = [SpeedRatio(params.R), self.damping]
         if n > 6:
             if params.posture_weight <= 0.0:

@@ -14,11 +14,13 @@ class Damping:
 
     name = "damping"
 
-    def __init__(self, damping: float, singular_sigma: float, singular_damping: float) -> None:
+    def __init__(
+        self, n: int, damping: float, singular_sigma: float, singular_damping: float
+    ) -> None:
         self.damping = damping
         self.singular_sigma = singular_sigma
         self.singular_damping = singular_damping
-        self._joints: np.ndarray | None = None  # diag(1 .. 1, 0), made on first use
+        self.joints = np.diag(np.append(np.ones(n), 0.0))  # I on the n joints, 0 on v
 
     def weight(self, sigma_min: float) -> float:
         """The damping weight d [s^2/rad^2] at smallest singular value ``sigma_min``."""
@@ -29,8 +31,6 @@ class Damping:
     def objective(self, ctx: CycleContext) -> Objective:
         n = ctx.n
         d = self.weight(ctx.sigma_min)
-        if self._joints is None or len(self._joints) != n + 1:
-            self._joints = np.diag(np.append(np.ones(n), 0.0))  # I on qdot, 0 on v
         c = np.zeros(n + 1)
         c[:n] = -(d * ctx.state.qdot_prev)
-        return Objective(d * self._joints, c)
+        return Objective(d * self.joints, c)
