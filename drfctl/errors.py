@@ -167,3 +167,83 @@ class EnvelopeError(DrfctlError):
     def __init__(self, where: str) -> None:
         self.where = where
         super().__init__(f"speed envelope: {where}")
+
+
+class McapCorruptError(McapFileError):
+    """An MCAP file whose bytes do not hold what they claim: a chunk or record that fails
+    its CRC, does not decompress, names an unknown compression or overruns its length, or
+    a summary that disagrees with the data read (chunks deleted, moved or inserted).
+
+    Attributes: path, offset (byte offset of the record at fault, or None), chunk (0-based
+    index of the chunk at fault among those read, or None), reason.
+    """
+
+    def __init__(
+        self, path: str | Path, reason: str, offset: int | None = None, chunk: int | None = None
+    ) -> None:
+        self.offset = offset
+        self.chunk = chunk
+        where = f"chunk {chunk} " if chunk is not None else ""
+        where += f"at byte {offset}" if offset is not None else ""
+        super().__init__(path, f"{where}: {reason}" if where else reason)
+
+
+class McapEncodingError(McapFileError):
+    """A channel drfctl reads as JSON that has another message encoding (cdr, protobuf...).
+
+    Attributes: path, topic, encoding (the channel's message encoding).
+    """
+
+    def __init__(self, path: str | Path, topic: str, encoding: str) -> None:
+        self.topic = topic
+        self.encoding = encoding
+        super().__init__(
+            path, f"channel {topic}: message encoding {encoding!r}; drfctl reads it as 'json'"
+        )
+
+
+class McapMessageError(McapFileError):
+    """One message that does not decode, or does not hold what its schema promises.
+
+    Attributes: path, topic, index (0-based among the channel's messages read), sequence
+    and log_time_ns (the record's, where known), field (the key at fault, or None), reason.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        topic: str,
+        index: int,
+        reason: str,
+        field: str | None = None,
+        sequence: int | None = None,
+        log_time_ns: int | None = None,
+    ) -> None:
+        self.topic = topic
+        self.index = index
+        self.field = field
+        self.sequence = sequence
+        self.log_time_ns = log_time_ns
+        extra = []
+        if sequence is not None:
+            extra.append(f"sequence {sequence}")
+        if log_time_ns is not None:
+            extra.append(f"log time {log_time_ns * 1e-9:.6f} s")
+        where = f"{topic} message {index}" + (f" ({', '.join(extra)})" if extra else "")
+        if field is not None:
+            where += f": {field}"
+        super().__init__(path, f"{where}: {reason}")
+
+
+class McapMetadataError(McapFileError):
+    """A metadata record drfctl reads that is missing a key or holds a value of the wrong
+    type or range.
+
+    Attributes: path, record (the metadata record's name), key (or None), reason.
+    """
+
+    def __init__(self, path: str | Path, record: str, key: str | None, reason: str) -> None:
+        self.record = record
+        self.key = key
+        where = f"{record} metadata" + (f" {key!r}" if key is not None else "")
+        super().__init__(path, f"{where}: {reason}")

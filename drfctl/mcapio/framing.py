@@ -15,18 +15,18 @@ import json
 import os
 import struct
 import time
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
 import orjson
-from mcap.exceptions import McapError
-from mcap.records import Attachment, Channel, Footer, Header, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+import zstandard
+from mcap.records import Channel, Schema
 from mcap.writer import CompressionType, Writer
 
 from drfctl import __version__, outputs
-from drfctl.errors import McapFileError
+from drfctl.errors import McapCorruptError, McapEncodingError, McapFileError, McapMessageError
 
 PROFILE = "drfctl"
 CHUNK_SIZE = 32 * 1024  # [bytes]: ~20 cycles of 2 ms per chunk
@@ -68,7 +68,12 @@ class McapWriter:
         else:
             path, self._file = Path(getattr(target, "name", "(in memory)")), target
         self.path = path
-        self._writer = Writer(self._file, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._writer = Writer(
+            self._file,
+            chunk_size=CHUNK_SIZE,
+            compression=CompressionType.ZSTD,
+            enable_data_crcs=True,
+        )
         self._channels: dict[str, int] = {}
         self._count = 0
         self._closed = False
@@ -186,6 +191,9 @@ class McapContents:
 
     messages: per topic, the list of (log_time [ns], decoded JSON message).
     truncated: the file ended before its footer (the writer was killed); ``error`` says how.
+    damage: the first integrity fault found (corrupt chunk or record, summary that disagrees
+    with the data, a message of one of drfctl's channels that does not decode or is out of
+    time order, another encoding on one of them); reading stopped at a corrupt chunk.
     """
 
     path: Path
@@ -197,6 +205,7 @@ class McapContents:
     attachments: dict[str, bytes] = field(default_factory=dict)
     truncated: bool = False
     error: str | None = None
+    damage: McapFileError | None = None
 
     @property
     def kind(self) -> str:
@@ -240,47 +249,421 @@ def _open(source: Source, name: Path) -> tuple[IO[bytes], bool]:
     return source, False
 
 
+# ------------------------------------------------------------------ reading
+
+MAGIC = b"\x89MCAP0\r\n"
+MAX_RECORD = 1 << 30  # [bytes]: a larger record is corrupt, whatever its length field says
+MAX_CHUNK = 1 << 28  # [bytes] uncompressed: a chunk claiming more is corrupt
+# channels drfctl writes and reads: their messages must be JSON, decode and be in time order
+OURS = ("/drf/", "/rp1/")
+
+
+def is_ours(topic: str) -> bool:
+    """A channel drfctl writes (``/drf/...``, ``/rp1/...``): held to its schema."""
+    return topic.startswith(OURS)
+
+
+class _CutError(Exception):
+    """The bytes end inside a record: the file was cut (truncated), or corrupt."""
+
+
+class _Bytes:
+    """A cursor over a record body; reading past its end is :class:`_CutError`."""
+
+    __slots__ = ("buf", "end", "pos")
+
+    def __init__(self, buf: memoryview, pos: int, end: int) -> None:
+        self.buf, self.pos, self.end = buf, pos, end
+
+    def take(self, n: int) -> memoryview:
+        if n < 0 or self.pos + n > self.end:
+            raise _CutError(f"{n} bytes wanted at byte {self.pos}, {self.end - self.pos} left")
+        out = self.buf[self.pos : self.pos + n]
+        self.pos += n
+        return out
+
+    def u8(self) -> int:
+        return self.take(1)[0]
+
+    def u16(self) -> int:
+        return struct.unpack("<H", self.take(2))[0]
+
+    def u32(self) -> int:
+        return struct.unpack("<I", self.take(4))[0]
+
+    def u64(self) -> int:
+        return struct.unpack("<Q", self.take(8))[0]
+
+    def text(self) -> str:
+        return str(self.take(self.u32()), "utf-8")
+
+    def blob32(self) -> bytes:
+        return bytes(self.take(self.u32()))
+
+    def blob64(self) -> bytes:
+        return bytes(self.take(self.u64()))
+
+    def text_map(self) -> dict[str, str]:
+        end = self.pos + self.u32()
+        out = {}
+        while self.pos < end:
+            key = self.text()
+            out[key] = self.text()
+        return out
+
+    def id_map(self) -> dict[int, int]:
+        end = self.pos + self.u32()
+        out = {}
+        while self.pos < end:
+            key = self.u16()
+            out[key] = self.u64()
+        return out
+
+
+@dataclass(frozen=True)
+class ChunkRead:
+    """A chunk as read: byte offset and record length [bytes], log time range [ns]."""
+
+    offset: int
+    length: int
+    start_ns: int
+    end_ns: int
+
+
+class _Reader:
+    """One pass over an MCAP file in memory: records by offset, CRCs and summary checked.
+
+    What it finds wrong is kept in ``out.damage`` (the first fault; reading stops at a
+    corrupt chunk or record) or, for a file cut short, ``out.truncated``/``out.error``.
+    """
+
+    def __init__(self, buf: bytes, out: McapContents, until_kind: bool) -> None:
+        self.buf = memoryview(buf)
+        self.out = out
+        self.until_kind = until_kind
+        self.chunks: list[ChunkRead] = []
+        self.chunk_index: list[Any] = []
+        self.statistics: dict[str, Any] | None = None
+        self.counts: dict[int, int] = {}
+        self.last_time: dict[int, int] = {}
+        self.data_end: int | None = None  # offset of the DataEnd record
+        self.data_crc = 0
+        self.footer: tuple[int, int, int, int] | None = None  # offset, start, offset start, crc
+        # a file that ends with a footer and the magic was written to the end: a record that
+        # runs past its end is corruption, not truncation
+        self.complete = len(buf) >= 45 and bytes(self.buf[-8:]) == MAGIC and buf[-37] == 0x02
+
+    # ---- faults
+    def corrupt(self, reason: str, offset: int | None, chunk: int | None = None) -> None:
+        if self.out.damage is None:
+            self.out.damage = McapCorruptError(self.out.path, reason, offset, chunk)
+
+    def message_fault(self, err: McapFileError) -> None:
+        if self.out.damage is None:
+            self.out.damage = err
+
+    # ---- top level
+    def run(self) -> None:
+        out, buf = self.out, self.buf
+        if bytes(buf[:8]) != MAGIC:
+            raise McapFileError(out.path, "not an MCAP file (no MCAP magic at its start)")
+        pos, n = 8, len(buf)
+        while pos < n:
+            if n - pos < 9:
+                self.cut(pos, "a record header cut short")
+                return
+            opcode = buf[pos]
+            (length,) = struct.unpack("<Q", buf[pos + 1 : pos + 9])
+            if length > MAX_RECORD or pos + 9 + length > n:
+                self.cut(pos, f"record (opcode {opcode:#04x}) of {length} bytes runs past the end")
+                return
+            body = _Bytes(buf, pos + 9, pos + 9 + length)
+            try:
+                done = self.record(opcode, body, pos)
+            except (_CutError, ValueError, struct.error, OverflowError, UnicodeDecodeError) as exc:
+                self.corrupt(f"record (opcode {opcode:#04x}) does not parse: {exc}", pos)
+                return
+            if done or out.damage is not None:
+                return
+            pos += 9 + length
+        self.cut(pos, "the file ends before its footer")
+
+    def cut(self, pos: int, reason: str) -> None:
+        if self.complete:  # ends with footer and magic: the damage is inside
+            self.corrupt(reason, pos)
+            return
+        if not self.out.profile and not self.out.channels:
+            raise McapFileError(self.out.path, f"not an MCAP file (at byte {pos}: {reason})")
+        self.out.truncated = True
+        self.out.error = f"cut at byte {pos}: {reason}"
+
+    def record(self, opcode: int, b: _Bytes, pos: int) -> bool:
+        """Handle one record; True at the end (footer, or the kind known in until_kind)."""
+        out = self.out
+        if opcode == 0x01:  # header
+            out.profile = b.text()
+            b.text()
+        elif opcode in (0x03, 0x04, 0x05):  # schema, channel, message outside a chunk
+            self.inner(opcode, b, pos, None)
+        elif opcode == 0x06:  # chunk
+            self.chunk(b, pos)
+        elif opcode == 0x08:  # chunk index
+            self.chunk_index.append(
+                (b.u64(), b.u64(), b.u64(), b.u64())  # start, end time, offset, length
+            )
+        elif opcode == 0x09:  # attachment
+            start = b.pos
+            b.u64(), b.u64()
+            name, _media = b.text(), b.text()
+            data = b.blob64()
+            crc = b.u32()
+            if crc and zlib.crc32(self.buf[start : b.pos - 4]) != crc:
+                self.corrupt(f"attachment {name!r}: CRC mismatch", pos)
+                return False
+            out.attachments[name] = data
+        elif opcode == 0x0C:  # metadata
+            name = b.text()
+            out.metadata[name] = b.text_map()
+            if self.until_kind and "kind" in out.metadata.get(PROFILE, {}):
+                return True
+        elif opcode == 0x0F:  # data end
+            self.data_end = pos
+            self.data_crc = b.u32()
+        elif opcode == 0x0B:  # statistics
+            self.statistics = {
+                "message_count": b.u64(),
+                "schema_count": b.u16(),
+                "channel_count": b.u32(),
+                "attachment_count": b.u32(),
+                "metadata_count": b.u32(),
+                "chunk_count": b.u32(),
+                "start": b.u64(),
+                "end": b.u64(),
+                "channel_message_counts": b.id_map(),
+            }
+        elif opcode == 0x02:  # footer
+            self.footer = (pos, b.u64(), b.u64(), b.u32())
+            if not self.until_kind:
+                self.check_summary()
+            return True
+        return False  # message index, attachment/metadata index, summary offset: not needed
+
+    def chunk(self, b: _Bytes, pos: int) -> None:
+        index = len(self.chunks)
+        start_ns, end_ns, size, crc = b.u64(), b.u64(), b.u64(), b.u32()
+        compression = b.text()
+        data = b.take(b.u64())
+        self.chunks.append(ChunkRead(pos, b.end - pos, start_ns, end_ns))
+        if size > MAX_CHUNK:
+            self.corrupt(f"claims {size} bytes uncompressed (at most {MAX_CHUNK})", pos, index)
+            return
+        try:
+            raw = _decompress(compression, data, size)
+        except ValueError as exc:
+            self.corrupt(str(exc), pos, index)
+            return
+        if crc and zlib.crc32(raw) != crc:
+            self.corrupt("CRC mismatch (the chunk's data is corrupt)", pos, index)
+            return
+        inner = _Bytes(memoryview(raw), 0, len(raw))
+        try:
+            while inner.pos < inner.end:
+                opcode, length = inner.u8(), inner.u64()
+                body = _Bytes(inner.buf, inner.pos, inner.pos + length)
+                if body.end > inner.end:
+                    raise _CutError(f"record of {length} bytes runs past the chunk's end")
+                self.inner(opcode, body, pos, index)
+                inner.pos = body.end
+                if self.out.damage is not None:
+                    return
+        except (_CutError, ValueError, struct.error, UnicodeDecodeError) as exc:
+            self.corrupt(f"a record inside does not parse: {exc}", pos, index)
+
+    def inner(self, opcode: int, b: _Bytes, pos: int, chunk: int | None) -> None:
+        """A schema, channel or message record (inside a chunk or not)."""
+        out = self.out
+        if opcode == 0x03:
+            sid = b.u16()
+            name, encoding, data = b.text(), b.text(), b.blob32()
+            out.schemas.setdefault(sid, Schema(id=sid, name=name, encoding=encoding, data=data))
+        elif opcode == 0x04:
+            cid = b.u16()
+            sid, topic, encoding = b.u16(), b.text(), b.text()
+            metadata = b.text_map()
+            if cid in out.channels:
+                return
+            out.channels[cid] = Channel(
+                id=cid, topic=topic, message_encoding=encoding, schema_id=sid, metadata=metadata
+            )
+            out.messages.setdefault(topic, [])
+            if is_ours(topic) and encoding != "json" and not self.until_kind:
+                self.message_fault(McapEncodingError(out.path, topic, encoding))
+        elif opcode == 0x05:
+            cid, seq, log_time, _pub = b.u16(), b.u32(), b.u64(), b.u64()
+            data = bytes(b.take(b.end - b.pos))
+            self.counts[cid] = self.counts.get(cid, 0) + 1
+            if self.until_kind:
+                return
+            ch = out.channels.get(cid)
+            if ch is None:
+                self.corrupt(f"a message on channel id {cid}, which is not defined", pos, chunk)
+                return
+            msgs = out.messages[ch.topic]
+            if not is_ours(ch.topic):
+                msgs.append((log_time, _loads(data) if ch.message_encoding == "json" else data))
+                return
+            if log_time < self.last_time.get(cid, 0):
+                reason = (
+                    f"log time goes back from {self.last_time[cid] * 1e-9:.6f} s "
+                    "(messages out of order: chunks moved?)"
+                )
+                self.message_fault(
+                    McapMessageError(out.path, ch.topic, len(msgs), reason, None, seq, log_time)
+                )
+                return
+            self.last_time[cid] = log_time
+            try:
+                msgs.append((log_time, decode_json(data)))
+            except ValueError as exc:
+                self.message_fault(
+                    McapMessageError(
+                        out.path, ch.topic, len(msgs), f"not JSON ({exc})", None, seq, log_time
+                    )
+                )
+
+    # ---- summary
+    def check_summary(self) -> None:
+        """The summary's CRC, its statistics and chunk index against what was read, the
+        data section's CRC, and where the footer says the summary starts."""
+        buf = self.buf
+        f_pos, s_start, _, s_crc = self.footer or (0, 0, 0, 0)
+        start = self.data_end + 13 if self.data_end is not None else f_pos  # after DataEnd
+        if s_crc and zlib.crc32(buf[start if s_start else f_pos : f_pos + 25]) != s_crc:
+            self.corrupt("the summary's CRC does not match (the summary is corrupt)", start)
+            return
+        if not self.check_index():
+            return
+        data_crc = zlib.crc32(buf[: self.data_end]) if self.data_end and self.data_crc else 0
+        if data_crc != self.data_crc:
+            self.corrupt(
+                "the data section's CRC does not match (records changed, deleted or moved)",
+                self.data_end,
+            )
+        elif s_start and s_start != start:
+            self.corrupt(
+                f"the footer puts the summary at byte {s_start}, it starts at byte {start} "
+                "(bytes deleted or inserted before it)",
+                f_pos,
+            )
+
+    def check_index(self) -> bool:
+        """The summary's statistics and chunk index agree with what was read."""
+        stats = self.statistics
+        if stats is not None:
+            for cid, n in stats["channel_message_counts"].items():
+                got = self.counts.get(cid, 0)
+                if got != n:
+                    ch = self.out.channels.get(cid)
+                    topic = ch.topic if ch else f"channel id {cid}"
+                    self.corrupt(
+                        f"the summary counts {n} messages on {topic}, {got} were read "
+                        "(chunks deleted or inserted)",
+                        None,
+                    )
+                    return False
+            if stats["chunk_count"] != len(self.chunks):
+                self.corrupt(
+                    f"the summary counts {stats['chunk_count']} chunks, {len(self.chunks)} "
+                    "were read (chunks deleted or inserted)",
+                    None,
+                )
+                return False
+        indexed = set(self.chunk_index)
+        if not indexed:
+            return True
+        for i, c in enumerate(self.chunks):
+            if (c.start_ns, c.end_ns, c.offset, c.length) not in indexed:
+                self.corrupt(
+                    "not where the summary's chunk index puts it (chunks deleted, moved or "
+                    "swapped)",
+                    c.offset,
+                    i,
+                )
+                return False
+        if len(indexed) != len(self.chunks):
+            self.corrupt(
+                f"the summary indexes {len(indexed)} chunks, {len(self.chunks)} were read",
+                None,
+            )
+            return False
+        return True
+
+
+def _decompress(compression: str, data: memoryview, size: int) -> bytes:
+    """A chunk's records, at most ``size`` bytes; ValueError says what is wrong."""
+    if compression == "":
+        raw = bytes(data)
+    elif compression == "zstd":
+        try:
+            with zstandard.ZstdDecompressor().stream_reader(bytes(data)) as r:
+                raw = r.read(size + 1)
+                while len(raw) <= size and (more := r.read(size + 1 - len(raw))):
+                    raw += more
+        except zstandard.ZstdError as exc:
+            raise ValueError(f"zstd data does not decompress ({exc})") from None
+    elif compression == "lz4":
+        import lz4.frame
+
+        try:
+            raw = lz4.frame.LZ4FrameDecompressor().decompress(bytes(data), max_length=size + 1)
+        except RuntimeError as exc:
+            raise ValueError(f"lz4 data does not decompress ({exc})") from None
+    else:
+        raise ValueError(f"unknown compression {compression[:40]!r} (zstd, lz4 or none)")
+    if len(raw) != size:
+        raise ValueError(
+            f"decompresses to {len(raw)}{'+' if len(raw) > size else ''} bytes, "
+            f"not the {size} it claims"
+        )
+    return raw
+
+
+def decode_json(data: bytes | str) -> Any:
+    """One JSON document, nested at most 1024 deep (orjson's limit); the NaN and Infinity
+    tokens other tools write (Python's json) decode as floats, for the schema checks to name
+    the field. ValueError if it is not JSON."""
+    try:
+        return orjson.loads(data)
+    except orjson.JSONDecodeError as exc:
+        raw = data if isinstance(data, bytes) else data.encode()
+        if b"NaN" not in raw and b"Infinity" not in raw:
+            raise ValueError(str(exc)) from None
+        try:
+            return json.loads(data)
+        except RecursionError:
+            raise ValueError("nested too deep") from None
+
+
+def _loads(data: bytes) -> Any:
+    """A foreign JSON message: decoded if it is JSON, else its bytes (not ours: unused)."""
+    try:
+        return decode_json(data)
+    except ValueError:
+        return data
+
+
 def _read(source: Source, out: McapContents, until_kind: bool) -> McapContents:
     f, owned = _open(source, out.path)
-    decoded_topics: dict[int, str] = {}
     try:
-        for rec in StreamReader(f, record_size_limit=1 << 30).records:
-            if isinstance(rec, Header):
-                out.profile = rec.profile
-            elif isinstance(rec, Schema):
-                out.schemas[rec.id] = rec
-            elif isinstance(rec, Channel):
-                out.channels[rec.id] = rec
-                out.messages.setdefault(rec.topic, [])
-                if rec.message_encoding == "json":
-                    decoded_topics[rec.id] = rec.topic
-            elif isinstance(rec, Message):
-                if until_kind:  # the messages are not needed, only the channels
-                    continue
-                topic = decoded_topics.get(rec.channel_id)
-                if topic is not None:
-                    out.messages[topic].append((rec.log_time, json.loads(rec.data)))
-                elif (ch := out.channels.get(rec.channel_id)) is not None:
-                    out.messages[ch.topic].append((rec.log_time, rec.data))
-            elif isinstance(rec, Metadata):
-                out.metadata[rec.name] = dict(rec.metadata)
-                if until_kind and "kind" in out.metadata.get(PROFILE, {}):
-                    break
-            elif isinstance(rec, Attachment):
-                out.attachments[rec.name] = bytes(rec.data)
-            elif isinstance(rec, Footer):
-                break
-    except McapError as exc:
-        if not out.schemas and not out.channels and not out.profile:
-            raise McapFileError(out.path, f"not an MCAP file ({exc})") from None
-        out.truncated, out.error = True, f"{type(exc).__name__}: {exc}"
-    except (ValueError, EOFError, OSError, struct.error) as exc:  # a record cut short
-        if not out.profile and not out.channels:
-            raise McapFileError(out.path, f"not an MCAP file ({exc})") from None
-        out.truncated, out.error = True, f"{type(exc).__name__}: {exc}"
+        buf = f.read()
+    except OSError as exc:
+        raise McapFileError(out.path, f"cannot read: {exc.strerror or exc}") from None
     finally:
         if owned:
             f.close()
+    if not buf:
+        raise McapFileError(out.path, "empty file")
+    _Reader(buf, out, until_kind).run()
     return out
 
 
@@ -292,10 +675,19 @@ def _name(source: Source, name: str | Path | None) -> Path:
     return Path(getattr(source, "name", "(in memory)"))
 
 
-def read_mcap(source: Source, name: str | Path | None = None) -> McapContents:
+def read_mcap(
+    source: Source, name: str | Path | None = None, tolerate_damage: bool = False
+) -> McapContents:
     """Read an MCAP file (a path, its bytes or an open binary file; ``name`` names it in
-    errors) written by drfctl or another tool, as far as it is intact."""
-    return _read(source, McapContents(_name(source, name)), until_kind=False)
+    errors) written by drfctl or another tool, as far as it is intact.
+
+    A file cut short is read up to its last complete chunk (``truncated``). A damaged
+    file (see :attr:`McapContents.damage`) is refused with that error, unless
+    ``tolerate_damage``: what was read before the damage is then returned."""
+    out = _read(source, McapContents(_name(source, name)), until_kind=False)
+    if out.damage is not None and not tolerate_damage:
+        raise out.damage
+    return out
 
 
 def file_kind(source: Source) -> str:
