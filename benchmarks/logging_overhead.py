@@ -1,8 +1,13 @@
-"""Logging overhead: wall time of `drfctl run` with and without `--out`, same process.
+"""Logging overhead: the control loop with and without the run log, in the same process.
 
-Runs each case REPEAT times alternating logged and unlogged runs, and prints the median
-wall times and their ratio, and the same for the process CPU time (less disturbed by other
-load on a shared machine). Usage: python benchmarks/logging_overhead.py [--repeat 7]
+Each case runs REPEAT times, alternating: no log, the log written on its writer thread
+(drfctl's way), and the log encoded and written inline on the loop every 100 cycles (how
+drfctl did it before). A timing hook around the logger measures, per run, the loop time
+(from the first cycle's hook call to the last one's) and the stall of every cycle on the
+loop thread (the time spent inside the logger's hook); the table prints the medians over the
+runs of the loop time, its ratio to the unlogged loop, and the median and the largest
+per-cycle stall. The log's own finish (drain, summary) comes after the loop and is shown
+apart. Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
 from __future__ import annotations
@@ -13,49 +18,91 @@ import tempfile
 import time
 from pathlib import Path
 
+from drfctl.mcapio.framing import McapWriter
+from drfctl.mcapio.runlog import STATUS_COMPLETED, RunLogger
 from drfctl.mcapio.source import RunSource
 from drfctl.profiles import load_robot, load_scaling, load_task
-from drfctl.runner import run_logged, run_stream
+from drfctl.record import ToolPoses
+from drfctl.runner import run_stream
+from drfctl.scaling.base import Command, CycleState
 from drfctl.stream import SimulatedStream
+
+
+class TimedHook:
+    """A cycle hook timing the loop around an inner hook (or none)."""
+
+    def __init__(self, inner: RunLogger | None) -> None:
+        self.inner = inner
+        self.entries: list[float] = []
+        self.stalls: list[float] = []
+
+    def __call__(self, state: CycleState, cmd: Command) -> None:
+        t0 = time.perf_counter()
+        self.entries.append(t0)
+        if self.inner is not None:
+            self.inner(state, cmd)
+        self.stalls.append(time.perf_counter() - t0)
+
+    def tool_poses(self) -> ToolPoses | None:
+        return self.inner.tool_poses() if self.inner is not None else None
+
+    @property
+    def loop_s(self) -> float:
+        return self.entries[-1] - self.entries[0]
+
+
+def one_run(robot, task, params, method, t_end, log: Path | None, threaded: bool):
+    stream = SimulatedStream(robot, task, params, t_end)
+    if log is None:
+        hook = TimedHook(None)
+        run_stream(robot, stream, params, method, task.name, hook)
+        return hook, 0.0
+    writer = McapWriter(log, force=True)
+    source = RunSource.of(robot, task)
+    logger = RunLogger(writer, robot, stream, params, method, source, [], threaded=threaded)
+    hook = TimedHook(logger)
+    result = run_stream(robot, stream, params, method, task.name, hook)
+    t0 = time.perf_counter()
+    logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+    writer.commit()
+    return hook, time.perf_counter() - t0
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     robot, params = load_robot("er3a-c60"), load_scaling("paper")
     print(
-        f"{'case':<22} {'cycles':>6} {'plain [s]':>10} {'logged [s]':>11} {'overhead':>9} "
-        f"{'CPU overhead':>13} {'log size':>9}"
+        f"{'case':<20} {'log':<7} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
+        f"{'stall median [us]':>18} {'stall max [ms]':>15} {'finish [ms]':>12}"
     )
-    for task_name, method, t_end in [
-        ("circle", "drf", 0.85),
-        ("circle", "fb", 1.45),
-        ("pentagon", "drf", 1.0),
-    ]:
+    for task_name, method, t_end in [("circle", "drf", 0.85), ("pentagon", "drf", 1.0)]:
         task = load_task(task_name)
-        source = RunSource.of(robot, task)
-        plain, logged, plain_cpu, logged_cpu = [], [], [], []
+        modes = {"none": (False, False), "thread": (True, True), "inline": (True, False)}
+        loops: dict[str, list[float]] = {m: [] for m in modes}
+        medians: dict[str, list[float]] = {m: [] for m in modes}
+        maxima: dict[str, list[float]] = {m: [] for m in modes}
+        finishes: dict[str, list[float]] = {m: [] for m in modes}
+        cycles = 0
         with tempfile.TemporaryDirectory() as tmp:
             for i in range(args.repeat):
-                stream = SimulatedStream(robot, task, params, t_end)
-                t0, c0 = time.perf_counter(), time.process_time()
-                res = run_stream(robot, stream, params, method, task.name)
-                plain.append(time.perf_counter() - t0)
-                plain_cpu.append(time.process_time() - c0)
-                stream = SimulatedStream(robot, task, params, t_end)
-                log = Path(tmp) / f"{i}.mcap"
-                t0, c0 = time.perf_counter(), time.process_time()
-                run_logged(robot, stream, params, method, task.name, log, source, [])
-                logged.append(time.perf_counter() - t0)
-                logged_cpu.append(time.process_time() - c0)
-            size = log.stat().st_size
-        a, b = statistics.median(plain), statistics.median(logged)
-        cpu = statistics.median(logged_cpu) / statistics.median(plain_cpu) - 1
-        print(
-            f"{task_name + ' ' + method + ' ' + str(t_end):<22} {res.trace.cycles:>6} "
-            f"{a:10.3f} {b:11.3f} {b / a - 1:9.1%} {cpu:13.1%} {size / 1024:8.0f}K"
-        )
+                for mode, (logged, threaded) in modes.items():
+                    log = Path(tmp) / f"{mode}{i}.mcap" if logged else None
+                    hook, finish = one_run(robot, task, params, method, t_end, log, threaded)
+                    cycles = len(hook.entries)
+                    loops[mode].append(hook.loop_s)
+                    medians[mode].append(statistics.median(hook.stalls))
+                    maxima[mode].append(max(hook.stalls))
+                    finishes[mode].append(finish)
+        plain = statistics.median(loops["none"])
+        for mode in modes:
+            loop = statistics.median(loops[mode])
+            print(
+                f"{task_name + ' ' + method + ' ' + str(t_end):<20} {mode:<7} {cycles:>6} "
+                f"{loop:9.3f} {loop / plain:10.3f} {statistics.median(medians[mode]) * 1e6:18.1f} "
+                f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(finishes[mode]) * 1e3:12.1f}"
+            )
 
 
 if __name__ == "__main__":

@@ -1,5 +1,6 @@
 """Run logs: every cycle on MCAP, enough metadata to re-run, safe on interruption."""
 
+import io
 import json
 import os
 import signal
@@ -9,17 +10,31 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from conftest import run_rerun_mcap_check
+from mcap.records import Message, Metadata
+from mcap.stream_reader import StreamReader
 
 from drfctl.inspection import inspect_file
 from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC
 from drfctl.mcapio.framing import McapWriter, read_mcap
-from drfctl.mcapio.runlog import NOMINAL_PATH_TOPIC, POSE_EVERY, TOOL_POSE_TOPIC
+from drfctl.mcapio.logwriter import WriterThread
+from drfctl.mcapio.runlog import (
+    JOINT_STATES_TOPIC,
+    NOMINAL_PATH_TOPIC,
+    POSE_EVERY,
+    ROBOT_DESCRIPTION_TOPIC,
+    STATUS_COMPLETED,
+    TF_TOPIC,
+    TOOL_POSE_TOPIC,
+    RunLogger,
+)
 from drfctl.mcapio.source import RunSource
-from drfctl.profiles import profiles_dir
+from drfctl.outputs import OutputWriteError
+from drfctl.profiles import load_scaling, profiles_dir
 from drfctl.replay import rerun_log
-from drfctl.runner import run_logged
+from drfctl.runner import run_logged, run_stream
 from drfctl.stream import SimulatedStream
 
 
@@ -59,7 +74,10 @@ def test_every_cycle_is_logged_with_its_fields(logged):
     for m in cycles:
         at_bound = np.abs(np.abs(np.array(m["qddot"])) - lim) < 1e-6
         assert np.all(np.array(m["active"]["acceleration"])[at_bound])
-    times = [t for t, _ in c.messages[CYCLE_TOPIC]]
+    # log times: the run's wall-clock start plus the run time of the cycle
+    origin = int(c.metadata["drfctl"]["log_time_origin_ns"])
+    assert abs(origin - time.time_ns()) < 600e9  # written within the last 10 minutes
+    times = [t - origin for t, _ in c.messages[CYCLE_TOPIC]]
     assert times == [round(k * 0.002 * 1e9) for k in range(tr.cycles)]
 
 
@@ -124,6 +142,9 @@ def test_inspect_recomputes_the_metrics(logged):
         CYCLE_TOPIC,
         TOOL_POSE_TOPIC,
         NOMINAL_PATH_TOPIC,
+        ROBOT_DESCRIPTION_TOPIC,
+        TF_TOPIC,
+        JOINT_STATES_TOPIC,
     }
     assert report["sample_period_s"] == pytest.approx(0.002)
 
@@ -194,3 +215,147 @@ def test_killed_writer_loses_at_most_the_last_fraction_of_a_second(tmp_path):
 def test_rerun_mcap_check_accepts_a_run_log(logged):
     out = run_rerun_mcap_check(logged[0])
     assert out.returncode == 0, out.stdout + out.stderr
+
+
+# ------------------------------------------------------------ the robot for Foxglove
+
+
+def test_robot_description_frame_tree_and_joint_states(logged):
+    _, result, c = logged
+    robot = result.robot
+    (desc,) = c.messages[ROBOT_DESCRIPTION_TOPIC]
+    assert desc[1]["data"].encode() == robot.urdf_bytes
+    root = c.metadata["drfctl"]["frame_root"]
+    assert root == "base_link"
+    assert c.messages[TOOL_POSE_TOPIC][0][1]["frame_id"] == root
+    tfs, joints = c.messages[TF_TOPIC], c.messages[JOINT_STATES_TOPIC]
+    assert len(tfs) == len(joints) == -(-result.trace.cycles // POSE_EVERY)
+    # the tree: every link of the URDF under the root, each with its URDF parent
+    first = tfs[0][1]["transforms"]
+    children = [t["child_frame_id"] for t in first]
+    assert children == ["link_1", "link_2", "link_3", "link_4", "link_5", "link_6", "tool0"]
+    assert first[0]["parent_frame_id"] == root
+    # chaining the transforms root -> tool gives the logged tool pose of that cycle
+    k = 7  # the 8th message: cycle 35
+    parents = {t["child_frame_id"]: t for t in tfs[k][1]["transforms"]}
+    pose, frame = pin.SE3.Identity(), robot.tool_frame
+    while frame != root:
+        t = parents[frame]
+        tr, r = t["translation"], t["rotation"]
+        quat = pin.Quaternion(r["w"], r["x"], r["y"], r["z"])
+        pose = pin.SE3(quat.toRotationMatrix(), np.array([tr["x"], tr["y"], tr["z"]])) * pose
+        frame = t["parent_frame_id"]
+    cycle = k * POSE_EVERY
+    np.testing.assert_allclose(pose.translation, result.record.tool.positions[cycle], atol=1e-12)
+    np.testing.assert_allclose(pose.rotation, result.record.tool.rotations[cycle], atol=1e-12)
+    # joint states: the names of the robot, the cycle's q and qdot, at the cycle's log time
+    t_ns, js = joints[k]
+    assert t_ns == tfs[k][0] == c.messages[CYCLE_TOPIC][cycle][0]
+    assert js["name"] == robot.joint_names
+    np.testing.assert_array_equal(js["position"], result.trace.q[cycle])
+    np.testing.assert_array_equal(js["velocity"], result.trace.qdot[cycle])
+    stamp = js["header"]["stamp"]
+    assert stamp["sec"] * 10**9 + stamp["nsec"] == t_ns
+
+
+def test_the_foxglove_messages_build_with_the_foxglove_sdk(logged):
+    # the official SDK's message types take our JSON's fields and nothing else
+    fm = pytest.importorskip("foxglove.messages")
+    _, _, c = logged
+
+    def vec(d):
+        return fm.Vector3(**d)
+
+    def stamp(d):
+        return fm.Timestamp(**d)
+
+    tf = c.messages[TF_TOPIC][3][1]
+    built = fm.FrameTransforms(
+        transforms=[
+            fm.FrameTransform(
+                timestamp=stamp(t["timestamp"]),
+                parent_frame_id=t["parent_frame_id"],
+                child_frame_id=t["child_frame_id"],
+                translation=vec(t["translation"]),
+                rotation=fm.Quaternion(**t["rotation"]),
+            )
+            for t in tf["transforms"]
+        ]
+    )
+    assert len(built.encode()) > 100
+    p = c.messages[TOOL_POSE_TOPIC][3][1]
+    fm.PoseInFrame(
+        timestamp=stamp(p["timestamp"]),
+        frame_id=p["frame_id"],
+        pose=fm.Pose(
+            position=vec(p["pose"]["position"]),
+            orientation=fm.Quaternion(**p["pose"]["orientation"]),
+        ),
+    )
+    with pytest.raises(TypeError):
+        fm.Vector3(x=1.0, y=2.0, z=3.0, w=4.0)
+
+
+def _logged_bytes(robot, task, params, threaded: bool) -> bytes:
+    buffer = io.BytesIO()
+    stream = SimulatedStream(robot, task, params, 0.85)
+    writer = McapWriter(buffer)
+    logger = RunLogger(
+        writer,
+        robot,
+        stream,
+        params,
+        "drf",
+        RunSource.of(robot, task),
+        ["x"],
+        origin_ns=1_700_000_000_000_000_000,
+        threaded=threaded,
+    )
+    result = run_stream(robot, stream, params, "drf", task.name, logger)
+    logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+    writer.close()
+    return buffer.getvalue()
+
+
+def _records(data: bytes) -> list:
+    out = []
+    for rec in StreamReader(io.BytesIO(data)).records:
+        if isinstance(rec, Message):
+            data = rec.data
+            if b'"solve_time_us"' in data:  # the QP's wall-clock time differs run to run
+                data = json.loads(data)
+                data.pop("solve_time_us")
+            out.append((rec.channel_id, rec.log_time, rec.sequence, data))
+        elif isinstance(rec, Metadata):
+            values = {k: v for k, v in rec.metadata.items() if k != "qp_solve_us_median"}
+            out.append((rec.name, values))
+    return out
+
+
+def test_the_writer_thread_writes_the_same_log_as_writing_inline(robot, circle):
+    params = load_scaling("paper", ["T=0.008"])
+    threaded = _records(_logged_bytes(robot, circle, params, True))
+    inline = _records(_logged_bytes(robot, circle, params, False))
+    assert len(threaded) > 200
+    assert threaded == inline
+
+
+def test_a_writer_thread_error_is_raised_in_the_callers_thread_once():
+    done = []
+
+    def work(item):
+        if item == 3:
+            raise OutputWriteError(Path("x.mcap"), "No space left on device")
+        done.append(item)
+
+    w = WriterThread(work, depth=2)
+    w.submit(1)
+    w.submit(2)
+    w.wait()
+    assert done == [1, 2]
+    w.submit(3)
+    with pytest.raises(OutputWriteError):
+        w.wait()
+    w.submit(4)  # dropped: the writer stopped at its error
+    w.close()
+    assert done == [1, 2]

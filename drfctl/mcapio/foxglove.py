@@ -94,3 +94,84 @@ def foxglove_pose(t_ns: int, frame: str, position, quaternion) -> dict[str, Any]
 def seconds_to_ns(t: float) -> int:
     """A time [s] as the integer nanoseconds of an MCAP log time."""
     return round(t * 1e9)
+
+
+_STAMP: dict[str, Any] = FOXGLOVE_POSE_SCHEMA["properties"]["timestamp"]
+_XYZ: dict[str, Any] = {"type": "object", "properties": {"x": NUM, "y": NUM, "z": NUM}}
+_XYZW: dict[str, Any] = {"type": "object", "properties": {"x": NUM, "y": NUM, "z": NUM, "w": NUM}}
+
+# foxglove.FrameTransform, JSON encoding: one edge of the frame tree
+FOXGLOVE_TRANSFORM_SCHEMA: dict[str, Any] = {
+    "title": "foxglove.FrameTransform",
+    "description": "A transform between two reference frames in 3D space",
+    "type": "object",
+    "properties": {
+        "timestamp": _STAMP,
+        "parent_frame_id": {"type": "string"},
+        "child_frame_id": {"type": "string"},
+        "translation": _XYZ,
+        "rotation": _XYZW,
+    },
+}
+
+# foxglove.FrameTransforms, JSON encoding: the whole tree at one time
+FOXGLOVE_TRANSFORMS_SCHEMA: dict[str, Any] = {
+    "title": "foxglove.FrameTransforms",
+    "description": "An array of FrameTransform messages",
+    "type": "object",
+    "properties": {"transforms": {"type": "array", "items": FOXGLOVE_TRANSFORM_SCHEMA}},
+}
+
+# the URDF text, shaped like std_msgs/String for Foxglove's URDF layer (source: topic)
+ROBOT_DESCRIPTION_SCHEMA: dict[str, Any] = {
+    "title": "std_msgs/String",
+    "description": "The robot's URDF text",
+    "type": "object",
+    "properties": {"data": {"type": "string"}},
+}
+
+# joint states, shaped like sensor_msgs/JointState (name, position [rad], velocity [rad/s])
+JOINT_STATE_SCHEMA: dict[str, Any] = {
+    "title": "sensor_msgs/JointState",
+    "description": "Joint positions [rad] and commanded velocities [rad/s] of one cycle",
+    "type": "object",
+    "properties": {
+        "header": {
+            "type": "object",
+            "properties": {"stamp": _STAMP, "frame_id": {"type": "string"}},
+        },
+        "name": {"type": "array", "items": {"type": "string"}},
+        "position": VECN,
+        "velocity": VECN,
+        "effort": VECN,
+    },
+}
+
+
+def foxglove_transforms(t_ns: int, transforms) -> dict[str, Any]:
+    """A ``foxglove.FrameTransforms`` message at ``t_ns`` [ns] from (edge, translation [m],
+    quaternion x, y, z, w) triples (see :meth:`~drfctl.mcapio.frametree.FrameTree.transforms`)."""
+    stamp = _fox_stamp(t_ns)
+    out = []
+    for edge, (tx, ty, tz), (x, y, z, w) in transforms:
+        out.append(
+            {
+                "timestamp": stamp,
+                "parent_frame_id": edge.parent,
+                "child_frame_id": edge.child,
+                "translation": {"x": float(tx), "y": float(ty), "z": float(tz)},
+                "rotation": {"x": float(x), "y": float(y), "z": float(z), "w": float(w)},
+            }
+        )
+    return {"transforms": out}
+
+
+def joint_state(t_ns: int, names: Sequence[str], position, velocity) -> dict[str, Any]:
+    """A ``sensor_msgs/JointState``-shaped message at ``t_ns`` [ns]."""
+    return {
+        "header": {"stamp": _fox_stamp(t_ns), "frame_id": ""},
+        "name": list(names),
+        "position": position,
+        "velocity": velocity,
+        "effort": [],
+    }

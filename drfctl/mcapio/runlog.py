@@ -3,7 +3,12 @@
 Writing: :class:`RunLogger` is the cycle hook of a logged run; it writes the metadata and
 embedded profiles first (:class:`~drfctl.mcapio.source.RunSource`), then the cycles in
 batches, each batch's tool poses and path errors computed once (and kept for the run's
-:class:`~drfctl.record.RunRecord`). Reading: :func:`open_run_log` rebuilds a run's inputs
+:class:`~drfctl.record.RunRecord`). The batches are encoded and written on a writer thread
+(:class:`~drfctl.mcapio.logwriter.WriterThread`): the control loop only appends its cycle
+to a list. Log times are wall-clock: the run's start (``log_time_origin_ns`` in the
+``drfctl`` metadata) plus the run time t of the cycle; every message keeps t itself.
+
+Reading: :func:`open_run_log` rebuilds a run's inputs
 (robot, scaling, stream, method, t_end, override) from what the log embeds and its record
 from the logged cycles, for replay, view, inspect and paper alike.
 """
@@ -11,6 +16,7 @@ from the logged cycles, for replay, view, inspect and paper alike.
 from __future__ import annotations
 
 import json
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -31,11 +37,18 @@ from drfctl.mcapio.cycles import (
 from drfctl.mcapio.foxglove import (
     FOXGLOVE_POSE_SCHEMA,
     FOXGLOVE_POSES_SCHEMA,
+    FOXGLOVE_TRANSFORMS_SCHEMA,
+    JOINT_STATE_SCHEMA,
+    ROBOT_DESCRIPTION_SCHEMA,
     foxglove_pose,
     foxglove_poses,
+    foxglove_transforms,
+    joint_state,
     seconds_to_ns,
 )
+from drfctl.mcapio.frametree import FrameTree
 from drfctl.mcapio.framing import KIND_RUN, PROFILE, McapContents, McapWriter, Source, read_mcap
+from drfctl.mcapio.logwriter import WriterThread
 from drfctl.mcapio.recording import LoadedStream, load_stream
 from drfctl.mcapio.source import (
     STREAM_ATTACHMENT,
@@ -48,7 +61,7 @@ from drfctl.metrics import RunMetrics
 from drfctl.override import SpeedOverride, check_samples
 from drfctl.planner import Setpoint
 from drfctl.profiles import ScalingParams
-from drfctl.record import RunRecord, ToolPoses
+from drfctl.record import RunRecord, ToolPoses, pose_errors
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
 from drfctl.scaling.base import Command, CycleState
@@ -56,8 +69,12 @@ from drfctl.stream import ControllerStream, SimulatedStream
 
 TOOL_POSE_TOPIC = "/drf/tool_pose"
 NOMINAL_PATH_TOPIC = "/drf/nominal_path"
+ROBOT_DESCRIPTION_TOPIC = "/robot_description"
+TF_TOPIC = "/tf"
+JOINT_STATES_TOPIC = "/joint_states"
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
-POSE_EVERY = 5  # the Foxglove tool-pose channel at every 5th cycle (100 Hz at T = 2 ms)
+POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
+QUEUE_BATCHES = 16  # batches the loop may run ahead of the writer thread (3.2 s at 2 ms)
 
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
@@ -88,18 +105,29 @@ class RunLogger:
         method: str,
         source: RunSource,
         command_line: list[str],
+        *,
+        origin_ns: int | None = None,
+        threaded: bool = True,
     ) -> None:
+        """``origin_ns``: the wall-clock time [ns since the epoch] of the first cycle's log
+        time (now if None); ``threaded``: encode and write on a writer thread (False: on
+        the caller's thread at every batch, as drfctl did before; same file)."""
         self.writer = writer
         self.robot = robot
         self.stream = stream
         self.T = params.T
         self.singular_sigma = params.singular_sigma
+        self.origin_ns = time.time_ns() if origin_ns is None else origin_ns
         self.box = JointBox(default_limits(robot.limits))
+        self.tree = FrameTree.of(robot)
         self._rows: list[tuple[CycleState, Command, Setpoint]] = []
         self._poses: list[ToolPoses] = []
         writer.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
         writer.channel(TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
         writer.channel(NOMINAL_PATH_TOPIC, FOXGLOVE_POSES_SCHEMA)
+        writer.channel(ROBOT_DESCRIPTION_TOPIC, ROBOT_DESCRIPTION_SCHEMA)
+        writer.channel(TF_TOPIC, FOXGLOVE_TRANSFORMS_SCHEMA)
+        writer.channel(JOINT_STATES_TOPIC, JOINT_STATE_SCHEMA)
         writer.metadata(
             PROFILE,
             {
@@ -112,6 +140,8 @@ class RunLogger:
                 "task": source.task_name,
                 "stream": source.stream_name or "simulated",
                 "joint_names": json.dumps(robot.joint_names),
+                "log_time_origin_ns": str(self.origin_ns),
+                "frame_root": self.tree.root,
             },
         )
         source.write(writer)
@@ -129,34 +159,53 @@ class RunLogger:
         sps = [stream.setpoint(float(g)) for g in gammas]
         positions = [sp.position.tolist() for sp in sps]
         quats = quaternions_xyzw(np.array([sp.rotation for sp in sps]))
-        writer.write(NOMINAL_PATH_TOPIC, 0, foxglove_poses(0, "base", positions, quats))
+        t0, root = self.origin_ns, self.tree.root
+        writer.write(NOMINAL_PATH_TOPIC, t0, foxglove_poses(t0, root, positions, quats))
+        urdf = robot.urdf_bytes.decode("utf-8", errors="replace")
+        writer.write(ROBOT_DESCRIPTION_TOPIC, t0, {"data": urdf})
         writer.flush()
+        self._thread: WriterThread | None = None
+        if threaded:
+            self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         # the desired pose now, while the stream has it at hand from the controller's query
         self._rows.append((state, cmd, self.stream.setpoint(state.gamma)))
         if len(self._rows) >= BATCH:
-            self._write_batch()
+            self._hand_over()
 
     on_cycle = __call__
+
+    def _hand_over(self) -> None:
+        rows, self._rows = self._rows, []
+        if not rows:
+            return
+        if self._thread is None:
+            self._write_batch(rows)
+        else:
+            self._thread.submit(rows)
+
+    def _drain(self) -> None:
+        """Write what is buffered and wait until it is written (errors raised here)."""
+        self._hand_over()
+        if self._thread is not None:
+            self._thread.wait()
 
     def tool_poses(self) -> ToolPoses | None:
         """Write what is buffered; the tool poses and errors of every cycle seen (None
         before the first)."""
-        self._write_batch()
+        self._drain()
         return ToolPoses.concat(self._poses) if self._poses else None
 
-    def _write_batch(self) -> None:
-        rows, self._rows = self._rows, []
-        if not rows:
-            return
+    def _write_batch(self, rows: list[tuple[CycleState, Command, Setpoint]]) -> None:
         T = self.T
         states, cmds, sps = (list(x) for x in zip(*rows, strict=True))
         q = np.array([s.q for s in states])
         qdot = np.array([c.qdot for c in cmds])
         qdot_prev = np.array([s.qdot_prev for s in states])
         qddot_prev = np.array([s.qddot_prev for s in states])
-        tool = ToolPoses.of(self.robot, self.stream.path, q)
+        positions, rotations = self.tree.tool_poses(q)
+        tool = ToolPoses(positions, rotations, pose_errors(self.stream.path, positions, rotations))
         self._poses.append(tool)
         qddot = (qdot - qdot_prev) / T
         batch = CycleBatch(
@@ -173,14 +222,20 @@ class RunLogger:
             active=self.box.active(qdot, q, qdot_prev, T, qddot_prev=qddot_prev),
             singular_sigma=self.singular_sigma,
         )
+        root, names, write = self.tree.root, self.robot.joint_names, self.writer.write
+        shown = [i for i, s in enumerate(states) if s.k % POSE_EVERY == 0]
+        frames = dict(zip(shown, self.tree.transforms(q[shown]), strict=True))
         for i, (state, message) in enumerate(zip(states, cycle_messages(batch), strict=True)):
-            t_ns = seconds_to_ns(state.t)
-            self.writer.write(CYCLE_TOPIC, t_ns, message, sequence=state.k)
-            if state.k % POSE_EVERY == 0:
+            t_ns = self.origin_ns + seconds_to_ns(state.t)
+            write(CYCLE_TOPIC, t_ns, message, sequence=state.k)
+            if i in frames:
                 pose = foxglove_pose(
-                    t_ns, "base", tool.positions[i].tolist(), batch.tool_quat[i].tolist()
+                    t_ns, root, tool.positions[i].tolist(), batch.tool_quat[i].tolist()
                 )
-                self.writer.write(TOOL_POSE_TOPIC, t_ns, pose, sequence=state.k)
+                write(TOOL_POSE_TOPIC, t_ns, pose, sequence=state.k)
+                write(TF_TOPIC, t_ns, foxglove_transforms(t_ns, frames[i]), sequence=state.k)
+                joints = joint_state(t_ns, names, q[i], qdot[i])
+                write(JOINT_STATES_TOPIC, t_ns, joints, sequence=state.k)
         self.writer.flush()
 
     def finish(
@@ -190,8 +245,11 @@ class RunLogger:
         error: str = "",
         q_final: np.ndarray | None = None,
     ) -> None:
-        """Write what is buffered and the summary record (status, metrics, error)."""
-        self._write_batch()
+        """Write what is buffered, end the writer thread, and write the summary record
+        (status, metrics, error)."""
+        self._hand_over()
+        if self._thread is not None:
+            self._thread.close()
         summary: dict[str, Any] = {"status": status, "error": error}
         if metrics is not None:
             summary.update(metrics.as_dict())

@@ -1,0 +1,103 @@
+"""The robot's frame tree for a run log: the URDF's links, parent to child, at a configuration.
+
+The tree is the URDF's own (every ``<joint>`` a parent link -> child link edge, the root the
+one link that is no joint's child), so Foxglove's URDF layer finds each link's visuals at the
+frame of that name. Placements come from the robot's pinocchio model through a
+:class:`FrameTree`'s own ``pin.Data``, so a writer thread can compute them while the control
+loop uses the robot's.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+
+import numpy as np
+import pinocchio as pin
+
+from drfctl.robot import Robot
+from drfctl.rotations import quaternions_xyzw
+
+
+@dataclass(frozen=True)
+class FrameEdge:
+    """One edge of the tree: ``child`` link placed in ``parent`` link."""
+
+    parent: str
+    child: str
+
+
+def urdf_edges(urdf: bytes) -> tuple[str, list[FrameEdge]]:
+    """The root link and the parent -> child link edges of a URDF, in file order."""
+    root = ET.fromstring(urdf)
+    links = [link.get("name", "") for link in root.iter("link")]
+    edges = []
+    for joint in root.iter("joint"):
+        parent, child = joint.find("parent"), joint.find("child")
+        if parent is not None and child is not None:
+            edges.append(FrameEdge(parent.get("link", ""), child.get("link", "")))
+    children = {e.child for e in edges}
+    roots = [name for name in links if name not in children]
+    return (roots[0] if roots else links[0]), edges
+
+
+@dataclass(frozen=True)
+class FrameTree:
+    """A robot's links as a tree from ``root`` (the URDF's root link), with the tool frame."""
+
+    robot: Robot
+    root: str
+    edges: tuple[FrameEdge, ...]
+    _ids: dict[str, int] = field(repr=False)
+    _data: pin.Data = field(repr=False)
+
+    @classmethod
+    def of(cls, robot: Robot) -> FrameTree:
+        model = robot.model
+        if robot.urdf_bytes:
+            root, edges = urdf_edges(robot.urdf_bytes)
+        else:  # a model without its URDF text: the tool frame straight under the world
+            root, edges = model.frames[0].name, [FrameEdge(model.frames[0].name, robot.tool_frame)]
+        ids = {f.name: i for i, f in enumerate(model.frames) if f.type == pin.FrameType.BODY}
+        ids.setdefault(root, 0)
+        kept = tuple(e for e in edges if e.parent in ids and e.child in ids)
+        return cls(robot, root, kept, ids, model.createData())
+
+    @property
+    def links(self) -> list[str]:
+        """Every link of the tree, the root first."""
+        return [self.root, *(e.child for e in self.edges)]
+
+    def tool_poses(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Tool positions (N, 3) [m] and rotations (N, 3, 3) in the root frame for (N, n)
+        configurations [rad] (as :meth:`drfctl.robot.Robot.tool_poses`, on this tree's data)."""
+        model, data, fid = self.robot.model, self._data, self.robot.frame_id
+        positions = np.empty((len(qs), 3))
+        rotations = np.empty((len(qs), 3, 3))
+        for i, q in enumerate(qs):
+            pin.forwardKinematics(model, data, q)
+            placement = pin.updateFramePlacement(model, data, fid)
+            positions[i] = placement.translation
+            rotations[i] = placement.rotation
+        return positions, rotations
+
+    def transforms(self, qs: np.ndarray) -> list[list[tuple[FrameEdge, np.ndarray, np.ndarray]]]:
+        """Every edge's child placement in its parent at each of the configurations ``qs``
+        (N, n) [rad]: per configuration, (edge, translation (3,) [m], quaternion x, y, z, w
+        (4,)) in edge order."""
+        model, data, ids = self.robot.model, self._data, self._ids
+        pairs = [(ids[e.parent], ids[e.child]) for e in self.edges]
+        rel = []
+        for q in qs:
+            pin.framesForwardKinematics(model, data, q)
+            oMf = data.oMf
+            rel.extend(oMf[p].actInv(oMf[c]) for p, c in pairs)
+        if not rel:
+            return [[] for _ in qs]
+        quats = quaternions_xyzw(np.array([m.rotation for m in rel]))
+        trans = np.array([m.translation for m in rel])
+        n = len(self.edges)
+        return [
+            list(zip(self.edges, trans[i : i + n], quats[i : i + n], strict=True))
+            for i in range(0, len(rel), n)
+        ]
