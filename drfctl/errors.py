@@ -247,3 +247,21 @@ class McapMetadataError(McapFileError):
         self.key = key
         where = f"{record} metadata" + (f" {key!r}" if key is not None else "")
         super().__init__(path, f"{where}: {reason}")
+
+
+class SweepStoppedError(DrfctlError):
+    """A sweep stopped by a signal (Ctrl-C: SIGINT, SIGTERM); the rows of the cases that
+    finished are written. Attributes: signum, done (rows written), total (cases), results
+    (the results file)."""
+
+    def __init__(self, signum: int, done: int, total: int, results: Path | None) -> None:
+        import signal
+
+        self.signum = signum
+        self.done = done
+        self.total = total
+        self.results = results
+        where = f" in {results} (readable); --resume runs the rest" if results else ""
+        super().__init__(
+            f"stopped by {signal.Signals(signum).name}: {done} of {total} cases done{where}"
+        )

@@ -38,6 +38,7 @@ KINDS: dict[str, Kind] = {
         Kind("task", "tasks", (".toml",), "a task: poses and the moves between them"),
         Kind("scaling", "scaling", (".toml",), "parameters of the planner, QP and DRF loop"),
         Kind("override", "override", (".toml", ".csv"), "a speed override over run time"),
+        Kind("sweep", "sweep", (".toml",), "a sweep: cases over tasks, methods, parameters"),
     )
 }
 
