@@ -67,7 +67,7 @@ def test_envelope_cap_is_written_only_where_finite_and_reads_back_as_nan(envelop
 
 
 def test_a_required_field_missing_is_refused():
-    with pytest.raises(McapFileError, match="a message has no 'gamma'"):
+    with pytest.raises(McapFileError, match="/drf/cycle message 0: no 'gamma' \\(a required field\\)"):
         parse_cycles("x.mcap", [{"cycle": 0, "t": 0.0}])
 
 

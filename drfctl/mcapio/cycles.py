@@ -17,8 +17,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from drfctl.errors import McapFileError
+from drfctl.errors import McapFileError, McapMessageError
 from drfctl.mcapio.foxglove import BOOLS, JSON_SCHEMA, NUM, POSE, VECN
+from drfctl.mcapio.schema_check import Check, compile_schema
 from drfctl.planner import Setpoint
 from drfctl.record import ToolPoses
 from drfctl.scaling.base import Command, CycleState
@@ -27,6 +28,8 @@ from drfctl.simulate import Trace
 CYCLE_TOPIC = "/drf/cycle"
 OMIT = object()  # a field value that leaves the key out of the message
 LIMIT_NAMES = ("position", "velocity", "acceleration", "jerk")
+MAX_JOINTS = 64  # a logged vector longer than this is refused
+VECTOR_KEYS = ("q", "qdot", "qddot", "qdddot")  # one value per joint
 
 
 class CycleBatch(NamedTuple):
@@ -281,18 +284,84 @@ def _column(values: list[Any]) -> Any:
     return np.array([math.nan if v is None else v for v in values], dtype=float)
 
 
+def _nullable(f: Field) -> bool:
+    """Logs of older versions wrote null where these fields have no value (NaN)."""
+    return isinstance(f.missing, float) and math.isnan(f.missing)
+
+
+CHECKS: tuple[tuple[Field, Check, bool], ...] = tuple(
+    (f, compile_schema(f.schema), _nullable(f)) for f in FIELDS
+)
+
+
+def check_cycle(source: str, index: int, msg: Any, n_joints: int | None) -> int:
+    """Check one cycle message against the field table: every required key, each value's
+    type, shape and finiteness, one value per joint in every vector (``n_joints``, or as
+    many as its ``q`` for the first); returns the number of joints. Faults are
+    :class:`McapMessageError` naming the message and the field."""
+
+    def fault(reason: str, key: str | None = None) -> McapMessageError:
+        return McapMessageError(source, CYCLE_TOPIC, index, reason, key)
+
+    if not isinstance(msg, dict):
+        raise fault(f"must be a JSON object, got {type(msg).__name__}")
+    for f, check, nullable in CHECKS:
+        if f.key not in msg:
+            if f.missing is None:
+                raise fault(f"no {f.key!r} (a required field)")
+            continue
+        value = msg[f.key]
+        if value is None and nullable:
+            continue
+        reason = check(value)
+        if reason is not None:
+            raise fault(reason, f.key)
+    n = len(msg["q"]) if n_joints is None else n_joints
+    if not 1 <= n <= MAX_JOINTS:
+        raise fault(f"must have 1 to {MAX_JOINTS} values, got {n}", "q")
+    for key in VECTOR_KEYS:
+        value = msg.get(key)
+        if isinstance(value, list) and len(value) != n:
+            raise fault(f"has {len(value)} values, the log's cycles have {n} joints", key)
+    for name, mask in msg.get("active", {}).items():
+        if name not in LIMIT_NAMES:
+            raise fault(f"unknown limit {name[:40]!r} (limits are {', '.join(LIMIT_NAMES)})")
+        if len(mask) != n:
+            raise fault(
+                f"has {len(mask)} values, the log's cycles have {n} joints", f"active.{name}"
+            )
+    return n
+
+
+def check_order(source: str, messages: list[dict[str, Any]]) -> None:
+    """Cycles numbered 0, 1, 2, ... and run time increasing: a gap is cycles lost (a chunk
+    deleted), a step back is cycles moved."""
+    for i, m in enumerate(messages):
+        if m["cycle"] != i:
+            if i == 0:
+                reason = f"the first cycle is {m['cycle']}, not 0 (cycles missing at the start)"
+            elif m["cycle"] > i:
+                reason = f"cycle {m['cycle']} follows cycle {i - 1} (cycles missing)"
+            else:
+                reason = f"cycle {m['cycle']} follows cycle {i - 1} (cycles out of order)"
+            raise McapMessageError(source, CYCLE_TOPIC, i, reason, "cycle")
+        if i and not m["t"] > messages[i - 1]["t"]:
+            reason = f"run time {m['t']!r} s is not after the previous {messages[i - 1]['t']!r} s"
+            raise McapMessageError(source, CYCLE_TOPIC, i, reason, "t")
+
+
 def parse_cycles(source: str, messages: list[dict[str, Any]]) -> CycleColumns:
-    """Columns of logged cycle messages; a required field missing is a :class:`McapFileError`."""
+    """Columns of logged cycle messages, each checked first (:func:`check_cycle`,
+    :func:`check_order`); a fault is a :class:`McapMessageError` naming the message."""
     if not messages:
         raise McapFileError(source, "the run log holds no cycles")
+    n = None
+    for i, m in enumerate(messages):
+        n = check_cycle(source, i, m, n)
+    check_order(source, messages)
     cols: dict[str, Any] = {}
     for f in FIELDS:
-        if f.missing is None and any(f.key not in m for m in messages):
-            raise McapFileError(source, f"{CYCLE_TOPIC}: a message has no {f.key!r}")
-        try:
-            cols[f.key] = _column([m.get(f.key, f.missing) for m in messages])
-        except (ValueError, TypeError) as exc:
-            raise McapFileError(source, f"{CYCLE_TOPIC}: field {f.key!r}: {exc}") from None
+        cols[f.key] = _column([m.get(f.key, f.missing) for m in messages])
     if cols["qdddot"].ndim == 1:  # a log from before the jerk field
         cols["qdddot"] = np.full_like(cols["q"], math.nan)
     cols["cycle"] = cols["cycle"].astype(int)

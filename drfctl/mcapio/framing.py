@@ -27,6 +27,8 @@ from mcap.writer import CompressionType, Writer
 
 from drfctl import __version__, outputs
 from drfctl.errors import McapCorruptError, McapEncodingError, McapFileError, McapMessageError
+from drfctl.mcapio.metadata import check_metadata
+from drfctl.mcapio.schema_check import decode_json
 
 PROFILE = "drfctl"
 CHUNK_SIZE = 32 * 1024  # [bytes]: ~20 cycles of 2 ms per chunk
@@ -628,22 +630,6 @@ def _decompress(compression: str, data: memoryview, size: int) -> bytes:
     return raw
 
 
-def decode_json(data: bytes | str) -> Any:
-    """One JSON document, nested at most 1024 deep (orjson's limit); the NaN and Infinity
-    tokens other tools write (Python's json) decode as floats, for the schema checks to name
-    the field. ValueError if it is not JSON."""
-    try:
-        return orjson.loads(data)
-    except orjson.JSONDecodeError as exc:
-        raw = data if isinstance(data, bytes) else data.encode()
-        if b"NaN" not in raw and b"Infinity" not in raw:
-            raise ValueError(str(exc)) from None
-        try:
-            return json.loads(data)
-        except RecursionError:
-            raise ValueError("nested too deep") from None
-
-
 def _loads(data: bytes) -> Any:
     """A foreign JSON message: decoded if it is JSON, else its bytes (not ours: unused)."""
     try:
@@ -664,6 +650,8 @@ def _read(source: Source, out: McapContents, until_kind: bool) -> McapContents:
     if not buf:
         raise McapFileError(out.path, "empty file")
     _Reader(buf, out, until_kind).run()
+    if out.damage is None and not until_kind:
+        out.damage = check_metadata(out.path, out.metadata)
     return out
 
 

@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from drfctl import __version__
 from drfctl.errors import McapFileError, StreamError
+from drfctl.mcapio.cycles import MAX_JOINTS
 from drfctl.mcapio.foxglove import (
     FOXGLOVE_POSE_SCHEMA,
     JSON_SCHEMA,
@@ -40,6 +41,7 @@ from drfctl.mcapio.framing import (
     Source,
     read_mcap,
 )
+from drfctl.mcapio.schema_check import MAX_INT
 from drfctl.mcapio.source import RunSource, embedded_robot
 from drfctl.override import OverrideError, SpeedOverride, check_samples
 from drfctl.profiles import ScalingParams
@@ -152,16 +154,21 @@ class LoadedStream:
 
 def _vector(path: Path, index: int, msg: dict, key: str, n: int | None) -> np.ndarray:
     value = msg.get(key)
-    if not isinstance(value, list) or not all(
-        isinstance(v, int | float) and not isinstance(v, bool) for v in value
-    ):
+    if not isinstance(value, list) or not all(_is_number(v) for v in value):
         raise StreamError(path, f"{key} must be a list of numbers, got {value!r}"[:160], index)
     if n is not None and len(value) != n:
         raise StreamError(path, f"{key} has {len(value)} values, expected {n}", index)
+    if len(value) > MAX_JOINTS:
+        raise StreamError(path, f"{key} has {len(value)} values, at most {MAX_JOINTS}", index)
     arr = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(arr)):
-        raise StreamError(path, f"non-finite value in {key}: {value}", index)
+        raise StreamError(path, f"non-finite value in {key}: {value}"[:160], index)
     return arr
+
+
+def _is_number(v: Any) -> bool:
+    """A JSON number that is a finite or non-finite float (huge integers are not)."""
+    return type(v) is float or (type(v) is int and abs(v) < MAX_INT)
 
 
 def samples_from_messages(path: Path, messages: list[tuple[int, Any]], dof: int) -> StreamSamples:
@@ -170,12 +177,14 @@ def samples_from_messages(path: Path, messages: list[tuple[int, Any]], dof: int)
         raise StreamError(path, f"{len(messages)} setpoint message(s); at least 2 are needed")
     gammas, positions, rotations, joints = [], [], [], []
     has_q = isinstance(messages[0][1], dict) and "q" in messages[0][1]
+    first = messages[0][1].get("sample", 0) if isinstance(messages[0][1], dict) else 0
+    first_sample = first if type(first) is int and 0 <= first < MAX_INT else 0
     for i, (_, msg) in enumerate(messages):
         if not isinstance(msg, dict):
             raise StreamError(path, "not a JSON object", i)
         g = msg.get("gamma")
-        if isinstance(g, bool) or not isinstance(g, int | float):
-            raise StreamError(path, f"gamma must be a number, got {g!r}", i)
+        if not _is_number(g):
+            raise StreamError(path, f"gamma must be a number, got {g!r}"[:160], i)
         if not math.isfinite(g):
             raise StreamError(path, f"non-finite gamma: {g}", i)
         if gammas and g <= gammas[-1]:
@@ -183,6 +192,15 @@ def samples_from_messages(path: Path, messages: list[tuple[int, Any]], dof: int)
             raise StreamError(
                 path, f"gamma {g!r} s is not after the previous {gammas[-1]!r} s ({how} time)", i
             )
+        if "sample" in msg:
+            k = msg["sample"]
+            if type(k) is not int or k != i + first_sample:
+                raise StreamError(
+                    path,
+                    f"sample {k!r}"[:60] + f" where {i + first_sample} belongs (samples missing "
+                    "or out of order)",
+                    i,
+                )
         quat = _vector(path, i, msg, "quaternion", 4)
         norm = float(np.linalg.norm(quat))
         if norm < 1e-9:
@@ -210,7 +228,7 @@ def override_from_messages(path: Path, messages: list[tuple[int, Any]]) -> Speed
     rows = []
     for i, (_, msg) in enumerate(messages):
         values = [msg.get(k) if isinstance(msg, dict) else None for k in ("t", "value")]
-        if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in values):
+        if not all(_is_number(v) for v in values):
             raise McapFileError(
                 path, f"{OVERRIDE_TOPIC} message {i}: needs numbers t and value, got {msg!r}"[:200]
             )
@@ -243,9 +261,10 @@ def load_stream(
     messages = contents.messages[SETPOINT_TOPIC]
     samples = samples_from_messages(path, messages, robot.dof)
     meta = contents.metadata.get("rp1_stream", {})
-    try:
+    # checked on read (drfctl.mcapio.metadata): a finite number > 0 where given
+    if "sample_period" in meta:
         period = float(meta["sample_period"])
-    except (KeyError, ValueError):
+    else:
         period = float(np.median(np.diff(samples.gamma)))
     task_name = meta.get("task") or path.stem
     override = speed_override

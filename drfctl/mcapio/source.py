@@ -9,12 +9,12 @@ load them: the profile loaders take text and bytes.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from pathlib import Path
 
 from drfctl.errors import DrfctlError, McapFileError
 from drfctl.mcapio.framing import McapContents, McapWriter
+from drfctl.mcapio.schema_check import decode_json
 from drfctl.profiles import (
     ScalingParams,
     TaskProfile,
@@ -111,8 +111,8 @@ def embedded_scaling(contents: McapContents) -> ScalingParams:
     if raw is None:
         raise McapFileError(contents.path, "no embedded scaling parameters")
     try:
-        values = {k: json.loads(v) for k, v in raw.items()}
-    except json.JSONDecodeError as exc:
+        values = {k: decode_json(v) for k, v in raw.items()}
+    except ValueError as exc:
         raise McapFileError(contents.path, f"scaling metadata: {exc}") from None
     return check_scaling(f"{contents.path} (scaling metadata)", values)
 
