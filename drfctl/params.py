@@ -28,7 +28,10 @@ class ScalingParams:
     the envelope plans with (1 - margin) of the velocity and acceleration limits;
     envelope_override_decel: 1 to approach a lower speed override at the path-feasible
     deceleration instead of capping gamma_dot at it from the cycle it drops (0);
-    second_order: 1 to include Jdot qdot T^2 / 2 in the QP's one-step prediction.
+    second_order: 1 to include Jdot qdot T^2 / 2 in the QP's one-step prediction;
+    warm_start: 1 to solve each cycle's QP on the previous cycle's active set first (kept
+    when it passes the exact KKT check; piqp solves the cycle when it does not), 0 to solve
+    every cycle with piqp.
     """
 
     T: float = 0.002
@@ -60,6 +63,7 @@ class ScalingParams:
     envelope_margin: float = 0.02
     envelope_override_decel: int = 0
     second_order: int = 0
+    warm_start: int = 1
 
     def as_dict(self) -> dict[str, float | int]:
         return dataclasses.asdict(self)
@@ -107,6 +111,7 @@ SCALING_RULES: dict[str, Rule] = {
     "envelope_margin": _NONNEG,
     "envelope_override_decel": Rule(nonnegative=True, integer=True),
     "second_order": Rule(nonnegative=True, integer=True),
+    "warm_start": Rule(nonnegative=True, integer=True),
 }
 
 

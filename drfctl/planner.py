@@ -12,6 +12,7 @@ from __future__ import annotations
 import bisect
 import itertools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -67,8 +68,7 @@ class Trapezoid:
         return self.length - 0.5 * a * r**2, a * r, -a
 
 
-@dataclass(frozen=True)
-class PathPoint:
+class PathPoint(NamedTuple):
     """Where the timing law is at one gamma: move index, arc length and its derivatives.
 
     ell [m], ell_dot [m/s], ell_ddot [m/s^2] (derivatives w.r.t. gamma).
@@ -96,7 +96,7 @@ class TimingLaw:
     def at(self, gamma: float) -> PathPoint:
         m = bisect.bisect_right(self._starts, gamma) - 1
         m = min(max(m, 0), len(self.profiles) - 1)
-        ell, ell_dot, ell_ddot = self.profiles[m].at(gamma - self.starts[m])
+        ell, ell_dot, ell_ddot = self.profiles[m].at(gamma - self._starts[m])
         return PathPoint(m, ell, ell_dot, ell_ddot)
 
     @property
@@ -105,8 +105,7 @@ class TimingLaw:
         return self.starts[1:].copy()
 
 
-@dataclass(frozen=True)
-class Setpoint:
+class Setpoint(NamedTuple):
     """Nominal setpoint x_d(gamma) and its derivatives with respect to gamma.
 
     position [m], rotation (3x3), dpos [m/s], omega [rad/s] (base frame; d/dgamma),

@@ -34,9 +34,19 @@ def _quiet_stderr() -> Iterator[None]:
 
 def pose_difference(current: pin.SE3, target: pin.SE3) -> np.ndarray:
     """[p_target - p (m); log3(R_target R^T) (rad)] in the base-aligned frame."""
+    return pose_error(current.translation, current.rotation, target.translation, target.rotation)
+
+
+def pose_error(
+    position: np.ndarray,
+    rotation: np.ndarray,
+    target_position: np.ndarray,
+    target_rotation: np.ndarray,
+) -> np.ndarray:
+    """:func:`pose_difference` on arrays: positions (3,) [m], rotation matrices (3, 3)."""
     err = np.empty(6)
-    err[:3] = target.translation - current.translation
-    err[3:] = pin.log3(target.rotation @ current.rotation.T)
+    err[:3] = target_position - position
+    err[3:] = pin.log3(target_rotation @ rotation.T)
     return err
 
 
@@ -268,11 +278,12 @@ class Robot:
         """Tool-frame Jacobian (6 x n) in the base-aligned frame: rows [v (m/s); omega (rad/s)]."""
         return pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, _LWA)
 
-    def fk_and_jacobian(self, q: np.ndarray) -> tuple[pin.SE3, np.ndarray]:
-        """Tool pose and base-aligned Jacobian from one kinematics pass."""
+    def fk_and_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Tool position (3,) [m], rotation matrix (3, 3) and base-aligned Jacobian (6, n)
+        at ``q`` [rad], from one kinematics pass (arrays the caller owns)."""
         J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, _LWA)
-        pin.updateFramePlacement(self.model, self.data, self.frame_id)
-        return self.data.oMf[self.frame_id].copy(), J
+        placement = pin.updateFramePlacement(self.model, self.data, self.frame_id)
+        return placement.translation.copy(), placement.rotation.copy(), J
 
     def jacobian_dot(self, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """Time derivative of :meth:`jacobian` along the motion ``qdot`` [rad/s]."""

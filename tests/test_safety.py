@@ -40,8 +40,11 @@ class FailingSolver:
 
 
 def controller(robot, stream, params, method, fail_on, mode="status"):
+    """Faults on chosen cycles: piqp solves every cycle (no warm start), call k = cycle k."""
+    from dataclasses import replace
+
     box = JointBox(default_limits(robot.limits))
-    qp = QPScaler(robot, stream, params, box)
+    qp = QPScaler(robot, stream, replace(params, warm_start=0), box)
     qp.solver = FailingSolver(qp.solver, fail_on, mode)
     safe = SafeScaler(qp, box, robot.limits.qddot_max, params.T)
     if method == "fb":
@@ -115,7 +118,7 @@ def test_a_run_that_fails_part_way_leaves_a_finished_log_marked_failed(
 ):
     import drfctl.runner as runner
 
-    def failing(robot_, stream_, params_, method, task_name, on_cycle=None):
+    def failing(robot_, stream_, params_, method, task_name, on_cycle=None, *_progress):
         ctl = controller(robot_, stream_, params_, method, set(range(50, 10**6)))
         trace = simulate(robot_, stream_, ctl, params_, on_cycle)
         raise AssertionError(f"should have failed, ran {trace.cycles} cycles")

@@ -67,11 +67,15 @@ class JointBox:
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
         boxes = self.boxes(q, qdot_prev, T, qddot_prev)
-        lower = np.max([b.lower for b in boxes], axis=0)
-        upper = np.min([b.upper for b in boxes], axis=0)
+        lower, upper = boxes[0]
+        for box in boxes[1:]:
+            lower = np.maximum(lower, box.lower)
+            upper = np.minimum(upper, box.upper)
+        if not (lower > upper).any():
+            return VelocityBox(lower, upper)
         # Non-empty by construction (see PositionLimit and limits.jerk); where round-off
         # leaves it empty, the hard limits' box (acceleration, jerk) is kept, in favour of
-        # the upper bound.
+        # the upper bound. (Where the box is not empty, this clipping changes nothing.)
         hard = [b for lim, b in zip(self.limits, boxes, strict=True) if lim.hard]
         if hard:
             hard_lo = np.max([b.lower for b in hard], axis=0)

@@ -28,6 +28,7 @@ from drfctl.limits import JointBox, default_limits
 from drfctl.limits.jerk import anticipate
 from drfctl.params import ScalingParams
 from drfctl.robot import Robot
+from drfctl.scaling import linalg
 from drfctl.scaling.base import CycleState, ScalerStep
 from drfctl.scaling.caps import (
     BelowRequest,
@@ -70,35 +71,76 @@ class QPProblem(NamedTuple):
     gamma_dot_cap: float
 
 
+# active-set updates tried from the previous cycle's set (or piqp's) before falling back
+ACTIVE_SET_ITERATIONS = 4
+
+
+class ActiveSet(NamedTuple):
+    """Which bounds of x hold with equality: at_lo (x = x_l), at_up (x = x_u), (n + 1,)."""
+
+    at_lo: np.ndarray
+    at_up: np.ndarray
+
+
+def solve_on_active_set(
+    problem: QPProblem, active: ActiveSet, max_iter: int = 1
+) -> tuple[np.ndarray, ActiveSet] | None:
+    """The QP's exact solution and active set, found from ``active``, or None.
+
+    The bounds in ``active`` are fixed and the reduced KKT system is solved exactly; the
+    result is the optimum (P is positive definite, so the KKT conditions are sufficient)
+    if it lies within the bounds and the gradient P x + c has the right sign on every
+    fixed bound (round-off tolerances 1e-12). Where it does not, up to ``max_iter`` - 1
+    primal-dual active-set updates follow (Hintermueller, Ito and Kunisch 2002: fix the
+    bounds the solution crosses, free those whose multiplier has the wrong sign).
+    """
+    P, c, lo, hi = problem.P, problem.c, problem.x_l, problem.x_u
+    at_lo, at_up = active
+    lo_tol, hi_tol = lo - 1e-12, hi + 1e-12
+    tol = 1e-12 * max(1.0, float(np.abs(c).max()))
+    for _ in range(max_iter):
+        fixed = at_lo | at_up
+        if not fixed.any():
+            x = linalg.solve(P, -c)
+        else:
+            x = np.where(at_lo, lo, hi)
+            free = ~fixed
+            if free.any():
+                P_free = P[free]
+                rhs = -(c[free] + P_free[:, fixed] @ x[fixed])
+                x[free] = linalg.solve(P_free[:, free], rhs)
+        g = P @ x + c
+        # NaN (a singular reduced system) fails every comparison: never accepted
+        inside_lo, inside_hi = x >= lo_tol, x <= hi_tol
+        push_lo, push_up = g >= -tol, g <= tol
+        if inside_lo.all() and inside_hi.all() and push_lo[at_lo].all() and push_up[at_up].all():
+            return np.minimum(np.maximum(x, lo), hi), ActiveSet(at_lo, at_up)
+        at_lo = (at_lo & push_lo) | ~inside_lo
+        at_up = (at_up & push_up) | ~inside_hi
+    return None
+
+
+def identify_active_set(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> ActiveSet:
+    """The active set an interior-point solution points at: the bounds within ``gap`` of
+    ``x_ipm`` (clipped into the box) whose gradient sign says they push back."""
+    lo, hi = problem.x_l, problem.x_u
+    x = np.clip(x_ipm, lo, hi)
+    g = problem.P @ x + problem.c
+    at_lo = (x - lo <= gap) & (g >= 0.0)
+    at_up = (hi - x <= gap) & (g <= 0.0) & ~at_lo
+    return ActiveSet(at_lo, at_up)
+
+
 def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarray:
     """Exact solution on the active set that the interior-point solution points at.
 
     An interior-point solution approaches its active bounds only to within the solver
-    tolerance (seen: gamma_dot = 0.99995 for a bound u = 1). Bounds within ``gap`` are
-    fixed, the reduced KKT system is solved exactly, and the result is kept only if it
-    is feasible and its gradient has the right sign on every fixed bound; otherwise the
-    interior-point solution, projected onto the box, is returned.
+    tolerance (seen: gamma_dot = 0.99995 for a bound u = 1). Where the exact solution on
+    the set of :func:`identify_active_set` fails its KKT check, the interior-point
+    solution, projected onto the box, is returned.
     """
-    P, c, lo, hi = problem.P, problem.c, problem.x_l, problem.x_u
-    x = np.clip(x_ipm, lo, hi)
-    g = P @ x + c
-    at_lo = (x - lo <= gap) & (g >= 0.0)
-    at_up = (hi - x <= gap) & (g <= 0.0) & ~at_lo
-    fixed = at_lo | at_up
-    cand = np.where(at_lo, lo, np.where(at_up, hi, x))
-    free = ~fixed
-    if free.all():
-        cand = np.linalg.solve(P, -c)
-    elif free.any():
-        P_free = P[free]
-        rhs = -(c[free] + P_free[:, fixed] @ cand[fixed])
-        cand[free] = np.linalg.solve(P_free[:, free], rhs)
-    g = P @ cand + c
-    tol = 1e-12 * max(1.0, float(np.abs(c).max()))
-    ok = bool((cand >= lo - 1e-12).all() and (cand <= hi + 1e-12).all()) and bool(
-        (g[at_lo] >= -tol).all() and (g[at_up] <= tol).all()
-    )
-    return np.clip(cand, lo, hi) if ok else x
+    found = solve_on_active_set(problem, identify_active_set(problem, x_ipm, gap))
+    return np.clip(x_ipm, problem.x_l, problem.x_u) if found is None else found[0]
 
 
 def default_caps(
@@ -174,6 +216,10 @@ class QPScaler:
         self.solver.settings.eps_abs = 1e-10
         self.solver.settings.eps_rel = 1e-10
         self._is_setup = False
+        self.warm_start = bool(params.warm_start)
+        self._active: ActiveSet | None = None  # the last cycle's optimal active set
+        self.warm_hits = 0  # cycles solved on the previous active set
+        self.piqp_solves = 0  # cycles solved by piqp
 
     def term(self, name: str) -> Term:
         """The cost term called ``name`` (tracking, speed_ratio, damping, posture)."""
@@ -185,7 +231,7 @@ class QPScaler:
 
     def context(self, state: CycleState, u: float, v_lin: float) -> CycleContext:
         """Kinematics (one pass) and setpoints of the cycle, linearised about ``v_lin``."""
-        tool, J = self.robot.fk_and_jacobian(state.q)
+        position, rotation, J = self.robot.fk_and_jacobian(state.q)
         t_end = self.stream.t_end
         jdot_qdot = None
         if self.second_order:
@@ -196,9 +242,10 @@ class QPScaler:
             u=u,
             v_lin=v_lin,
             T=self.T,
-            tool=tool,
+            tool_position=position,
+            tool_rotation=rotation,
             J=J,
-            sigma_min=float(np.linalg.svd(J, compute_uv=False)[-1]),
+            sigma_min=linalg.smallest_singular_value(J),
             ahead=self.stream.setpoint(min(state.gamma + v_lin * self.T, t_end)),
             now=self.stream.setpoint(state.gamma),
             jdot_qdot=jdot_qdot,
@@ -226,8 +273,10 @@ class QPScaler:
         lower, upper = box.lower, box.upper
         if self.qdddot_max is not None:
             lower, upper = self._anticipate(P, c, state, lower, upper, min(max(u, 0.0), v_up))
-        x_l = np.append(lower, v_lo)
-        x_u = np.append(upper, v_up)
+        n = self.n
+        x_l, x_u = np.empty(n + 1), np.empty(n + 1)
+        x_l[:n], x_l[n] = lower, v_lo
+        x_u[:n], x_u[n] = upper, v_up
         return QPProblem(
             np.asfortranarray(P),
             c,
@@ -259,8 +308,18 @@ class QPScaler:
         return anticipate(lower, upper, state.qdot_prev, wanted, self.qdddot_max, self.T)
 
     def solve(self, problem: QPProblem, cycle: int = -1) -> tuple[np.ndarray, str, float]:
-        """Solve with piqp (set up once, updated afterwards): x, status, solve time [us]."""
+        """x, status, solve time [us]: on the previous cycle's active set where that is
+        still optimal (``warm_start``), else with piqp (set up once, updated afterwards)
+        and polished onto the active set its solution points at."""
         t0 = time.perf_counter()
+        if self._active is not None:
+            found = solve_on_active_set(problem, self._active, ACTIVE_SET_ITERATIONS)
+            if found is not None:
+                x, self._active = found
+                self.warm_hits += 1
+                elapsed_us = (time.perf_counter() - t0) * 1e6
+                self._check_budget(elapsed_us, cycle)
+                return x, "solved", elapsed_us
         if self._is_setup:
             self.solver.update(P=problem.P, c=problem.c, x_l=problem.x_l, x_u=problem.x_u)
         else:
@@ -270,18 +329,32 @@ class QPScaler:
             self._is_setup = True
         status = self.solver.solve()
         elapsed_us = (time.perf_counter() - t0) * 1e6
+        self.piqp_solves += 1
+        self._active = None
         if status != piqp.PIQP_SOLVED:
             self._is_setup = False  # set the solver up afresh next cycle
             raise SolverError(cycle, str(status).removeprefix("Status."))
-        if not np.all(np.isfinite(self.solver.result.x)):
+        x_ipm = self.solver.result.x
+        if not np.all(np.isfinite(x_ipm)):
             self._is_setup = False
             raise SolverError(cycle, "non-finite solution")
+        self._check_budget(elapsed_us, cycle)
+        found = solve_on_active_set(
+            problem, identify_active_set(problem, x_ipm), ACTIVE_SET_ITERATIONS
+        )
+        if found is None:
+            return np.clip(x_ipm, problem.x_l, problem.x_u), "solved", elapsed_us
+        x, active = found
+        if self.warm_start:
+            self._active = active
+        return x, "solved", elapsed_us
+
+    def _check_budget(self, elapsed_us: float, cycle: int) -> None:
         if self.budget_us and elapsed_us > self.budget_us:
+            self._active = None
             raise SolverError(
                 cycle, f"time budget exceeded ({elapsed_us:.0f} us > {self.budget_us:.0f} us)"
             )
-        x = polish(problem, self.solver.result.x)
-        return x, "solved", elapsed_us
 
     def step(self, state: CycleState, u: float) -> ScalerStep:
         problem = self.build(state, u)

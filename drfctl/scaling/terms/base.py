@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import NamedTuple, Protocol
 
 import numpy as np
-import pinocchio as pin
 
 from drfctl.planner import Setpoint
 from drfctl.scaling.base import CycleState
@@ -22,8 +21,9 @@ class CycleContext(NamedTuple):
     """What the terms of one cycle see.
 
     state: the cycle state; u [-]: the speed ratio asked of the QP; v_lin [-]: the
-    gamma_dot the one-cycle-ahead prediction is linearised about; T [s]; tool: tool pose
-    at state.q; J (6, n): tool Jacobian there (LOCAL_WORLD_ALIGNED); sigma_min [-]: its
+    gamma_dot the one-cycle-ahead prediction is linearised about; T [s]; tool_position
+    (3,) [m] and tool_rotation (3, 3): the tool pose at state.q; J (6, n): tool Jacobian
+    there (LOCAL_WORLD_ALIGNED); sigma_min [-]: its
     smallest singular value; ahead: x_d(gamma + v_lin T); now: x_d(gamma); jdot_qdot
     (6,) [m/s^2; rad/s^2]: Jdot qdot_prev qdot_prev-wise (the second-order term of the
     one-step prediction), or None when it is not used.
@@ -33,7 +33,8 @@ class CycleContext(NamedTuple):
     u: float
     v_lin: float
     T: float
-    tool: pin.SE3
+    tool_position: np.ndarray
+    tool_rotation: np.ndarray
     J: np.ndarray
     sigma_min: float
     ahead: Setpoint

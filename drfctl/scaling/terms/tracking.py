@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
 
-from drfctl.robot import pose_difference
+from drfctl.robot import pose_error
 from drfctl.scaling.terms.base import CycleContext, Objective
 
 
@@ -44,7 +45,8 @@ class Tracking:
         track_alpha: float,
         t_ramp: float = 0.0,
     ) -> None:
-        self.W = np.diag([Q_pos] * 3 + [Q_rot] * 3)  # [1/m^2] x3, [1/rad^2] x3
+        self.w = np.array([Q_pos] * 3 + [Q_rot] * 3)  # [1/m^2] x3, [1/rad^2] x3
+        self.W = np.diag(self.w)
         k_track = K_track if t_ramp == 0.0 else min(K_track, 0.25 / t_ramp)
         self.kappa = min(k_track * T, 1.0)
         self.track_accel = track_accel
@@ -53,27 +55,31 @@ class Tracking:
 
     def residual(self, ctx: CycleContext) -> Residual:
         n, T = ctx.n, ctx.T
-        e0 = pose_difference(ctx.tool, ctx.ahead.pose)
-        d = ctx.ahead.velocity
+        p, R, ahead, now = ctx.tool_position, ctx.tool_rotation, ctx.ahead, ctx.now
         A = np.empty((6, n + 1))
-        A[:, :n] = -T * ctx.J
-        A[:, n] = T * d
-        b = e0 - T * d * ctx.v_lin
+        np.multiply(ctx.J, -T, out=A[:, :n])
+        Td = A[:, n]
+        Td[:3] = ahead.dpos
+        Td[3:] = ahead.omega
+        Td *= T
+        b = pose_error(p, R, ahead.position, ahead.rotation)
+        b -= Td * ctx.v_lin
         if ctx.jdot_qdot is not None:
             b -= (0.5 * T * T) * ctx.jdot_qdot
-        e_now = pose_difference(ctx.tool, ctx.now.pose)
+        e_now = pose_error(p, R, now.position, now.rotation)
         kappa = np.full(6, self.kappa)
         half_ramp = 0.5 * self.t_ramp
-        for rows, accel in ((slice(0, 3), self.track_accel), (slice(3, 6), self.track_alpha)):
-            size = float(np.linalg.norm(e_now[rows]))
+        for lo, accel in ((0, self.track_accel), (3, self.track_alpha)):
+            part = e_now[lo : lo + 3]
+            size = math.sqrt(part @ part)
             if size > 0.0:
-                v = accel * (np.sqrt(half_ramp * half_ramp + 2.0 * size / accel) - half_ramp)
-                kappa[rows] = min(self.kappa, T * v / size)
+                v = accel * (math.sqrt(half_ramp * half_ramp + 2.0 * size / accel) - half_ramp)
+                kappa[lo : lo + 3] = min(self.kappa, T * v / size)
         b -= (1.0 - kappa) * e_now
         return Residual(A, b)
 
     def objective_of(self, res: Residual) -> Objective:
-        WA = self.W @ res.A
+        WA = self.w[:, None] * res.A
         return Objective(res.A.T @ WA, WA.T @ res.b)
 
     def objective(self, ctx: CycleContext) -> Objective:
