@@ -4,9 +4,19 @@ Implements Faroni, Pagani, Legnani, "Real-time trajectory scaling for robot
 manipulators", UR 2020, against a simulated or recorded Robox RP-1 stream.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-try:
-    __version__ = version("drfctl")
-except PackageNotFoundError:  # running from a source tree that is not installed
-    __version__ = "0.0.0+unknown"
+
+def __getattr__(name: str) -> str:
+    """``drfctl.__version__``, looked up in the installed metadata on first use only (the
+    lookup costs tens of ms: ``drfctl --help`` need not pay it)."""
+    if name != "__version__":
+        raise AttributeError(f"module 'drfctl' has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version("drfctl")
+    except PackageNotFoundError:  # running from a source tree that is not installed
+        value = "0.0.0+unknown"
+    globals()["__version__"] = value
+    return value

@@ -9,8 +9,9 @@ from typing import Annotated
 
 import typer
 
-from drfctl import strict_json
 from drfctl.cli_options import (
+    METHOD_DESCRIPTIONS,
+    PROFILE,
     DebugOpt,
     ForceOpt,
     JsonOpt,
@@ -18,19 +19,19 @@ from drfctl.cli_options import (
     OutOpt,
     OverrideOpt,
     RecordOutOpt,
-    RobotOpt,
     ScalingOpt,
     SetOpt,
     TaskOpt,
+    TaskRobotOpt,
     TEndOpt,
 )
 from drfctl.cli_paper import paper
 from drfctl.cli_profiles import profiles_app
-from drfctl.cli_sweep import sweep
 from drfctl.errors import DrfctlError
 
 app = typer.Typer(
-    add_completion=False,
+    add_completion=True,  # --install-completion / --show-completion (bash, zsh, fish, pwsh)
+    context_settings={"help_option_names": ["-h", "--help"]},
     no_args_is_help=True,
     pretty_exceptions_enable=False,
     rich_markup_mode=None,
@@ -74,7 +75,7 @@ def _warn_untraversed(m) -> None:
 
 @app.command()
 def run(
-    robot: RobotOpt = None,
+    robot: TaskRobotOpt = None,
     task: TaskOpt = "circle",
     scaling: ScalingOpt = "paper",
     method: MethodOpt = "drf",
@@ -83,25 +84,27 @@ def run(
     override: OverrideOpt = None,
     out: OutOpt = None,
     rerun: Annotated[
-        str | None, typer.Option(help="Also write a Rerun recording (.rrd) of the run.")
+        str | None,
+        typer.Option(metavar="FILE.rrd|DIR", help="Also write a Rerun recording of the run."),
     ] = None,
     force: ForceOpt = False,
     as_json: JsonOpt = False,
     debug: DebugOpt = False,
 ) -> None:
     """Run the scaling of a task on the simulated RP-1 controller and print the metrics."""
-    from drfctl.mcapio.framing import resolve_output
+    from drfctl import strict_json
     from drfctl.outputs import distinct
-    from drfctl.spec import RunSpec, output_path
+    from drfctl.runner import Progress
+    from drfctl.spec import RunSpec, output_path, resolve_out
 
     case = RunSpec.from_options(task, robot, scaling, set_, t_end, override, method).resolve()
     distinct(
-        ("--out", resolve_output(out, case.log_name) if out else None),
-        ("--rerun", resolve_output(rerun, "run.rrd") if rerun else None),
+        ("--out", resolve_out(out, case.log_name) if out else None),
+        ("--rerun", resolve_out(rerun, case.log_name[:-5] + ".rrd") if rerun else None),
     )
     log = output_path(out, case.log_name, force)
-    rrd = output_path(rerun, "run.rrd", force)
-    result = case.run(log, _argv, force)
+    rrd = output_path(rerun, case.log_name[:-5] + ".rrd", force)
+    result = case.run(log, _argv, force, Progress(f"run {case.task.name}"))
     if rrd is not None:
         case.render(result, rrd)
     _warn_untraversed(result.metrics)
@@ -131,7 +134,7 @@ def run(
 
 @app.command()
 def record(
-    robot: RobotOpt = None,
+    robot: TaskRobotOpt = None,
     task: TaskOpt = "circle",
     scaling: ScalingOpt = "paper",
     t_end: TEndOpt = None,
@@ -158,37 +161,82 @@ def record(
 
 @app.command()
 def replay(
-    file: Annotated[str, typer.Argument(help="A controller stream recording or a run log.")],
-    method: MethodOpt = "drf",
-    robot: Annotated[
-        str | None, typer.Option(help="Robot profile (default: the one embedded).")
+    file: Annotated[
+        str,
+        typer.Argument(metavar="FILE.mcap", help="A controller stream recording or a run log."),
+    ],
+    method: Annotated[
+        str | None,
+        typer.Option(
+            metavar="|".join(METHOD_DESCRIPTIONS),
+            help="Scaling method (default: drf for a recording, the logged one for a run log).",
+        ),
     ] = None,
-    scaling: ScalingOpt = "paper",
+    robot: Annotated[
+        str | None,
+        typer.Option(metavar=PROFILE, help="Robot profile (default: the one embedded)."),
+    ] = None,
+    scaling: Annotated[
+        str | None,
+        typer.Option(
+            metavar=PROFILE,
+            help="Scaling profile (default: paper for a recording, the logged parameters for a"
+            " run log).",
+        ),
+    ] = None,
     set_: SetOpt = None,
     override: Annotated[
         str | None,
-        typer.Option(help="Speed override replacing the recording's own (as for run)."),
+        typer.Option(
+            metavar="FILE.csv|" + PROFILE,
+            help="Speed override replacing the recording's or the log's own (as for run).",
+        ),
     ] = None,
     out: OutOpt = None,
     force: ForceOpt = False,
     as_json: JsonOpt = False,
     debug: DebugOpt = False,
 ) -> None:
-    """Scale a recorded stream, or re-execute a run log and check every cycle."""
-    from drfctl.mcapio.framing import KIND_RUN, file_kind
-    from drfctl.replay import replay_stream, rerun_log
+    """Scale a recorded stream; or re-execute a run log and check every cycle; or, with
+    --method, --scaling, --set, --override or --out, re-run a run log's stream with those
+    changes and print the logged and the new figures side by side (a what-if)."""
+    from drfctl import strict_json
+    from drfctl.mcapio.framing import KIND_RUN, default_log_name, file_kind
+    from drfctl.replay import load_replay, replay_loaded, rerun_log, what_if
+    from drfctl.runner import Progress
     from drfctl.spec import check_method, output_path
 
     path = Path(file)
-    if file_kind(path) == KIND_RUN:
-        if override:
-            raise DrfctlError("--override: a run log is re-executed with its own override")
-        rep = rerun_log(path)
-        typer.echo(strict_json.dumps(rep.as_dict()) if as_json else rep.message())
-        raise typer.Exit(0 if rep.identical else 1)
-    log = output_path(out, f"{path.stem}_{check_method(method)}.mcap", force)
     sets = list(set_ or [])
-    result, loaded = replay_stream(path, method, robot, scaling, sets, log, force, _argv, override)
+    if method is not None:
+        check_method(method)
+    progress = Progress(f"replay {path.name}")
+    if file_kind(path) == KIND_RUN:
+        if robot:
+            raise DrfctlError("--robot: a run log is re-run on the robot it embeds")
+        if not (method or scaling or sets or override or out):
+            rep = rerun_log(path)
+            typer.echo(strict_json.dumps(rep.as_dict()) if as_json else rep.message())
+            raise typer.Exit(0 if rep.identical else 1)
+        w = what_if(
+            path,
+            method,
+            scaling,
+            sets,
+            override,
+            lambda name: output_path(out, name, force),
+            _argv,
+            force,
+            progress,
+        )
+        _warn_untraversed(w.result.metrics)
+        typer.echo(strict_json.dumps(w.as_dict()) if as_json else w.table())
+        return
+    loaded = load_replay(path, robot, override)
+    method = method or "drf"
+    stream = loaded.stream
+    log = output_path(out, default_log_name(stream.name, method, stream.t_end), force)
+    result = replay_loaded(loaded, method, scaling or "paper", sets, log, force, _argv, progress)
     _warn_untraversed(result.metrics)
     if loaded.contents.truncated:
         print(
@@ -211,9 +259,13 @@ def replay(
 
 @app.command()
 def view(
-    files: Annotated[list[str], typer.Argument(help="Run logs and/or stream recordings.")],
-    save: Annotated[str | None, typer.Option(help="Write the Rerun recording (.rrd) here.")] = None,
-    spawn: Annotated[bool, typer.Option(help="Open the Rerun viewer.")] = False,
+    files: Annotated[
+        list[str], typer.Argument(metavar="FILE.mcap...", help="Run logs and/or stream recordings.")
+    ],
+    save: Annotated[
+        str | None, typer.Option(metavar="FILE.rrd", help="Write the Rerun recording here.")
+    ] = None,
+    spawn: Annotated[bool, typer.Option("--spawn", help="Open the Rerun viewer.")] = False,
     force: ForceOpt = False,
     debug: DebugOpt = False,
 ) -> None:
@@ -221,8 +273,8 @@ def view(
     from drfctl.spec import output_path
     from drfctl.viz import view as write_view
 
-    default = None if spawn else Path(files[0]).stem + ".rrd"
-    out = output_path(save or default, "view.rrd", force) if save or default else None
+    name = Path(files[0]).stem + ".rrd"
+    out = None if spawn and not save else output_path(save or name, name, force)
     t0 = time.perf_counter()
     sources = write_view([Path(f) for f in files], out, spawn)
     elapsed = time.perf_counter() - t0
@@ -234,11 +286,12 @@ def view(
 
 @app.command()
 def inspect(
-    file: Annotated[str, typer.Argument(help="An MCAP file.")],
+    file: Annotated[str, typer.Argument(metavar="FILE.mcap", help="An MCAP file.")],
     as_json: JsonOpt = False,
     debug: DebugOpt = False,
 ) -> None:
     """Describe an MCAP run log or stream: channels, profiles, metrics, limit violations."""
+    from drfctl import strict_json
     from drfctl.inspection import format_report, inspect_file
 
     report = inspect_file(file)
@@ -246,15 +299,12 @@ def inspect(
 
 
 app.command()(paper)
-app.command()(sweep)
 app.add_typer(profiles_app, name="profiles")
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point: run the app, turn every error into one line and a non-zero exit code."""
     global _argv
-    from drfctl import outputs
-
     args = sys.argv[1:] if argv is None else argv
     if not args:
         args = ["--help"]
@@ -262,7 +312,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return _main(args)
     finally:
-        outputs.release_all()  # the placeholders of outputs a failed command never wrote
+        outputs = sys.modules.get("drfctl.outputs")  # imported by the commands that write
+        if outputs is not None:
+            outputs.release_all()  # the placeholders of outputs a failed command never wrote
 
 
 def _main(args: list[str]) -> int:

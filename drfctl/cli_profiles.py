@@ -6,7 +6,6 @@ from typing import Annotated
 
 import typer
 
-from drfctl import strict_json
 from drfctl.cli_options import DebugOpt, JsonOpt
 
 profiles_app = typer.Typer(
@@ -19,6 +18,7 @@ def profiles_list(ctx: typer.Context, as_json: JsonOpt = False, debug: DebugOpt 
     """List the bundled robots, tasks and scaling profiles."""
     if ctx.invoked_subcommand is not None:
         return
+    from drfctl import strict_json
     from drfctl.catalog import catalog
 
     cat = catalog()
@@ -44,11 +44,14 @@ def profiles_list(ctx: typer.Context, as_json: JsonOpt = False, debug: DebugOpt 
 
 @profiles_app.command("show")
 def profiles_show(
-    name: Annotated[str, typer.Argument(help="A bundled profile name or a TOML path.")],
+    name: Annotated[
+        str, typer.Argument(metavar="NAME|FILE.toml", help="A bundled profile name or a TOML path.")
+    ],
     as_json: JsonOpt = False,
     debug: DebugOpt = False,
 ) -> None:
     """Print a profile as drfctl resolves it (robot, task or scaling)."""
+    from drfctl import strict_json
     from drfctl.catalog import show
 
     resolved = show(name)

@@ -79,7 +79,7 @@ class RunMetrics:
                 if self.peak_jerk_ratio is None
                 else f"   peak |qdddot|/qdddot_max {self.peak_jerk_ratio:.4f}"
             )
-            + f"   QP median {self.qp_solve_us_median:.0f} us",
+            + ("" if self.method == "none" else f"   QP median {self.qp_solve_us_median:.0f} us"),
         ]
         if self.override_cycles:
             lines.append(

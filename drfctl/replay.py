@@ -3,19 +3,31 @@
 from __future__ import annotations
 
 import io
+import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from drfctl.mcapio.cycles import CYCLE_TOPIC
-from drfctl.mcapio.framing import read_mcap
+from drfctl.mcapio.framing import default_log_name, read_mcap
 from drfctl.mcapio.recording import LoadedStream, load_stream
-from drfctl.mcapio.runlog import open_run_log
-from drfctl.mcapio.source import RunSource
+from drfctl.mcapio.runlog import STATUS_COMPLETED, LoggedRun, open_run_log
+from drfctl.mcapio.source import STREAM_ATTACHMENT, RunSource
+from drfctl.metrics import RunMetrics
 from drfctl.override import SpeedOverride
-from drfctl.profiles import ScalingParams, check_scaling, load_override, load_robot, load_scaling
+from drfctl.profiles import (
+    ScalingParams,
+    check_scaling,
+    load_override,
+    load_robot,
+    load_scaling,
+    parse_set,
+)
 from drfctl.robot import Robot
 from drfctl.runner import RunResult, run_logged, run_stream
+from drfctl.simulate import ProgressHook
+from drfctl.stream import ControllerStream, SimulatedStream
 
 IGNORED_FIELDS = {"solve_time_us"}  # wall-clock timing, not part of the computation
 
@@ -29,6 +41,42 @@ def stream_params(loaded: LoadedStream, scaling: str, overrides: list[str]) -> S
     return params
 
 
+def load_replay(
+    path: Path, robot: Robot | str | None, speed_override: SpeedOverride | str | None = None
+) -> LoadedStream:
+    """The recorded stream in ``path``; ``robot`` (a robot, or a profile name or path)
+    replaces the embedded one, ``speed_override`` (an override, or a CSV, TOML or bundled
+    name) the recording's own, if given."""
+    if isinstance(robot, str):
+        robot = load_robot(robot)
+    if isinstance(speed_override, str):
+        speed_override = load_override(speed_override)
+    return load_stream(path, robot, speed_override=speed_override)
+
+
+def replay_loaded(
+    loaded: LoadedStream,
+    method: str,
+    scaling: str,
+    overrides: list[str],
+    out: Path | None,
+    force: bool,
+    command_line: list[str],
+    progress: ProgressHook | None = None,
+) -> RunResult:
+    """Run ``method`` against a loaded recording, logged to ``out`` if given."""
+    stream = loaded.stream
+    params = stream_params(loaded, scaling, overrides)
+    args = (stream.robot, stream, params, method, stream.name)
+    if out is None:
+        return run_stream(*args, progress=progress)
+    path = Path(loaded.contents.path)
+    source = RunSource.of_recording(
+        stream.robot, stream.name, loaded.task_toml, path.name, path.read_bytes()
+    )
+    return run_logged(*args, out, source, command_line, force, progress)
+
+
 def replay_stream(
     path: Path,
     method: str,
@@ -40,25 +88,9 @@ def replay_stream(
     command_line: list[str],
     speed_override: SpeedOverride | str | None = None,
 ) -> tuple[RunResult, LoadedStream]:
-    """Run ``method`` against the recorded stream in ``path``. ``robot`` (a robot, or a
-    profile name or path) replaces the embedded one, ``speed_override`` (an override, or a
-    CSV, TOML or bundled name) the recording's own, if given."""
-    if isinstance(robot, str):
-        robot = load_robot(robot)
-    if isinstance(speed_override, str):
-        speed_override = load_override(speed_override)
-    loaded = load_stream(path, robot, speed_override=speed_override)
-    stream = loaded.stream
-    params = stream_params(loaded, scaling, overrides)
-    if out is None:
-        return run_stream(stream.robot, stream, params, method, stream.name), loaded
-    source = RunSource.of_recording(
-        stream.robot, stream.name, loaded.task_toml, Path(path).name, Path(path).read_bytes()
-    )
-    result = run_logged(
-        stream.robot, stream, params, method, stream.name, out, source, command_line, force
-    )
-    return result, loaded
+    """Run ``method`` against the recorded stream in ``path`` (see :func:`load_replay`)."""
+    loaded = load_replay(path, robot, speed_override)
+    return replay_loaded(loaded, method, scaling, overrides, out, force, command_line), loaded
 
 
 @dataclass(frozen=True)
@@ -70,15 +102,31 @@ class Reproduction:
     cycles_rerun: int
     identical: bool
     first_mismatch: dict[str, Any] | None
+    status: str = STATUS_COMPLETED
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
 
     def message(self) -> str:
-        """One line: reproduced exactly, or the first difference."""
+        """One sentence: reproduced exactly, or where the re-run first differs."""
         if self.identical:
             return f"{self.log}: all {self.cycles_logged} cycles reproduced exactly"
-        return f"{self.log}: NOT reproduced: first difference {self.first_mismatch}"
+        diff = self.first_mismatch or {}
+        if self.status != STATUS_COMPLETED and diff.get("field") == "(cycle count)":
+            return (
+                f"{self.log}: the log is {self.status} after {self.cycles_logged} cycles; "
+                f"those {self.cycles_logged} cycles are reproduced exactly, and the re-run "
+                f"goes on to the end of the run ({self.cycles_rerun} cycles)"
+            )
+        if diff.get("field") == "(cycle count)":
+            return (
+                f"{self.log}: NOT reproduced: the log has {self.cycles_logged} cycles, the "
+                f"re-run {self.cycles_rerun} (every shared cycle is the same)"
+            )
+        return (
+            f"{self.log}: NOT reproduced: cycle {diff.get('cycle')} differs first, in field "
+            f"{diff.get('field')!r}: logged {diff.get('logged')!r}, re-run {diff.get('rerun')!r}"
+        )
 
 
 def _first_difference(a: list, b: list) -> dict[str, Any] | None:
@@ -118,4 +166,130 @@ def rerun_log(path: Path) -> Reproduction:
     logged = run.contents.messages.get(CYCLE_TOPIC, [])
     rerun = again.messages.get(CYCLE_TOPIC, [])
     diff = _first_difference(logged, rerun)
-    return Reproduction(str(path), len(logged), len(rerun), diff is None, diff)
+    return Reproduction(str(path), len(logged), len(rerun), diff is None, diff, run.status)
+
+
+# ------------------------------------------------------------------ what-if on a run log
+@dataclass(frozen=True)
+class WhatIf:
+    """A run log's stream re-run with other settings: the logged run's figures (None
+    where the log has no summary, e.g. an interrupted run) and the new run's."""
+
+    log: str
+    logged_method: str
+    logged: dict[str, Any] | None
+    result: RunResult
+    changes: tuple[str, ...]
+    written: Path | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "log": self.log,
+            "changes": list(self.changes),
+            "logged": self.logged,
+            "what_if": self.result.metrics.as_dict(),
+            "log_written": str(self.written) if self.written else None,
+        }
+
+    def table(self) -> str:
+        """The logged and the new figures side by side, one line each."""
+        new = self.result.metrics.as_dict()
+        old = self.logged or {}
+        rows = [
+            ("method", "method", "{}"),
+            ("t_real [s]", "t_real", "{:.3f}"),
+            ("t_real/t_end", "t_ratio", "{:.3f}"),
+            ("e_max [m]", "e_max_m", "{:.3e}"),
+            ("e_mean [m]", "e_mean_m", "{:.3e}"),
+            ("e_max [rad]", "e_max_rad", "{:.3e}"),
+            ("peak vel ratio", "peak_vel_ratio", "{:.4f}"),
+            ("peak acc ratio", "peak_acc_ratio", "{:.4f}"),
+            ("max delay [s]", "max_delay_s", "{:.3f}"),
+            ("cycles", "cycles", "{}"),
+        ]
+        old_method = old.get("method", self.logged_method)
+        lines = [
+            f"{self.log}: what if {', '.join(self.changes)}",
+            f"  {'':<16}{'logged':>12}{'what-if':>12}",
+        ]
+        for label, key, fmt in rows:
+            a = old_method if key == "method" else old.get(key)
+            b = new.get(key)
+            cell_a = "-" if a is None else fmt.format(a)
+            cell_b = "-" if b is None else fmt.format(b)
+            lines.append(f"  {label:<16}{cell_a:>12}{cell_b:>12}")
+        if self.written:
+            lines.append(f"  log: {self.written}")
+        return "\n".join(lines)
+
+
+def _logged_metrics(run: LoggedRun) -> dict[str, Any] | None:
+    """The figures the log's summary holds (a completed run's), as numbers; else None."""
+    summary = run.contents.metadata.get("summary") or {}
+    if summary.get("status") != STATUS_COMPLETED:
+        return None
+    out: dict[str, Any] = {}
+    for key in RunMetrics.__dataclass_fields__:
+        if key in summary:
+            raw = summary[key]
+            try:
+                out[key] = json.loads(raw) if isinstance(raw, str) else raw
+            except ValueError:
+                out[key] = raw
+    return out
+
+
+def what_if(
+    path: Path,
+    method: str | None,
+    scaling: str | None,
+    sets: list[str],
+    speed_override: SpeedOverride | str | None,
+    out_for: Callable[[str], Path | None],
+    command_line: list[str],
+    force: bool,
+    progress: ProgressHook | None = None,
+) -> WhatIf:
+    """Re-run the stream of the run log ``path`` with another ``method``, scaling profile,
+    ``--set`` items or speed override (None / empty: the logged one), logged to the path
+    ``out_for(default_name)`` gives (None: not logged)."""
+    run = open_run_log(path)
+    changes: list[str] = []
+    new_method = method or run.method
+    if method:
+        changes.append(f"--method {method}")
+    if scaling:
+        values = load_scaling(scaling).as_dict()
+        changes.append(f"--scaling {scaling}")
+    else:
+        values = run.params.as_dict()
+    for item in sets:
+        key, value = parse_set(item)
+        values[key] = value
+        changes.append(f"--set {item}")
+    params = check_scaling("--set", values)
+    if isinstance(speed_override, str):
+        changes.append(f"--override {speed_override}")
+        speed_override = load_override(speed_override)
+    override = speed_override if speed_override is not None else run.override
+    stream: ControllerStream
+    if run.loaded is not None:
+        stream = load_stream(
+            run.contents.attachments[STREAM_ATTACHMENT],
+            run.robot,
+            speed_override=override,
+            name=f"{path} ({STREAM_ATTACHMENT} attachment)",
+        ).stream
+    else:
+        task = run.stream.task
+        stream = SimulatedStream(run.robot, task, params, run.t_end, override)
+    task_name = run.header.task or stream.name
+    if not changes:
+        changes.append("nothing changed")
+    log = out_for(default_log_name(task_name, new_method, run.t_end))
+    args = (run.robot, stream, params, new_method, task_name)
+    if log is None:
+        result = run_stream(*args, progress=progress)
+    else:
+        result = run_logged(*args, log, run.source, command_line, force, progress)
+    return WhatIf(str(path), run.method, _logged_metrics(run), result, tuple(changes), log)

@@ -24,12 +24,19 @@ from drfctl.profiles import ScalingParams, TaskProfile, load_robot, load_scaling
 from drfctl.record import PoseRecorder, RunRecord
 from drfctl.robot import Robot
 from drfctl.scaling import make_controller
-from drfctl.simulate import CycleHook, Trace, cycle_budget, simulate
+from drfctl.simulate import CycleHook, ProgressHook, Trace, cycle_budget, simulate
 from drfctl.stream import ControllerStream, SimulatedStream
 
 UNSCALED = "none"  # the method that sends the nominal trajectory as it is
 
-__all__ = ["InterruptedRunError", "RunResult", "run_case", "run_logged", "run_stream"]
+__all__ = [
+    "InterruptedRunError",
+    "Progress",
+    "RunResult",
+    "run_case",
+    "run_logged",
+    "run_stream",
+]
 
 
 @dataclass(frozen=True)
@@ -58,14 +65,16 @@ def run_stream(
     method: str,
     task_name: str,
     on_cycle: CycleHook | None = None,
+    progress: ProgressHook | None = None,
 ) -> RunResult:
     """Scale ``stream`` with ``method`` on ``robot`` in closed loop and measure the run.
 
-    A hook that already computes the tool poses (the run logger) hands them to the record.
+    A hook that already computes the tool poses (the run logger) hands them to the record;
+    ``progress``: see :func:`~drfctl.simulate.simulate`.
     """
     cycle_budget(params, stream.t_end)  # the work bound, before the controller's set-up
     controller = make_controller(method, robot, stream, params)
-    trace = simulate(robot, stream, controller, params, on_cycle)
+    trace = simulate(robot, stream, controller, params, on_cycle, progress)
     poses = on_cycle.tool_poses() if isinstance(on_cycle, PoseRecorder) else None
     record = RunRecord.of(robot, stream.path, trace, poses)
     metrics = run_metrics(robot, record, task_name, method, params.singular_sigma, stream.path)
@@ -101,6 +110,40 @@ def run_profiles(
     )
 
 
+class Progress:
+    """A progress hook that prints a line on stderr every ``every_s`` [s] of wall time once
+    a run has taken ``after_s`` [s]: what is run, the run time t [s] and gamma [s] of t_end.
+    Quiet unless stderr is a terminal (``always``: print anyway, for tests)."""
+
+    def __init__(
+        self, label: str, after_s: float = 3.0, every_s: float = 5.0, always: bool = False
+    ) -> None:
+        import sys
+        import time
+
+        self.label = label
+        self.after_s, self.every_s = after_s, every_s
+        self._clock = time.monotonic
+        self._start = self._clock()
+        self._next = self._start + after_s
+        self._stream = sys.stderr
+        self.enabled = always or sys.stderr.isatty()
+
+    def __call__(self, t: float, gamma: float, t_end: float) -> None:
+        if not self.enabled:
+            return
+        now = self._clock()
+        if now < self._next:
+            return
+        self._next = now + self.every_s
+        print(
+            f"drfctl: {self.label}: run time {t:.1f} s, gamma {gamma:.2f} of t_end "
+            f"{t_end:.2f} s ({100 * gamma / t_end:.0f} %), {now - self._start:.0f} s elapsed",
+            file=self._stream,
+            flush=True,
+        )
+
+
 @contextmanager
 def _sigterm_as_interrupt() -> Iterator[None]:
     def handler(signum: int, frame: object) -> None:
@@ -127,6 +170,7 @@ def run_logged(
     source: RunSource,
     command_line: list[str],
     force: bool = False,
+    progress: ProgressHook | None = None,
 ) -> RunResult:
     """:func:`run_stream` with every cycle written to the MCAP run log ``log`` (a path,
     or an open binary file).
@@ -143,7 +187,7 @@ def run_logged(
         logger = RunLogger(writer, robot, stream, params, method, source, command_line)
         try:
             with _sigterm_as_interrupt():
-                result = run_stream(robot, stream, params, method, task_name, logger)
+                result = run_stream(robot, stream, params, method, task_name, logger, progress)
         except KeyboardInterrupt:
             logger.finish(STATUS_INTERRUPTED, error="interrupted by signal")
             kept = writer.keep(STATUS_INTERRUPTED)

@@ -25,6 +25,9 @@ from drfctl.scaling.base import Command, Controller, CycleState
 from drfctl.stream import ControllerStream
 
 CycleHook = Callable[[CycleState, Command], None]
+#: called every :data:`PROGRESS_EVERY` cycles with (t [s], gamma [s], t_end [s])
+ProgressHook = Callable[[float, float, float], None]
+PROGRESS_EVERY = 500  # cycles between two calls of a progress hook (1 s of run at T = 2 ms)
 
 
 #: the per-cycle scalar signals of a :class:`Trace`, in the order they are collected
@@ -143,8 +146,10 @@ def simulate(
     controller: Controller,
     params: ScalingParams,
     on_cycle: CycleHook | None = None,
+    progress: ProgressHook | None = None,
 ) -> Trace:
-    """Run the closed loop from the stream's start configuration until the task is done."""
+    """Run the closed loop from the stream's start configuration until the task is done;
+    ``progress`` is told (t, gamma, t_end) every :data:`PROGRESS_EVERY` cycles."""
     T, t_end, n = params.T, stream.t_end, robot.dof
     max_cycles = cycle_budget(params, t_end)
     q = stream.q_start.copy()
@@ -163,6 +168,8 @@ def simulate(
                 break
             max_cycles = budget
         t = k * T
+        if progress is not None and k % PROGRESS_EVERY == 0:
+            progress(t, gamma, t_end)
         state = CycleState(
             k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev, stream.override(t)
         )

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from drfctl.errors import DrfctlError, UnknownMethodError
-from drfctl.mcapio.framing import check_output, default_log_name, resolve_output
+from drfctl.mcapio.framing import check_output, default_log_name
 from drfctl.mcapio.source import RunSource
 from drfctl.override import SpeedOverride
 from drfctl.profiles import (
@@ -28,7 +28,7 @@ from drfctl.profiles import (
 from drfctl.robot import Robot
 from drfctl.runner import RunResult, run_logged, run_stream
 from drfctl.scaling import METHODS
-from drfctl.simulate import cycle_budget
+from drfctl.simulate import ProgressHook, cycle_budget
 from drfctl.stream import SimulatedStream
 
 DEFAULT_ROBOT = "er3a-c60"
@@ -52,12 +52,24 @@ def method_descriptions() -> dict[str, str]:
     return {name: description for name, (_, description) in METHODS.items()}
 
 
+def resolve_out(out: str | Path, default_name: str) -> Path:
+    """An output option as a file path: a name with the suffix of ``default_name`` (``.mcap``,
+    ``.rrd``) is the file; anything else is a folder, existing or not (made when written),
+    that gets ``default_name`` inside it. So ``--out runs`` and ``--out runs/`` are the same
+    folder, and a file is always named with its suffix."""
+    path = Path(out)
+    suffix = Path(default_name).suffix
+    if path.suffix.lower() == suffix and not str(out).endswith(("/", "\\")):
+        return path
+    return path / default_name
+
+
 def output_path(out: str | Path | None, default_name: str, force: bool) -> Path | None:
-    """An output option as a path (a folder gets ``default_name``), refused if the file
-    exists and not ``force``; None if the option was not given."""
+    """An output option as a path (see :func:`resolve_out`), refused if the file exists and
+    not ``force``; None if the option was not given."""
     if out is None:
         return None
-    path = resolve_output(out, default_name)
+    path = resolve_out(out, default_name)
     check_output(path, force)
     return path
 
@@ -91,12 +103,19 @@ class ResolvedRun:
         """What a log or recording of this run embeds."""
         return RunSource.of(self.robot, self.task)
 
-    def run(self, log: Path | None, command_line: list[str], force: bool) -> RunResult:
-        """Run it, logged to ``log`` if given."""
+    def run(
+        self,
+        log: Path | None,
+        command_line: list[str],
+        force: bool,
+        progress: ProgressHook | None = None,
+    ) -> RunResult:
+        """Run it, logged to ``log`` if given; ``progress`` as for
+        :func:`~drfctl.simulate.simulate`."""
         args = (self.robot, self.stream, self.params, self.method, self.task.name)
         if log is None:
-            return run_stream(*args)
-        return run_logged(*args, log, self.source, command_line, force)
+            return run_stream(*args, progress=progress)
+        return run_logged(*args, log, self.source, command_line, force, progress)
 
     def render(self, result: RunResult, rrd: Path) -> None:
         """A Rerun recording of the run, from its record in memory."""

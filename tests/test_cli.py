@@ -56,7 +56,7 @@ def test_run_human_summary(capsys):
         (["run", "--method", "xyz"], "--method: unknown method 'xyz'"),
         (["run", "--t-end", "0"], "--t-end: must be > 0"),
         (["run", "--set", "Ff=0.5"], "--set: Ff: must be a whole number"),
-        (["run", "--set", "Ff=0"], "--set: Ff: must be > 0"),
+        (["run", "--set", "Ff=0"], "--set: Ff: must be a whole number >= 1, got '0'"),
         (["run", "--task", "nope"], "unknown task profile 'nope'"),
         (["run", "--robot", "missing.toml"], "missing.toml: no such file"),
         (["run", "--bogus"], "No such option: --bogus"),
@@ -155,3 +155,160 @@ def test_a_users_own_urdf_robot_runs_records_replays_inspects_and_views(tmp_path
     assert "robot profile: my-arm (embedded)" in capsys.readouterr().out
     assert main(["view", str(log), str(rec), "--save", str(rrd)]) == 0
     assert rrd.stat().st_size > 0
+
+
+# ------------------------------------------------------------------ command-line habits
+FAST = ["--task", "pentagon", "--t-end", "3", "--set", "T=0.008"]
+COMMANDS = [["run"], ["record"], ["replay"], ["view"], ["inspect"], ["paper"], ["profiles"]]
+
+
+def _help(capsys, argv: list[str]) -> str:
+    assert main([*argv, "--help"]) == 0
+    return capsys.readouterr().out
+
+
+@pytest.mark.parametrize("argv", [[], *COMMANDS, ["profiles", "show"]])
+def test_minus_h_is_help_and_options_have_readable_metavars(capsys, argv):
+    text = _help(capsys, argv)
+    assert main([*argv, "-h"]) == 0
+    assert capsys.readouterr().out == text
+    options = [line.split() for line in text.splitlines() if line.lstrip().startswith("--")]
+    assert options and "--no-force" not in text and "--no-debug" not in text
+    for words in options:  # an option's metavar is its second word: none of typer's <type>
+        assert len(words) < 2 or not words[1].startswith("<"), words
+
+
+def test_one_default_per_option(capsys):
+    text = _help(capsys, ["paper"])
+    robot = text[text.index("--robot") : text.index("--scaling")]
+    assert robot.count("default") == 1 and "er3a-c60" in robot
+
+
+def test_method_help_is_the_registry(capsys):
+    from drfctl.cli_options import METHOD_DESCRIPTIONS
+    from drfctl.spec import method_descriptions
+
+    assert method_descriptions() == METHOD_DESCRIPTIONS
+    assert list(METHOD_DESCRIPTIONS) == list(method_descriptions())
+
+
+def test_shell_completion_is_offered(capsys):
+    assert "--install-completion" in _help(capsys, [])
+    with pytest.raises(SystemExit) as exit_:  # typer's completion exits by itself
+        main(["--show-completion", "bash"])
+    assert exit_.value.code == 0
+    assert "_DRFCTL_COMPLETE=complete_bash" in capsys.readouterr().out
+
+
+def test_help_imports_nothing_heavy():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from drfctl.cli import main; main(['--help']); "
+        "heavy = [m for m in ('numpy', 'pinocchio', 'piqp', 'rerun', 'matplotlib', 'toppra',"
+        " 'importlib.metadata') if m in sys.modules]; print(heavy)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_method_none_prints_no_qp_time(capsys):
+    assert main(["run", *FAST, "--method", "none"]) == 0
+    out = capsys.readouterr().out
+    assert "QP median" not in out and "peak |qdot|/qdot_max" in out
+
+
+@pytest.mark.parametrize("name", ["newdir", "newdir/", "deeper/newdir"])
+def test_out_without_mcap_suffix_is_a_folder(tmp_path, capsys, name):
+    assert main(["run", *FAST, "--out", str(tmp_path / name)]) == 0
+    folder = tmp_path / name.rstrip("/")
+    assert folder.is_dir() and [p.name for p in folder.iterdir()] == ["pentagon_drf_3.00.mcap"]
+    assert f"log: {folder / 'pentagon_drf_3.00.mcap'}" in capsys.readouterr().out
+    assert main(["run", *FAST, "--out", str(tmp_path / "x.mcap")]) == 0
+    assert (tmp_path / "x.mcap").is_file()
+
+
+def test_log_names_agree_between_run_record_and_replay(tmp_path, capsys):
+    rec = tmp_path / "rec.mcap"
+    assert main(["record", *FAST, "-o", str(rec)]) == 0
+    assert main(["replay", str(rec), "--method", "fb", "-o", str(tmp_path / "logs")]) == 0
+    assert main(["run", *FAST, "--method", "fb", "-o", str(tmp_path / "runs")]) == 0
+    capsys.readouterr()
+    assert [p.name for p in (tmp_path / "logs").iterdir()] == ["pentagon_fb_3.00.mcap"]
+    assert [p.name for p in (tmp_path / "runs").iterdir()] == ["pentagon_fb_3.00.mcap"]
+
+
+def test_progress_lines_on_stderr_for_long_work(capsys, monkeypatch):
+    from drfctl.runner import Progress
+
+    p = Progress("run x", after_s=0.0, every_s=0.0, always=True)
+    p(12.0, 11.5, 40.0)
+    err = capsys.readouterr().err
+    assert err.startswith("drfctl: run x: run time 12.0 s, gamma 11.50 of t_end 40.00 s (29 %)")
+    quiet = Progress("run x", after_s=0.0, every_s=0.0)  # stderr is not a terminal here
+    quiet(1.0, 1.0, 2.0)
+    assert capsys.readouterr().err == ""
+    # a run calls its hook while it runs: every PROGRESS_EVERY cycles, from the first
+    from drfctl.runner import run_profiles  # noqa: F401  (the profiles load as for run)
+    from drfctl.spec import RunSpec
+
+    calls = []
+    case = RunSpec.from_options("pentagon", None, "paper", ["T=0.008"], 3.0, None).resolve()
+    case.run(None, [], False, lambda t, g, te: calls.append((t, g, te)))
+    assert len(calls) == 1 and calls[0] == (0.0, 0.0, 3.0)
+
+
+# ------------------------------------------------------------------ replay what-if
+def test_replay_of_a_run_log_with_changes_is_a_what_if(tmp_path, capsys):
+    log = tmp_path / "a.mcap"
+    assert main(["run", *FAST, "-o", str(log), "--json"]) == 0
+    ran = json.loads(capsys.readouterr().out)
+    argv = ["replay", str(log), "--method", "fb", "--set", "K=0.5", "-o", str(tmp_path / "w")]
+    assert main([*argv, "--json"]) == 0
+    w = json.loads(capsys.readouterr().out)
+    assert w["changes"] == ["--method fb", "--set K=0.5"]
+    assert w["logged"]["e_max_m"] == ran["e_max_m"] and w["logged"]["method"] == "drf"
+    assert w["what_if"]["method"] == "fb"
+    new_log = tmp_path / "w" / "pentagon_fb_3.00.mcap"
+    assert w["log_written"] == str(new_log) and new_log.is_file()
+    # the new log is itself a run log that re-executes exactly, with the new settings
+    assert main(["replay", str(new_log)]) == 0
+    assert "reproduced exactly" in capsys.readouterr().out
+    assert main(["inspect", str(new_log), "--json"]) == 0
+    meta = json.loads(capsys.readouterr().out)
+    assert meta["metrics"]["cycles"] == w["what_if"]["cycles"]
+    # the human form: the two columns
+    assert main(["replay", str(log), "--method", "fb"]) == 0
+    text = capsys.readouterr().out
+    assert "what if --method fb" in text
+    row = next(line for line in text.splitlines() if line.strip().startswith("method"))
+    assert row.split()[1:] == ["drf", "fb"]
+    # the same run again (nothing changed but --out): the same figures
+    assert main(["replay", str(log), "--out", str(tmp_path / "same"), "--json"]) == 0
+    same = json.loads(capsys.readouterr().out)
+    assert same["what_if"]["e_max_m"] == ran["e_max_m"]
+    assert same["what_if"]["cycles"] == ran["cycles"]
+
+
+def test_an_interrupted_logs_replay_is_a_sentence(tmp_path):
+    from drfctl.replay import Reproduction
+
+    rep = Reproduction(
+        "x.mcap",
+        120,
+        379,
+        False,
+        {"cycle": 120, "field": "(cycle count)", "logged": 120, "rerun": 379},
+        "interrupted",
+    )
+    assert rep.message() == (
+        "x.mcap: the log is interrupted after 120 cycles; those 120 cycles are reproduced "
+        "exactly, and the re-run goes on to the end of the run (379 cycles)"
+    )
+    rep = Reproduction(
+        "x.mcap", 379, 379, False, {"cycle": 200, "field": "gamma", "logged": 1.0, "rerun": 1.5}
+    )
+    assert rep.message() == (
+        "x.mcap: NOT reproduced: cycle 200 differs first, in field 'gamma': logged 1.0, re-run 1.5"
+    )

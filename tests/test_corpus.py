@@ -96,10 +96,10 @@ def test_truncated_stream_replays_what_is_intact_and_says_so(capsys):
     [
         (["run", "--t-end", "0"], "--t-end: must be > 0, got 0.0"),
         (["run", "--t-end", "-0.5"], "--t-end: must be > 0, got -0.5"),
-        (["run", "--set", "Ff=0"], "--set: Ff: must be > 0, got 0"),
-        (["run", "--set", "Ff=0.5"], "--set: Ff: must be a whole number, got 0.5"),
-        (["run", "--set", "T=0"], "--set: T: must be > 0, got 0"),
-        (["run", "--set", "T=-0.002"], "--set: T: must be > 0, got -0.002"),
+        (["run", "--set", "Ff=0"], "--set: Ff: must be a whole number >= 1, got '0'"),
+        (["run", "--set", "Ff=0.5"], "--set: Ff: must be a whole number >= 1, got '0.5'"),
+        (["run", "--set", "T=0"], "--set: T: must be a finite number > 0, got '0'"),
+        (["run", "--set", "T=-0.002"], "--set: T: must be a finite number > 0, got '-0.002'"),
         (["run", "--method", "magic"], "--method: unknown method 'magic'; methods are drf"),
         (
             [

@@ -51,9 +51,9 @@ def test_a_value_outside_its_rule_is_refused(key, value, reason):
             "--set: timeout_factor: 1e+06 budgets a run 1e+06 times its feasible duration; "
             "must be <= 100",
         ),
-        ("T=1e309", "--set: T: must be finite, got inf"),
-        ("Kf=inf", "--set: Kf: must be finite, got inf"),
-        ("Ff=inf", "--set: Ff: must be a whole number, got inf"),
+        ("T=1e309", "--set: T: must be a finite number > 0, got '1e309'"),
+        ("Kf=inf", "--set: Kf: must be a finite number >= 0, got 'inf'"),
+        ("Ff=inf", "--set: Ff: must be a whole number >= 1, got 'inf'"),
     ],
 )
 def test_values_that_size_work_are_bounded_up_front(tmp_path, capsys, item, message):

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 from drfctl.errors import ProfileError
-from drfctl.params import SCALING_RULES, ScalingParams, work_bound_error
+from drfctl.params import SCALING_RULES, Rule, ScalingParams, work_bound_error
 from drfctl.profiles.registry import read_file, resolve
 from drfctl.profiles.table import Table, read_toml
 
@@ -52,10 +53,33 @@ def parse_set(text: str) -> tuple[str, float]:
         raise ProfileError(SET_SOURCE, text, "expected key=value")
     if key not in SCALING_RULES:
         raise ProfileError(SET_SOURCE, key, f"unknown key; keys are {', '.join(SCALING_RULES)}")
+    rule = SCALING_RULES[key]
     try:
-        return key, float(value)
+        number = float(value)
     except ValueError:
-        raise ProfileError(SET_SOURCE, key, f"not a number: {value!r}") from None
+        number = float("nan")
+    if not _allowed(rule, number):
+        raise ProfileError(SET_SOURCE, key, f"must be {_rule_text(rule)}, got {value.strip()!r}")
+    return key, number
+
+
+def _allowed(rule: Rule, x: float) -> bool:
+    """Whether the number ``x`` meets ``rule`` (NaN, inf never do)."""
+    if not math.isfinite(x):
+        return False
+    if rule.integer and x != int(x):
+        return False
+    return not ((rule.positive and x <= 0) or (rule.nonnegative and x < 0))
+
+
+def _rule_text(rule: Rule) -> str:
+    """What ``rule`` allows, in words: 'a number > 0', 'a whole number >= 0', ..."""
+    kind = "a whole number" if rule.integer else "a finite number"
+    if rule.positive:
+        return f"{kind} {'>= 1' if rule.integer else '> 0'}"
+    if rule.nonnegative:
+        return f"{kind} >= 0"
+    return kind
 
 
 def load_scaling_text(
