@@ -27,6 +27,7 @@ from drfctl.cli_options import (
 )
 from drfctl.cli_paper import paper
 from drfctl.cli_profiles import profiles_app
+from drfctl.cli_sweep import sweep
 from drfctl.errors import DrfctlError
 
 app = typer.Typer(
@@ -299,6 +300,7 @@ def inspect(
 
 
 app.command()(paper)
+app.command()(sweep)
 app.add_typer(profiles_app, name="profiles")
 
 
