@@ -19,6 +19,8 @@ def read_toml(text: str, source: str | Path) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ProfileError(source, None, f"malformed TOML: {exc}") from None
+    except RecursionError:  # arrays or inline tables nested hundreds deep
+        raise ProfileError(source, None, "malformed TOML: nested too deep") from None
 
 
 class Table:
