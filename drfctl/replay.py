@@ -9,9 +9,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from drfctl.inputs import load_input
 from drfctl.mcapio.cycles import CYCLE_TOPIC
 from drfctl.mcapio.framing import default_log_name, read_mcap
-from drfctl.mcapio.recording import LoadedStream, load_stream
+from drfctl.mcapio.recording import LoadedStream
 from drfctl.mcapio.runlog import STATUS_COMPLETED, LoggedRun, open_run_log
 from drfctl.mcapio.source import STREAM_ATTACHMENT, RunSource
 from drfctl.metrics import RunMetrics
@@ -51,7 +52,7 @@ def load_replay(
         robot = load_robot(robot)
     if isinstance(speed_override, str):
         speed_override = load_override(speed_override)
-    return load_stream(path, robot, speed_override=speed_override)
+    return load_input(path, robot, speed_override)  # a recording, a CSV or a ROS 2 bag
 
 
 def replay_loaded(
@@ -274,11 +275,12 @@ def what_if(
     override = speed_override if speed_override is not None else run.override
     stream: ControllerStream
     if run.loaded is not None:
-        stream = load_stream(
+        stream = load_input(
             run.contents.attachments[STREAM_ATTACHMENT],
             run.robot,
             speed_override=override,
             name=f"{path} ({STREAM_ATTACHMENT} attachment)",
+            file_name=run.header.stream,
         ).stream
     else:
         task = run.stream.task

@@ -25,6 +25,7 @@ import numpy as np
 
 from drfctl import __version__
 from drfctl.errors import McapFileError
+from drfctl.inputs import load_input
 from drfctl.limits import JointBox, default_limits
 from drfctl.mcapio.cycles import (
     CYCLE_SCHEMA,
@@ -49,7 +50,7 @@ from drfctl.mcapio.foxglove import (
 from drfctl.mcapio.frametree import FrameTree
 from drfctl.mcapio.framing import KIND_RUN, PROFILE, McapContents, McapWriter, Source, read_mcap
 from drfctl.mcapio.logwriter import WriterThread
-from drfctl.mcapio.recording import LoadedStream, load_stream
+from drfctl.mcapio.recording import LoadedStream
 from drfctl.mcapio.source import (
     STREAM_ATTACHMENT,
     RunSource,
@@ -336,11 +337,12 @@ def open_run_log(source: Source, contents: McapContents | None = None) -> Logged
     params = embedded_scaling(contents)
     loaded = None
     if STREAM_ATTACHMENT in contents.attachments:
-        loaded = load_stream(
+        loaded = load_input(  # a CSV or a bag is read again as it was replayed
             contents.attachments[STREAM_ATTACHMENT],
             robot,
             speed_override=override,
             name=f"{path} ({STREAM_ATTACHMENT} attachment)",
+            file_name=header.stream,
         )
         stream: ControllerStream = loaded.stream
         override = loaded.stream.speed_override
