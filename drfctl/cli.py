@@ -202,6 +202,7 @@ def replay(
     --method, --scaling, --set, --override or --out, re-run a run log's stream with those
     changes and print the logged and the new figures side by side (a what-if)."""
     from drfctl import strict_json
+    from drfctl.inputs import is_stream_input
     from drfctl.mcapio.framing import KIND_RUN, default_log_name, file_kind
     from drfctl.replay import load_replay, replay_loaded, rerun_log, what_if
     from drfctl.runner import Progress
@@ -212,7 +213,7 @@ def replay(
     if method is not None:
         check_method(method)
     progress = Progress(f"replay {path.name}")
-    if file_kind(path) == KIND_RUN:
+    if not is_stream_input(path) and file_kind(path) == KIND_RUN:
         if robot:
             raise DrfctlError("--robot: a run log is re-run on the robot it embeds")
         if not (method or scaling or sets or override or out):
