@@ -24,9 +24,9 @@ def _description(path: Path) -> str:
 
 
 def catalog() -> dict[str, list[dict[str, Any]]]:
-    """Bundled robots (name, path, dof, urdf), tasks (name, path, robot), scaling and
-    speed-override profiles. A robot whose URDF cannot be loaded here (its package not
-    installed) is listed with dof and urdf null and the reason in ``error``."""
+    """Bundled robots (name, path, dof, urdf), tasks (name, path, robot), scaling,
+    speed-override profiles and sweep specs. A robot whose URDF cannot be loaded here (its
+    package not installed) is listed with dof and urdf null and the reason in ``error``."""
     robots = []
     for name, path in bundled("robot").items():
         entry: dict[str, Any] = {"name": name, "path": str(path)}
@@ -48,7 +48,17 @@ def catalog() -> dict[str, list[dict[str, Any]]]:
         {"name": name, "path": str(path), "description": _description(path)}
         for name, path in bundled("override").items()
     ]
-    return {"robots": robots, "tasks": tasks, "scaling": scaling, "overrides": overrides}
+    sweeps = [
+        {"name": name, "path": str(path), "description": _description(path)}
+        for name, path in bundled("sweep").items()
+    ]
+    return {
+        "robots": robots,
+        "tasks": tasks,
+        "scaling": scaling,
+        "overrides": overrides,
+        "sweeps": sweeps,
+    }
 
 
 def _kind_of(text: dict[str, Any]) -> str:
@@ -56,6 +66,8 @@ def _kind_of(text: dict[str, Any]) -> str:
         return "robot"
     if "moves" in text:
         return "task"
+    if "grid" in text or "sample" in text:
+        return "sweep"
     return "override" if "points" in text else "scaling"
 
 
@@ -99,6 +111,8 @@ def show(name: str) -> dict[str, Any]:
             }
         if kind == "scaling":
             return {"kind": "scaling", "path": str(path), **load_scaling(path).as_dict()}
+        if kind == "sweep":  # a sweep spec: as written
+            return {"kind": kind, "path": str(path), **read_toml(read_file(path), path)}
         ov = load_override(path)
         return {"kind": "override", "path": str(path), "name": ov.name, "points": ov.as_rows()}
     raise UnknownProfileError(None, name, [n for paths in found.values() for n in paths])

@@ -40,6 +40,9 @@ def profiles_list(ctx: typer.Context, as_json: JsonOpt = False, debug: DebugOpt 
     typer.echo("overrides:")
     for o in cat["overrides"]:
         typer.echo(f"  {o['name']:<13} {o['description']}")
+    typer.echo("sweeps:")
+    for w in cat["sweeps"]:
+        typer.echo(f"  {w['name']:<13} {w['description']}")
 
 
 @profiles_app.command("show")
