@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import drfctl.runner as runner
-from drfctl.errors import McapFileError
+from drfctl.errors import McapFileError, McapMessageError
 from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC, FIELDS, CycleColumns, parse_cycles
 from drfctl.mcapio.framing import read_mcap
 from drfctl.mcapio.runlog import open_run_log
@@ -67,7 +67,9 @@ def test_envelope_cap_is_written_only_where_finite_and_reads_back_as_nan(envelop
 
 
 def test_a_required_field_missing_is_refused():
-    with pytest.raises(McapFileError, match="/drf/cycle message 0: no 'gamma' \\(a required field\\)"):
+    with pytest.raises(
+        McapFileError, match="/drf/cycle message 0: no 'gamma' \\(a required field\\)"
+    ):
         parse_cycles("x.mcap", [{"cycle": 0, "t": 0.0}])
 
 
@@ -109,3 +111,77 @@ def test_every_schema_drfctl_writes_has_one_type_per_field(tmp_path):
     messages = [m for _, m in read_mcap(log).messages[CYCLE_TOPIC]]
     assert all("sigma_min" not in m for m in messages)
     assert np.isnan(open_run_log(log).record.trace.sigma_min).all()
+
+
+# ------------------------------------------------------------------ crafted cycles
+
+
+def _cycle(k: int, n: int = 6) -> dict:
+    """A valid cycle message of the current format (every required field)."""
+    pose = {"position": [0.5, 0.0, 0.5], "quaternion": [0.0, 0.0, 0.0, 1.0]}
+    msg = {f.key: 0.0 for f in FIELDS if f.missing is None}
+    return msg | {
+        "cycle": k,
+        "t": k * 0.002,
+        "q": [0.1] * n,
+        "qdot": [0.0] * n,
+        "qddot": [0.0] * n,
+        "tool_pose": pose,
+        "desired_pose": pose,
+    }
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (lambda m: m.pop("q"), "/drf/cycle message 3: no 'q' (a required field)"),
+        (lambda m: m.__setitem__("q", [0.1] * 5), "message 3: q: has 5 values, the log's cycles"),
+        (
+            lambda m: m.__setitem__("q", [0.1, [0.2]] + [0.1] * 4),
+            "message 3: q: [1]: must be a number",
+        ),
+        (lambda m: m.__setitem__("gamma", "1.0"), "message 3: gamma: must be a number, got '1.0'"),
+        (
+            lambda m: m.__setitem__("gamma", float("nan")),
+            "message 3: gamma: must be finite, got nan",
+        ),
+        (lambda m: m.__setitem__("u", 10**400), "message 3: u: must be a number, got 1000"),
+        (lambda m: m.__setitem__("cycle", 2**60), "message 3: cycle: must be below 2**53"),
+        (lambda m: m.__setitem__("cycle", 3.0), "message 3: cycle: must be a whole number"),
+        (
+            lambda m: m.__setitem__("cycle", 9),
+            "message 3: cycle: cycle 9 follows cycle 2 (cycles missing)",
+        ),
+        (lambda m: m.__setitem__("t", 0.0), "message 3: t: run time 0.0 s is not after"),
+        (
+            lambda m: m.__setitem__("tool_pose", {"position": [1, 2], "quaternion": [0, 0, 0, 1]}),
+            "tool_pose: position: must have 3",
+        ),
+        (lambda m: m.__setitem__("qp_status", 7), "message 3: qp_status: must be a string, got 7"),
+        (lambda m: m.__setitem__("active", {"speed": [True]}), "message 3: unknown limit 'speed'"),
+        (
+            lambda m: m.__setitem__("active", {"jerk": [1] * 6}),
+            "active: jerk[0]: must be true or false, got 1",
+        ),
+        (lambda m: m.__setitem__("near_singular", "no"), "near_singular: must be true or false"),
+    ],
+)
+def test_a_crafted_cycle_is_refused_naming_the_message_and_field(edit, message):
+    messages = [_cycle(k) for k in range(6)]
+    parse_cycles("x.mcap", messages)  # valid as written
+    edit(messages[3])
+    with pytest.raises(McapMessageError) as info:
+        parse_cycles("x.mcap", messages)
+    assert message in str(info.value)
+    assert str(info.value).startswith("x.mcap: /drf/cycle message 3")
+    assert info.value.index == 3 and "\n" not in str(info.value)
+
+
+def test_old_logs_null_and_a_json_object_that_is_not_a_cycle():
+    messages = [_cycle(k) | {"gamma_dot_cap": None, "qdddot": None} for k in range(3)]
+    cols = parse_cycles("x.mcap", messages)  # null where older versions wrote it: NaN
+    assert np.isnan(cols.gamma_dot_cap).all() and np.isnan(cols.qdddot).all()
+    with pytest.raises(McapMessageError, match="message 1: must be a JSON object, got list"):
+        parse_cycles("x.mcap", [messages[0], [1, 2]])
+    with pytest.raises(McapMessageError, match="message 0: q: must have 1 to 64 values, got 0"):
+        parse_cycles("x.mcap", [_cycle(0, n=0)])

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import run_rerun_mcap_check
 
-from drfctl.errors import StreamError
+from drfctl.errors import McapMetadataError, StreamError
 from drfctl.mcapio.framing import McapWriter, read_mcap
 from drfctl.mcapio.recording import SETPOINT_SCHEMA, SETPOINT_TOPIC, load_stream, record_stream
 from drfctl.mcapio.source import RunSource
@@ -191,3 +191,54 @@ def test_recorded_joint_setpoints_give_the_nominal_derivatives(recorded):
     assert np.median(err) < 1e-5
     assert err.max() <= np.abs(sim.qddot).max() * h
     assert np.median(np.abs(rec.qddot - sim.qddot)) < 1e-2 * np.abs(sim.qddot).max()
+
+
+def test_huge_integers_and_sample_gaps_are_refused_naming_the_message(
+    tmp_path, robot, pentagon, params
+):
+    stream = SimulatedStream(robot, pentagon, params, 2.2)
+    msgs = [m | {"sample": k} for k, m in enumerate(good_messages(stream))]
+    bad = [dict(m) for m in msgs]
+    bad[5]["position"] = [10**400, 0, 0]
+    with pytest.raises(StreamError, match="message 5: position must be a list of numbers"):
+        load_stream(write_stream(tmp_path / "a.mcap", bad), robot)
+    bad = [dict(m) for m in msgs]
+    bad[7]["gamma"] = 10**400
+    with pytest.raises(StreamError, match="message 7: gamma must be a number"):
+        load_stream(write_stream(tmp_path / "b.mcap", bad), robot)
+    gap = msgs[:20] + msgs[25:]  # five samples lost (a chunk deleted), times still increasing
+    with pytest.raises(
+        StreamError, match=r"message 20: sample 25 where 20 belongs \(samples missing"
+    ):
+        load_stream(write_stream(tmp_path / "c.mcap", gap), robot)
+
+
+@pytest.mark.parametrize(
+    ("record", "key", "value", "message"),
+    [
+        (
+            "rp1_stream",
+            "sample_period",
+            "nan",
+            "rp1_stream metadata 'sample_period': must be a finite",
+        ),
+        ("rp1_stream", "sample_period", "-0.002", "must be a finite number > 0, got '-0.002'"),
+        ("rp1_stream", "joint_names", "[" * 3000, "rp1_stream metadata 'joint_names': not JSON"),
+        ("rp1_stream", "joint_names", '["a", 1]', "'joint_names': [1]: must be a string"),
+        ("drfctl", "kind", "other", "drfctl metadata 'kind': must be one of run_log, rp1_stream"),
+        ("drfctl", "command_line", '{"a": 1}', "'command_line': must be an array"),
+    ],
+)
+def test_crafted_metadata_is_refused_naming_record_and_key(tmp_path, record, key, value, message):
+    src = read_mcap(RECORDINGS / "pentagon_1.00.mcap")
+    path = tmp_path / "m.mcap"
+    with McapWriter(path) as w:
+        w.channel(SETPOINT_TOPIC, SETPOINT_SCHEMA)
+        for name, values in src.metadata.items():
+            w.metadata(name, values | {key: value} if name == record else values)
+        for t, m in src.messages[SETPOINT_TOPIC]:
+            w.write(SETPOINT_TOPIC, t, m)
+    with pytest.raises(McapMetadataError) as info:
+        load_stream(path)
+    assert message in str(info.value) and str(info.value).startswith(f"{path}: ")
+    assert (info.value.record, info.value.key) == (record, key)

@@ -356,6 +356,12 @@ class _Reader:
         self.complete = len(buf) >= 45 and bytes(self.buf[-8:]) == MAGIC and buf[-37] == 0x02
 
     # ---- faults
+    @property
+    def stopped(self) -> bool:
+        """A corrupt record was found: nothing after it is read (a bad message or an
+        encoding is noted and the reading goes on)."""
+        return isinstance(self.out.damage, McapCorruptError)
+
     def corrupt(self, reason: str, offset: int | None, chunk: int | None = None) -> None:
         if self.out.damage is None:
             self.out.damage = McapCorruptError(self.out.path, reason, offset, chunk)
@@ -385,7 +391,7 @@ class _Reader:
             except (_CutError, ValueError, struct.error, OverflowError, UnicodeDecodeError) as exc:
                 self.corrupt(f"record (opcode {opcode:#04x}) does not parse: {exc}", pos)
                 return
-            if done or out.damage is not None:
+            if done or self.stopped:
                 return
             pos += 9 + length
         self.cut(pos, "the file ends before its footer")
@@ -476,7 +482,7 @@ class _Reader:
                     raise _CutError(f"record of {length} bytes runs past the chunk's end")
                 self.inner(opcode, body, pos, index)
                 inner.pos = body.end
-                if self.out.damage is not None:
+                if self.stopped:
                     return
         except (_CutError, ValueError, struct.error, UnicodeDecodeError) as exc:
             self.corrupt(f"a record inside does not parse: {exc}", pos, index)

@@ -128,16 +128,15 @@ def compile_schema(schema: dict[str, Any]) -> Check:
 
 
 def decode_json(data: bytes | str) -> Any:
-    """One JSON document, nested at most 1024 deep (orjson's limit); the NaN and Infinity
-    tokens other tools write (Python's json) decode as floats, for the schema checks to name
-    the field. ValueError if it is not JSON."""
+    """One JSON document. orjson first (strict, nested at most 1024 deep); what it refuses
+    is tried with Python's json, so that the NaN/Infinity tokens and integers beyond 64 bits
+    other tools write decode, for the schema checks to name the field. ValueError (with
+    orjson's reason) if neither decodes it."""
     try:
         return orjson.loads(data)
     except orjson.JSONDecodeError as exc:
-        raw = data if isinstance(data, bytes) else data.encode()
-        if b"NaN" not in raw and b"Infinity" not in raw:
-            raise ValueError(str(exc)) from None
-        try:
-            return json.loads(data)
-        except RecursionError:
-            raise ValueError("nested too deep") from None
+        reason = str(exc)
+    try:
+        return json.loads(data)
+    except (ValueError, RecursionError):
+        raise ValueError(reason) from None
