@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-import os
+import signal
+import sys
 import time
 from pathlib import Path
 from typing import Annotated
@@ -10,9 +11,7 @@ from typing import Annotated
 import typer
 
 from drfctl.cli_options import DebugOpt, ForceOpt, RobotOpt, ScalingOpt
-from drfctl.errors import DrfctlError
-
-WORKERS_PER_CPU = 4  # more worker processes than this per CPU is refused (one model each)
+from drfctl.cli_sweep import AddressOpt, EngineOpt, check_workers
 
 
 def paper(
@@ -25,6 +24,8 @@ def paper(
     robot: RobotOpt = "er3a-c60",
     scaling: ScalingOpt = "paper",
     rerun: Annotated[bool, typer.Option(help="Write one Rerun recording per case.")] = True,
+    engine: EngineOpt = "local",
+    address: AddressOpt = None,
     force: ForceOpt = False,
     as_json: Annotated[bool, typer.Option("--json", help="Print one JSON array.")] = False,
     debug: DebugOpt = False,
@@ -32,22 +33,25 @@ def paper(
     """Reproduce Tables I-III and the pentagon experiment, with t_opt and figures."""
     from drfctl import strict_json  # numpy: not at import (drfctl --help)
     from drfctl.mcapio.framing import check_output
-    from drfctl.paper import default_workers, paper_figures, progress_bars, run_paper
+    from drfctl.paper import paper_figures, progress_bars, run_paper
     from drfctl.paper_tables import tables_markdown
+    from drfctl.sweep.signals import Stop, exit_code, stop_signals
 
-    if workers < 0:
-        raise DrfctlError(f"--workers: must be >= 0, got {workers}")
-    cpus = os.cpu_count() or 1
-    if workers > WORKERS_PER_CPU * cpus:
-        raise DrfctlError(
-            f"--workers: {workers} worker processes asked (one robot model each); at most "
-            f"{WORKERS_PER_CPU} per CPU, {WORKERS_PER_CPU * cpus} on this machine's {cpus}"
-        )
+    n = check_workers(workers)
     out = Path(out_dir)
     check_output(out / "results.csv", force)
     t0 = time.perf_counter()
-    with progress_bars() as report:
-        results = run_paper(out, workers or default_workers(), robot, scaling, report, rerun)
+    try:
+        with stop_signals(), progress_bars() as report:
+            results = run_paper(out, n, robot, scaling, report, rerun, engine, address)
+    except Stop as stop:
+        logs = len(list((out / "logs").glob("*.mcap")))
+        print(
+            f"drfctl: stopped by {signal.Signals(stop.signum).name}: workers stopped; "
+            f"{logs} complete run logs in {out}/logs/, no tables written",
+            file=sys.stderr,
+        )
+        raise typer.Exit(exit_code(stop.signum)) from None
     figures = paper_figures(results, out, robot, scaling)
     elapsed = time.perf_counter() - t0
     if as_json:
@@ -55,7 +59,7 @@ def paper(
         return
     typer.echo(tables_markdown(results))
     typer.echo(
-        f"{len(results)} runs in {elapsed:.1f} s with {workers or default_workers()} "
+        f"{len(results)} runs in {elapsed:.1f} s with {n} {engine} "
         f"workers; tables, CSV, {len(figures)} figures, logs"
         + (" and Rerun recordings" if rerun else "")
         + f" in {out}/"

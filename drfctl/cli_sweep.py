@@ -65,7 +65,7 @@ def sweep(
     from drfctl import strict_json
     from drfctl.sweep.progress import progress_bar
     from drfctl.sweep.report import summary_markdown, write_report
-    from drfctl.sweep.runner import run_sweep
+    from drfctl.sweep.runner import plan_sweep, run_sweep
     from drfctl.sweep.signals import exit_code
     from drfctl.sweep.spec import load_spec
 
@@ -76,11 +76,10 @@ def sweep(
     n = check_workers(workers)
     the_spec = load_spec(spec)
     out_dir = Path(out)
+    plan = plan_sweep(the_spec, out_dir, resume, force, limit)
     try:
         with progress_bar(the_spec.name) as report:
-            run = run_sweep(
-                the_spec, out_dir, engine, n, address, resume, force, logs, limit, report
-            )
+            run = run_sweep(plan, engine, n, address, logs, report)
     except SweepStoppedError as exc:
         print(f"drfctl: {exc}", file=sys.stderr)
         raise typer.Exit(exit_code(exc.signum)) from None

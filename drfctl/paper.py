@@ -1,25 +1,28 @@
 """``drfctl paper``: the paper's experiments on this model, with the paper's values beside.
 
 Circle task (10) at the t_end of Tables I-III and pentagon task (11) at the t_end of Fig. 7,
-DRF and FB, in two sweeps: ``absolute`` (the paper's t_end in seconds) and ``relative``
-(the same demand ratios lambda = t_end / t_base of eq. (9), applied to this model's own
-planner time t_plan, with t_base = 1.45 s for the circle and 2.2 s for the pentagon, the
-paper's cases that do not activate the scaling).
+DRF, FB and the envelope method, in two sweeps: ``absolute`` (the paper's t_end in seconds)
+and ``relative`` (the same demand ratios lambda = t_end / t_base of eq. (9), applied to this
+model's own planner time t_plan, with t_base = 1.45 s for the circle and 2.2 s for the
+pentagon, the paper's cases that do not activate the scaling). The cases are the bundled
+sweep spec ``paper``, run on the sweep engine (local pool or Ray).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
-from contextlib import contextmanager
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from drfctl.mcapio.source import RunSource
+from drfctl.errors import DrfctlError
 from drfctl.paper_tables import (
     METHODS,
     PAPER_T_END,
@@ -31,8 +34,7 @@ from drfctl.paper_tables import (
     tables_markdown,
     write_tables,
 )
-from drfctl.profiles import load_robot, load_scaling, load_task
-from drfctl.runner import run_logged
+from drfctl.profiles import load_robot, load_scaling, load_task, read_file, resolve
 from drfctl.stream import SimulatedStream
 
 __all__ = [
@@ -107,36 +109,15 @@ class CaseResult:
         }
 
 
-# ------------------------------------------------------------------ workers
+# ------------------------------------------------------------------ on the sweep engine
 
-_WORKER: dict[str, Any] = {}
-
-
-def _init_worker(robot: str, scaling: str) -> None:
-    _WORKER["robot"] = load_robot(robot)
-    _WORKER["params"] = load_scaling(scaling)
-    _WORKER["tasks"] = {name: load_task(name) for name in PAPER_T_END}
+SPEC = "paper"  # the bundled sweep spec of these cases (profiles/sweep/paper.toml)
 
 
-def _plan_times(task_name: str) -> tuple[str, float, float]:
-    from drfctl.topp import time_optimal
-
-    robot, params = _WORKER["robot"], _WORKER["params"]
-    stream = SimulatedStream(robot, _WORKER["tasks"][task_name], params, T_BASE[task_name])
-    t_opt = time_optimal(robot, stream.path, stream.q_start).t_opt
-    return task_name, stream.plan_check.t_plan, t_opt
-
-
-def _run_case(case: Case, log_dir: str) -> tuple[Case, dict[str, Any], str, dict[str, Any]]:
-    robot, params = _WORKER["robot"], _WORKER["params"]
-    task = _WORKER["tasks"][case.task]
-    stream = SimulatedStream(robot, task, params, case.t_end)
-    log = Path(log_dir) / f"{case.name}_{case.method}.mcap"
-    source = RunSource.of(robot, task)
-    argv = ["drfctl", "paper"]
-    result = run_logged(robot, stream, params, case.method, task.name, log, source, argv, True)
+def _signals(result: Any) -> dict[str, np.ndarray]:
+    """What the figures draw of a run (sent back from the worker with its row)."""
     tr = result.trace
-    signals = {
+    return {
         "t": tr.t,
         "speed_ratio": tr.gamma_dot,
         "q": tr.q,
@@ -144,7 +125,6 @@ def _run_case(case: Case, log_dir: str) -> tuple[Case, dict[str, Any], str, dict
         "qddot": tr.qddot,
         "tool": result.record.tool.positions,
     }
-    return case, result.metrics.as_dict(), str(log), signals
 
 
 def _view_case(logs: list[str], rrd: str) -> str:
@@ -154,10 +134,9 @@ def _view_case(logs: list[str], rrd: str) -> str:
     return rrd
 
 
-# ------------------------------------------------------------------ the sweep
-
-
 def cases(t_plan: dict[str, float]) -> list[Case]:
+    """The sweep's cases in the tables' order, for planner times ``t_plan`` [s] by task
+    (the bundled spec ``paper`` names the same cases; tested)."""
     out = []
     for task, t_ends in PAPER_T_END.items():
         for paper_t in t_ends:
@@ -168,6 +147,51 @@ def cases(t_plan: dict[str, float]) -> list[Case]:
     return out
 
 
+def _paper_case(case: Any, row: dict[str, Any]) -> Case:
+    """This module's Case of a sweep case and its row (the run's t_end)."""
+    p = dict(case.params)
+    return Case(row["task"], p["sweep"], p["t_end"], row["t_end"], row["method"])
+
+
+def _case_results(finished: list[tuple[Case, Any, Path]]) -> list[CaseResult]:
+    """CaseResults from (case, outcome, log) triples, in the tables' order; t_plan and t_opt
+    per task from its relative sweep (measured at t_base, as eq. (9) has it)."""
+    from drfctl.metrics import RunMetrics
+
+    keys = [f.name for f in dataclasses.fields(RunMetrics)]
+    plans = {
+        c.task: (out.row["t_plan"], out.row["t_opt"])
+        for c, out, _ in finished
+        if c.sweep == "relative"
+    }
+    order = {
+        (c.task, c.sweep, c.paper_t_end, c.method): i
+        for i, c in enumerate(cases({task: plan[0] for task, plan in plans.items()}))
+    }
+    results = []
+    for c, out, log in sorted(
+        finished, key=lambda f: order[(f[0].task, f[0].sweep, f[0].paper_t_end, f[0].method)]
+    ):
+        t_plan, t_opt = plans[c.task]
+        sig = out.extra
+        results.append(
+            CaseResult(
+                c,
+                {k: out.row[k] for k in keys},
+                t_plan,
+                t_opt,
+                str(log),
+                sig["t"],
+                sig["speed_ratio"],
+                sig["q"],
+                sig["qdot"],
+                sig["qddot"],
+                sig["tool"],
+            )
+        )
+    return results
+
+
 def run_paper(
     out_dir: Path,
     workers: int,
@@ -175,45 +199,41 @@ def run_paper(
     scaling: str = "paper",
     progress: Callable[[str, int, int], None] | None = None,
     rerun: bool = True,
+    engine: str = "local",
+    address: str | None = None,
 ) -> list[CaseResult]:
-    """Run every case in parallel, write logs, tables, recordings; return the results."""
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Run every case of the bundled spec on ``engine``, write logs, tables, recordings;
+    return the results. A failed case is an error naming it; Ctrl-C or SIGTERM stops the
+    workers (:class:`~drfctl.sweep.signals.Stop`), the logs written so far complete."""
+    from drfctl.sweep.cases import expand
+    from drfctl.sweep.runner import execute, write_log
+    from drfctl.sweep.spec import load_spec_text
+    from drfctl.sweep.worker import STATUS_OK, run_case
+
+    path = resolve("sweep", SPEC)
+    spec = load_spec_text(read_file(path), str(path), None, {"robot": robot, "scaling": scaling})
+    todo = expand(spec)
+    by_key = {c.key: c for c in todo}
     log_dir = out_dir / "logs"
-    log_dir.mkdir(exist_ok=True)
+    log_dir.mkdir(parents=True, exist_ok=True)
     report = progress or (lambda stage, done, total: None)
-    with ProcessPoolExecutor(
-        max_workers=workers, initializer=_init_worker, initargs=(robot, scaling)
-    ) as pool:
-        plans = {}
-        for name, t_plan, t_opt in pool.map(_plan_times, list(PAPER_T_END)):
-            plans[name] = (t_plan, t_opt)
-        todo = cases({k: v[0] for k, v in plans.items()})
-        futures = [pool.submit(_run_case, c, str(log_dir)) for c in todo]
-        results = []
-        for i, fut in enumerate(futures):
-            case, metrics, log, sig = fut.result()
-            t_plan, t_opt = plans[case.task]
-            results.append(
-                CaseResult(
-                    case,
-                    metrics,
-                    t_plan,
-                    t_opt,
-                    log,
-                    sig["t"],
-                    sig["speed_ratio"],
-                    sig["q"],
-                    sig["qdot"],
-                    sig["qddot"],
-                    sig["tool"],
-                )
-            )
-            report("runs", i + 1, len(futures))
-        if rerun:
-            (out_dir / "rerun").mkdir(exist_ok=True)
-            pairs: dict[str, list[str]] = {}
-            for r in results:
-                pairs.setdefault(r.case.name, []).append(r.log)
+    fn = functools.partial(run_case, log=True, extras=_signals)
+    finished = []
+    with closing(execute(todo, fn, engine, workers, address)) as outcomes:
+        for i, out in enumerate(outcomes):
+            if out.row["status"] != STATUS_OK:
+                raise DrfctlError(f"paper: case {out.row['case']} failed: {out.row['error']}")
+            c = _paper_case(by_key[out.row["key"]], out.row)
+            log = write_log(log_dir, f"{c.name}_{c.method}", out.log)
+            finished.append((c, out, log))
+            report("runs", i + 1, len(todo))
+    results = _case_results(finished)
+    if rerun:
+        (out_dir / "rerun").mkdir(exist_ok=True)
+        pairs: dict[str, list[str]] = {}
+        for r in results:
+            pairs.setdefault(r.case.name, []).append(r.log)
+        with ProcessPoolExecutor(max_workers=workers) as pool:
             views = [
                 pool.submit(_view_case, logs, str(out_dir / "rerun" / f"{name}.rrd"))
                 for name, logs in pairs.items()
@@ -253,22 +273,11 @@ def paper_figures(results: list[CaseResult], out_dir: Path, robot: str, scaling:
     return write_figures(results, out_dir, load_robot(robot), streams)
 
 
-@contextmanager
-def progress_bars() -> Iterator[Callable[[str, int, int], None]]:
-    """A progress reporter (stage, done, total) drawing one bar per stage on stderr."""
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn
+def progress_bars():
+    """Progress bars on stderr (see :mod:`drfctl.sweep.progress`)."""
+    from drfctl.sweep.progress import progress_bars as bars
 
-    bars: dict[str, int] = {}
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn())
-    with Progress(*columns, console=Console(stderr=True), transient=True) as progress:
-
-        def report(stage: str, done: int, total: int) -> None:
-            if stage not in bars:
-                bars[stage] = progress.add_task(stage, total=total)
-            progress.update(bars[stage], completed=done)
-
-        yield report
+    return bars()
 
 
 def default_workers() -> int:

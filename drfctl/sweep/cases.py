@@ -111,9 +111,12 @@ class _Files:
         self.cache: dict[tuple[str, str], tuple[Any, str]] = {}
 
     def path(self, kind: str, key: str, where: str, name: str) -> Path:
-        """A profile's file: a bundled name, or a path inside the spec's folder."""
-        from drfctl.profiles import bundled
+        """A profile's file: a bundled name, or a path inside the spec's folder (a value
+        the command line gave: as for the other commands)."""
+        from drfctl.profiles import bundled, resolve
 
+        if key in self.spec.given and dict(self.spec.fixed).get(key) == name:
+            return resolve(kind, name)
         base = self.spec.base_dir
         if base is not None and ("/" in name or name.endswith((".toml", ".csv", ".mcap"))):
             path = (base / name).resolve()

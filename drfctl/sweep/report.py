@@ -135,7 +135,7 @@ def heatmap(spec: SweepSpec, rows: list[dict[str, Any]], x: str, y: str, out: Pa
                     ha="center",
                     va="center",
                     fontsize=7,
-                    color="white",
+                    color="black" if im.norm(v) > 0.6 else "white",  # readable on yellow
                 )
         ax.set_xticks(range(len(xs)), [_label(v) for v in xs], fontsize=8)
         ax.set_yticks(range(len(ys)), [_label(v) for v in ys], fontsize=8)

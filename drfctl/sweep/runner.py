@@ -71,33 +71,51 @@ class SweepRun:
     workers: int
 
 
-def run_sweep(
+@dataclass(frozen=True)
+class SweepPlan:
+    """A sweep ready to run: its cases, the results folder, the cases still to run."""
+
+    spec: SweepSpec
+    cases: list[Case]
+    results: Results
+    todo: list[Case]
+
+
+def plan_sweep(
     spec: SweepSpec,
     out_dir: Path,
-    engine: str = "local",
-    workers: int = 1,
-    address: str | None = None,
     resume: bool = False,
     force: bool = False,
-    logs: bool = False,
     limit: int | None = None,
-    progress: Progress | None = None,
-) -> SweepRun:
-    """Run the spec's cases (the first ``limit``) into ``out_dir``: rows in
-    results.parquet and results.csv, written as cases finish; with ``resume`` only the
-    cases not in the results yet; with ``logs`` every run's log in ``out_dir/logs``.
-    A signal stops it with :class:`~drfctl.errors.SweepStoppedError`, the rows so far
-    written."""
+) -> SweepPlan:
+    """The spec's cases (the first ``limit``) and the results folder ``out_dir``: with
+    ``resume`` its rows are kept and only the cases not in them are to run; otherwise
+    existing results are refused unless ``force``. Every fault of the spec is raised here,
+    before anything runs."""
     cases = expand(spec, limit)
     results = Results.open(out_dir, {c.key: c.index for c in cases}, resume, force)
     done = results.keys
-    todo = [c for c in cases if c.key not in done]
+    return SweepPlan(spec, cases, results, [c for c in cases if c.key not in done])
+
+
+def run_sweep(
+    plan: SweepPlan,
+    engine: str = "local",
+    workers: int = 1,
+    address: str | None = None,
+    logs: bool = False,
+    progress: Progress | None = None,
+) -> SweepRun:
+    """Run the plan's cases: rows in results.parquet and results.csv, written as cases
+    finish; with ``logs`` every run's log in ``OUT/logs``. A signal stops it with
+    :class:`~drfctl.errors.SweepStoppedError`, the rows so far written."""
+    results, todo = plan.results, plan.todo
     report = progress or (lambda done, total, failed: None)
     fn = functools.partial(run_case, log=logs)
     t0 = time.perf_counter()
     failed = 0
     try:
-        log_dir = out_dir / LOGS if logs else None
+        log_dir = results.out_dir / LOGS if logs else None
         with closing(execute(todo, fn, engine, workers, address, log_dir)) as outcomes:
             for i, outcome in enumerate(outcomes):
                 failed += outcome.row.get("status") == STATUS_FAILED
@@ -106,11 +124,12 @@ def run_sweep(
     except Stop as stop:
         results.flush()
         raise SweepStoppedError(
-            stop.signum, len(results.rows), len(cases), results.paths[0]
+            stop.signum, len(results.rows), len(plan.cases), results.paths[0]
         ) from None
     except BaseException:
         results.flush()
         raise
     results.flush()
     elapsed = time.perf_counter() - t0
-    return SweepRun(results, len(todo), len(cases) - len(todo), failed, elapsed, engine, workers)
+    skipped = len(plan.cases) - len(todo)
+    return SweepRun(results, len(todo), skipped, failed, elapsed, engine, workers)

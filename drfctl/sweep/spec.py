@@ -174,6 +174,7 @@ class SweepSpec:
     blocks: tuple[Block, ...]
     report: ReportSpec
     text: str = ""
+    given: tuple[str, ...] = ()  # fixed keys given by the command line (paths: its own)
 
     @property
     def size(self) -> int:
@@ -202,8 +203,8 @@ def _range(t: Table, key: str, raw: dict[str, Any]) -> Range:
     if not isinstance(log, bool):
         raise r.error("log", f"must be true or false, got {log!r}")
     r.done()
-    for bound, v in (("min", low), ("max", high)):
-        CHECKS[key](r, bound, v)
+    for v in (low, high):
+        CHECKS[key](t, key, v)  # the axis's rule; the error names the axis
     if high < low:
         raise r.error("max", f"must be >= min ({low:g}), got {high:g}")
     if log and low <= 0:
@@ -293,7 +294,8 @@ def load_spec_text(
     fixed: dict[str, Value] | None = None,
 ) -> SweepSpec:
     """A spec from its TOML ``text``; errors name ``source``. ``fixed`` values replace
-    the spec's own ``[fixed]`` ones (e.g. ``paper --robot``)."""
+    the spec's own ``[fixed]`` ones (e.g. ``paper --robot``): names or paths of the
+    command line, resolved as the other commands do (against the current folder)."""
     doc = read_toml(text, source)
     t = Table(source, doc, keys=("name", "description", "fixed", "grid", "sample", "report"))
     name = t.str("name")
@@ -308,6 +310,7 @@ def load_spec_text(
         fixed_values[key] = CHECKS[key](ft, key, value)
     ft.done()
     for key, value in (fixed or {}).items():
+        _check_axis(ft, key)
         fixed_values[key] = CHECKS[key](ft, key, value)
     blocks: list[Block] = []
     for kind in ("grid", "sample"):
@@ -331,7 +334,7 @@ def load_spec_text(
         raise ProfileError(source, None, f"{spec.size} cases; at most {MAX_CASES} per spec")
     report = _report(source, t.raw("report", {}), spec.axis_names())
     t.done()
-    return dataclasses.replace(spec, report=report)
+    return dataclasses.replace(spec, report=report, given=tuple(fixed or ()))
 
 
 def load_spec(name_or_path: str | Path) -> SweepSpec:
