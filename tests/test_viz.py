@@ -177,6 +177,70 @@ def test_speed_override_and_jerk_of_the_panda_are_shown(tmp_path):
     np.testing.assert_array_equal(
         scalars(rrd, "/joints/panda_joint2/qdddot/limit_max"), [3750.0, 3750.0]
     )
+    # the robot from its URDF: every visual of the Panda as a mesh, its joints every cycle
+    model = "/world/runs/drf/urdf"
+    meshes = columns_at(rrd, f"{model}/panda/visual_geometries/", "Asset3D:blob")
+    assert len(meshes) == 11
+    cycles = rows["/speed/drf/ratio"]
+    for j in range(1, 8):
+        assert rows[f"{model}/joint_transforms/panda_joint{j}"] == cycles
+    # the tool frame's axes: the columns of the tool rotation, 5 cm long, at every cycle
+    assert rows["/world/runs/drf/tool_axes"] == cycles
+    from drfctl.mcapio.runlog import open_run_log
+
+    run = open_run_log(log)
+    vectors = column_values(rrd, "/world/runs/drf/tool_axes", "Arrows3D:vectors")
+    k = 321
+    np.testing.assert_allclose(
+        np.array(vectors[k]), 0.05 * run.record.tool.rotations[k].T, atol=1e-6
+    )
+
+
+def columns_at(rrd: Path, prefix: str, column: str) -> set[str]:
+    """Entities under ``prefix`` that have ``column`` (static or not)."""
+    from rerun.chunk import RrdReader
+
+    return {
+        c.entity_path
+        for c in RrdReader(rrd).stream()
+        if c.entity_path.startswith(prefix) and column in c.to_record_batch().schema.names
+    }
+
+
+def column_values(rrd: Path, entity: str, column: str) -> list:
+    """The rows of ``column`` of ``entity``'s temporal chunks, in order."""
+    from rerun.chunk import RrdReader
+
+    out = []
+    for chunk in RrdReader(rrd).stream():
+        if chunk.entity_path == entity and not chunk.is_static:
+            batch = chunk.to_record_batch()
+            out += batch.column(batch.schema.names.index(column)).to_pylist()
+    return out
+
+
+def test_a_urdf_naming_files_outside_installed_packages_gets_no_model(robot):
+    from types import SimpleNamespace
+
+    from drfctl.viz.urdf import mesh_packages
+
+    def urdf(ref: str) -> SimpleNamespace:
+        text = f'<robot name="r"><link name="a"><visual><geometry><mesh filename="{ref}"/>'
+        return SimpleNamespace(
+            urdf_bytes=(text + "</geometry></visual></link></robot>").encode(), urdf_path=None
+        )
+
+    assert mesh_packages(robot) == []  # the ER3A-C60's URDF has no meshes
+    ok = "package://example-robot-data/robots/panda_description/meshes/visual/link1.dae"
+    assert len(mesh_packages(urdf(ok))) == 1
+    for bad in (
+        "/etc/passwd",
+        "file:///etc/passwd",
+        "package://example-robot-data/../../../etc/passwd",
+        "package://not-installed/m.stl",
+        "package://example-robot-data/robots/no_such.stl",
+    ):
+        assert mesh_packages(urdf(bad)) is None, bad
 
 
 def test_a_recorded_override_is_drawn_as_a_step(tmp_path):

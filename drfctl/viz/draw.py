@@ -14,6 +14,7 @@ from drfctl.mcapio.framing import KIND_RUN
 from drfctl.outputs import atomic_path
 from drfctl.robot import Robot
 from drfctl.viz.sources import PLANES, ViewSource
+from drfctl.viz.urdf import log_tool_axes, log_urdf_robot, urdf_file
 
 NOMINAL_COLOR = (40, 90, 220)  # dashed blue in the paper's figures
 LIMIT_COLOR = (90, 140, 255)
@@ -143,12 +144,15 @@ def _write_recording(sources: list[ViewSource], save: Path | None, spawn: bool) 
         static=True,
     )
     _log_nominal_joints(rec, sources[0])
-    for index, (src, label) in enumerate(zip(sources, _labels(sources), strict=True)):
-        if src.kind == KIND_RUN:
-            _log_run(rec, src, label, _color(src, index), (a, b))
-        elif src.speed_override is not None:
-            _log_stream_override(rec, src, label)
-    rec.flush()  # everything on disk before the partial file is checked and renamed
+    # the first run's robot from its URDF (one model: the URDF's frame names are shared)
+    with urdf_file(robot) as urdf:
+        for index, (src, label) in enumerate(zip(sources, _labels(sources), strict=True)):
+            if src.kind == KIND_RUN:
+                model = urdf if index == 0 else None
+                _log_run(rec, src, label, _color(src, index), (a, b), model)
+            elif src.speed_override is not None:
+                _log_stream_override(rec, src, label)
+        rec.flush()  # on disk (meshes loaded) before the partial file is checked and renamed
     rec.disconnect()
 
 
@@ -222,7 +226,10 @@ def _log_nominal_joints(rec, src: ViewSource) -> None:
                 )
 
 
-def _log_run(rec, src: ViewSource, label: str, color, plane_axes: tuple[int, int]) -> None:
+def _log_run(
+    rec, src: ViewSource, label: str, color, plane_axes: tuple[int, int], urdf: Path | None
+) -> None:
+    """One run; ``urdf``: its robot's URDF file to draw the model from (None: lines only)."""
     import rerun as rr
 
     a, b = plane_axes
@@ -257,6 +264,10 @@ def _log_run(rec, src: ViewSource, label: str, color, plane_axes: tuple[int, int
         columns=rr.Points3D.columns(positions=src.tool),
         recording=rec,
     )
+    if len(src.tool_rotation) == len(src.tool):
+        log_tool_axes(rec, f"world/runs/{label}/tool_axes", src.tool, src.tool_rotation, times)
+    if urdf is not None:
+        log_urdf_robot(rec, f"world/runs/{label}/urdf", urdf, src.robot, src.q, times)
     rec.log(
         f"world/runs/{label}/tool",
         rr.Points3D.from_fields(colors=[color], radii=[0.006]),

@@ -34,7 +34,7 @@ class ViewSource:
     Per cycle: t [s], cycle index, q [rad], qdot [rad/s], qddot [rad/s^2], qdddot
     [rad/s^3], speed_ratio gamma_dot / gamma_dot_ref [-], override [-], u [-], saturated
     (some joint on a limit bound), envelope_cap [-] (the look-ahead envelope's bound on
-    gamma_dot, NaN without it), tool position [m], path errors [m], [rad].
+    gamma_dot, NaN without it), tool position [m] and rotation, path errors [m], [rad].
     """
 
     label: str
@@ -57,6 +57,7 @@ class ViewSource:
     saturated: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     envelope_cap: np.ndarray = field(default_factory=lambda: _empty(0))
     tool: np.ndarray = field(default_factory=lambda: _empty(0, 3))
+    tool_rotation: np.ndarray = field(default_factory=lambda: _empty(0, 3, 3))
     e_translation: np.ndarray = field(default_factory=lambda: _empty(0))
     e_angle: np.ndarray = field(default_factory=lambda: _empty(0))
     speed_override: SpeedOverride | None = None  # a recorded stream's override channel
@@ -100,6 +101,7 @@ def run_view(
         saturated=np.any([m.any(axis=1) for m in active.values()], axis=0),
         envelope_cap=tr.envelope_cap,
         tool=record.tool.positions[:n],
+        tool_rotation=record.tool.rotations[:n],
         e_translation=record.errors.translation_m[:n],
         e_angle=record.errors.angle_rad[:n],
     )
