@@ -83,7 +83,7 @@ def sweep(
     except SweepStoppedError as exc:
         print(f"drfctl: {exc}", file=sys.stderr)
         raise typer.Exit(exit_code(exc.signum)) from None
-    rows = run.results.sorted_rows()
+    rows = run.results.table()
     files = write_report(the_spec, rows, out_dir)
     if as_json:
         typer.echo(strict_json.dumps(rows))

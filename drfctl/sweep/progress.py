@@ -41,7 +41,9 @@ def progress_bars() -> Iterator[Bars]:
         MofNCompleteColumn(),
         TimeElapsedColumn(),
     )
-    with Progress(*columns, console=Console(stderr=True), transient=True) as progress:
+    console = Console(stderr=True)
+    live = console.is_terminal  # no bar (nor its blank line) into a file or a pipe
+    with Progress(*columns, console=console, transient=True, disable=not live) as progress:
         yield Bars(progress)
 
 

@@ -104,6 +104,17 @@ class Results:
         last = len(self.order)
         return sorted(self.rows, key=lambda r: self.order.get(r["key"], last))
 
+    def columns(self) -> list[str]:
+        """The columns: identity and status first, then as the rows bring them."""
+        columns = list(HEAD)
+        for r in self.rows:
+            columns += [c for c in r if c not in columns]
+        return columns
+
+    def table(self) -> list[dict[str, Any]]:
+        """The rows as written: case order, every column in each (None where not set)."""
+        return _uniform(self.sorted_rows(), self.columns())
+
     def flush(self) -> None:
         """Write both files (complete, atomically)."""
         import pyarrow as pa
@@ -112,9 +123,7 @@ class Results:
         self._last = time.monotonic()
         if not self.rows:
             return
-        columns = list(HEAD)
-        for r in self.rows:
-            columns += [c for c in r if c not in columns]
+        columns = self.columns()
         rows = _uniform(self.sorted_rows(), columns)
         parquet, csv_path = self.paths
         with atomic_path(parquet, True) as tmp:
