@@ -117,11 +117,25 @@ class Arc:
     def length(self) -> float:
         return self.radius * self.angle
 
+    @cached_property
+    def _frame(self) -> tuple[tuple[float, ...], ...]:
+        """center, u, w as Python floats: :meth:`evaluate` runs every control cycle."""
+        return tuple(self.center.tolist()), tuple(self.u.tolist()), tuple(self.w.tolist())
+
     def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        phi = ell / self.radius
+        # scalar arithmetic, the same operations as the vector form
+        # center + r (c u + s w), -s u + c w, -(c u + s w) / r
+        r = self.radius
+        phi = ell / r
         c, s = math.cos(phi), math.sin(phi)
-        radial = c * self.u + s * self.w
-        return (self.center + self.radius * radial, -s * self.u + c * self.w, -radial / self.radius)
+        (cx, cy, cz), (ux, uy, uz), (wx, wy, wz) = self._frame
+        rx, ry, rz = c * ux + s * wx, c * uy + s * wy, c * uz + s * wz
+        ns = -s
+        return (
+            np.array((cx + r * rx, cy + r * ry, cz + r * rz)),
+            np.array((ns * ux + c * wx, ns * uy + c * wy, ns * uz + c * wz)),
+            np.array((-rx / r, -ry / r, -rz / r)),
+        )
 
     def position(self, ell: float) -> np.ndarray:
         phi = ell / self.radius
@@ -184,12 +198,19 @@ class OrientationSpline:
         ]
 
     def rotation(self, ell: float) -> np.ndarray:
+        return self._rotation(self._piece(ell), ell)
+
+    def at(self, ell: float) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`rotation` and :meth:`angular_rate` at ``ell`` [m] in one lookup."""
         i = self._piece(ell)
+        return self._rotation(i, ell), self._rates[i]
+
+    def _rotation(self, i: int, ell: float) -> np.ndarray:
         if not self._turns[i]:
             return self.rotations[i]
         l0, l1 = self.ells[i], self.ells[i + 1]
         tau = min(max((ell - l0) / (l1 - l0), 0.0), 1.0)
-        return self.rotations[i] @ pin.exp3(tau * self._logs[i])
+        return self.rotations[i].dot(pin.exp3(tau * self._logs[i]))
 
     def angular_rate(self, ell: float) -> np.ndarray:
         """d(omega)/d(ell) in the base frame [rad/m]; constant on each geodesic piece."""

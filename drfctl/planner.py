@@ -149,18 +149,18 @@ class Planner:
 
     def setpoint(self, gamma: float) -> Setpoint:
         g = min(max(gamma, 0.0), self.t_end)
-        pp = self.timing.at(g)
-        move = self.path.moves[pp.move]
-        position, tangent, curvature = move.curve.evaluate(pp.ell)
-        rate = move.orientation.angular_rate(pp.ell)
+        m, ell, ell_dot, ell_ddot = self.timing.at(g)
+        move = self.path.moves[m]
+        position, tangent, curvature = move.curve.evaluate(ell)
+        rotation, rate = move.orientation.at(ell)
         return Setpoint(
-            gamma=g,
-            position=position,
-            rotation=move.orientation.rotation(pp.ell),
-            dpos=tangent * pp.ell_dot,
-            omega=rate * pp.ell_dot,
-            ddpos=curvature * pp.ell_dot**2 + tangent * pp.ell_ddot,
-            domega=rate * pp.ell_ddot,
+            g,
+            position,
+            rotation,
+            tangent * ell_dot,
+            rate * ell_dot,
+            curvature * ell_dot**2 + tangent * ell_ddot,
+            rate * ell_ddot,
         )
 
 

@@ -192,3 +192,102 @@ def test_speed_override_caps_gamma_dot_in_the_qp(setup):
     assert step.gamma_dot <= 0.4 + 1e-12 and step.gamma_dot_cap == 0.4
     lifted = CycleState(0, 0.0, stream.q_start, np.zeros(robot.dof), 0.0, 0.0, None, 1.0)
     assert scaler.build(lifted, 1.5).x_u[-1] == 1.5  # 1 lifts the cap: u (DRF) rules
+
+
+# ------------------------------------------------------------------ exact QP solution
+
+
+def random_box_qp(rng, n=7):
+    """A random strictly convex box QP like the cycle's: some bounds active, some not."""
+    from drfctl.scaling.qp import QPProblem
+
+    M = rng.normal(size=(n, n))
+    P = M @ M.T + 0.1 * np.eye(n)
+    c = rng.normal(size=n) * 3.0
+    x_l = -rng.uniform(0.1, 1.0, n)
+    x_u = rng.uniform(0.1, 1.0, n)
+    return QPProblem(P, c, x_l, x_u, np.zeros((6, n)), np.zeros(6), {}, {}, 1.0, x_u[-1])
+
+
+def piqp_solution(problem):
+    import piqp
+
+    solver = piqp.DenseSolver()
+    solver.settings.verbose = False
+    solver.settings.eps_abs = solver.settings.eps_rel = 1e-12
+    P = np.asfortranarray(problem.P)
+    solver.setup(P, problem.c, None, None, None, None, None, problem.x_l, problem.x_u)
+    assert solver.solve() == piqp.PIQP_SOLVED
+    return solver.result.x.copy()
+
+
+def test_active_set_solution_is_the_qp_optimum_cross_checked_with_piqp():
+    from drfctl.scaling.qp import ActiveSet, solve_on_active_set
+
+    rng = np.random.default_rng(7)
+    found = 0
+    for _ in range(200):
+        problem = random_box_qp(rng)
+        n = len(problem.c)
+        none = np.zeros(n, dtype=bool)
+        result = solve_on_active_set(problem, ActiveSet.of(none, none), max_iter=20)
+        if result is None:  # the active-set updates may cycle: then piqp solves the cycle
+            continue
+        found += 1
+        x, active = result
+        assert kkt_residual(problem, x) < 1e-10
+        np.testing.assert_allclose(x, piqp_solution(problem), atol=1e-6)
+        # the set it returns reproduces x exactly, in one solve
+        again = solve_on_active_set(problem, active)
+        assert again is not None and np.array_equal(again[0], x)
+    assert found >= 190  # from no active bound, a few updates nearly always suffice
+
+
+def test_a_wrong_active_set_is_rejected_not_returned():
+    from drfctl.scaling.qp import ActiveSet, solve_on_active_set
+
+    rng = np.random.default_rng(3)
+    problem = random_box_qp(rng)
+    x_star, active = solve_on_active_set(
+        problem, ActiveSet.of(*(np.zeros(7, dtype=bool),) * 2), max_iter=20
+    )
+    # every bound fixed at its lower end: not optimal (unless it were), never accepted as is
+    all_lo = ActiveSet.of(np.ones(7, dtype=bool), np.zeros(7, dtype=bool))
+    assert not np.array_equal(all_lo.at_lo, active.at_lo)
+    assert solve_on_active_set(problem, all_lo, max_iter=1) is None
+
+
+def test_a_singular_reduced_system_is_never_accepted():
+    from drfctl.scaling.qp import ActiveSet, QPProblem, solve_on_active_set
+
+    P = np.zeros((3, 3))  # singular: the solve gives NaN, which no check passes
+    problem = QPProblem(
+        P, np.ones(3), -np.ones(3), np.ones(3), np.zeros((6, 3)), np.zeros(6), {}, {}, 1.0, 1.0
+    )
+    none = np.zeros(3, dtype=bool)
+    assert solve_on_active_set(problem, ActiveSet.of(none, none), max_iter=1) is None
+
+
+@pytest.mark.parametrize("method", ["fb", "drf"])
+def test_warm_start_gives_the_same_run_as_piqp_every_cycle(robot, circle, params, method):
+    """The warm start is an exact method, not an approximation: the same commands to the
+    bit, with piqp called in only a few cycles."""
+    from dataclasses import replace
+
+    from drfctl.scaling import make_controller
+    from drfctl.simulate import simulate
+
+    traces, scalers = [], []
+    for warm in (1, 0):
+        p = replace(params, warm_start=warm)
+        stream = SimulatedStream(robot, circle, p, 1.05)
+        controller = make_controller(method, robot, stream, p)
+        traces.append(simulate(robot, stream, controller, p))
+        scalers.append(controller.scaler.inner)
+    warm_trace, cold_trace = traces
+    assert np.array_equal(warm_trace.qdot, cold_trace.qdot)
+    assert np.array_equal(warm_trace.gamma_dot, cold_trace.gamma_dot)
+    warm_scaler, cold_scaler = scalers
+    assert cold_scaler.warm_hits == 0 and cold_scaler.piqp_solves == cold_trace.cycles
+    assert warm_scaler.warm_hits + warm_scaler.piqp_solves == warm_trace.cycles
+    assert warm_scaler.piqp_solves < 0.05 * warm_trace.cycles

@@ -23,5 +23,5 @@ class AccelerationLimit:
         T: float,
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
-        step = self.qddot_max * T
+        step = self.qddot_max * T  # [rad/s]
         return VelocityBox(qdot_prev - step, qdot_prev + step)

@@ -24,6 +24,14 @@ class PositionLimit:
         self.q_min = q_min
         self.q_max = q_max
         self.a = qddot_max
+        self._per_T: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _constants(self, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """a T [rad/s], (a T)^2 [rad^2/s^2], 2 a [rad/s^2] for the period T [s]."""
+        if self._per_T is None or self._per_T[0] != T:
+            aT = self.a * T
+            self._per_T = (T, aT, aT * aT, 2.0 * self.a)
+        return self._per_T[1:]
 
     def velocity_box(
         self,
@@ -32,9 +40,9 @@ class PositionLimit:
         T: float,
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
-        aT = self.a * T
+        aT, aT2, two_a = self._constants(T)
         room_up = np.maximum(self.q_max - q, 0.0)
         room_down = np.maximum(q - self.q_min, 0.0)
-        upper = -aT + np.sqrt(aT * aT + 2.0 * self.a * room_up)
-        lower = aT - np.sqrt(aT * aT + 2.0 * self.a * room_down)
+        upper = np.sqrt(aT2 + two_a * room_up) - aT
+        lower = aT - np.sqrt(aT2 + two_a * room_down)
         return VelocityBox(lower, upper)

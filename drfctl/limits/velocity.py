@@ -15,6 +15,7 @@ class VelocityLimit:
 
     def __init__(self, qdot_max: np.ndarray) -> None:
         self.qdot_max = qdot_max
+        self._box = VelocityBox(-qdot_max, qdot_max)
 
     def velocity_box(
         self,
@@ -23,4 +24,4 @@ class VelocityLimit:
         T: float,
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
-        return VelocityBox(-self.qdot_max, self.qdot_max)
+        return self._box  # the same every cycle (callers do not write into boxes)

@@ -22,7 +22,8 @@ except (ImportError, AttributeError):  # pragma: no cover - a numpy without them
 
 
 def solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """x with a x = b for a square float64 ``a`` and a vector ``b`` (NaN if singular)."""
+    """x with a x = b for a square float64 ``a`` and a vector ``b`` (NaN if singular, with
+    numpy's "invalid value" warning unless the caller is inside ``np.errstate``)."""
     if _solve1 is None:  # pragma: no cover
         try:
             return np.linalg.solve(a, b)

@@ -76,10 +76,24 @@ ACTIVE_SET_ITERATIONS = 4
 
 
 class ActiveSet(NamedTuple):
-    """Which bounds of x hold with equality: at_lo (x = x_l), at_up (x = x_u), (n + 1,)."""
+    """Which bounds of x hold with equality: at_lo (x = x_l), at_up (x = x_u), (n + 1,).
+
+    Derived (see :meth:`of`): fixed = at_lo | at_up, free = ~fixed, sign = +1 at_lo, -1
+    at_up, 0 free (the optimal multipliers satisfy sign (P x + c) >= 0), n_fixed.
+    """
 
     at_lo: np.ndarray
     at_up: np.ndarray
+    fixed: np.ndarray
+    free: np.ndarray
+    sign: np.ndarray
+    n_fixed: int
+
+    @staticmethod
+    def of(at_lo: np.ndarray, at_up: np.ndarray) -> ActiveSet:
+        fixed = at_lo | at_up
+        sign = at_lo.astype(float) - at_up
+        return ActiveSet(at_lo, at_up, fixed, ~fixed, sign, int(fixed.sum()))
 
 
 def solve_on_active_set(
@@ -94,29 +108,39 @@ def solve_on_active_set(
     primal-dual active-set updates follow (Hintermueller, Ito and Kunisch 2002: fix the
     bounds the solution crosses, free those whose multiplier has the wrong sign).
     """
+    with np.errstate(invalid="ignore"):  # a singular reduced system: NaN, rejected below
+        return _active_set_iterations(problem, active, max_iter)
+
+
+def _active_set_iterations(
+    problem: QPProblem, active: ActiveSet, max_iter: int
+) -> tuple[np.ndarray, ActiveSet] | None:
     P, c, lo, hi = problem.P, problem.c, problem.x_l, problem.x_u
-    at_lo, at_up = active
+    n_all = len(c)
     lo_tol, hi_tol = lo - 1e-12, hi + 1e-12
     tol = 1e-12 * max(1.0, float(np.abs(c).max()))
     for _ in range(max_iter):
-        fixed = at_lo | at_up
-        if not fixed.any():
+        if active.n_fixed == 0:
             x = linalg.solve(P, -c)
         else:
-            x = np.where(at_lo, lo, hi)
-            free = ~fixed
-            if free.any():
+            fixed, free = active.fixed, active.free
+            x = np.where(active.at_lo, lo, hi)
+            if active.n_fixed < n_all:
                 P_free = P[free]
                 rhs = -(c[free] + P_free[:, fixed] @ x[fixed])
                 x[free] = linalg.solve(P_free[:, free], rhs)
         g = P @ x + c
         # NaN (a singular reduced system) fails every comparison: never accepted
         inside_lo, inside_hi = x >= lo_tol, x <= hi_tol
-        push_lo, push_up = g >= -tol, g <= tol
-        if inside_lo.all() and inside_hi.all() and push_lo[at_lo].all() and push_up[at_up].all():
-            return np.minimum(np.maximum(x, lo), hi), ActiveSet(at_lo, at_up)
-        at_lo = (at_lo & push_lo) | ~inside_lo
-        at_up = (at_up & push_up) | ~inside_hi
+        if (
+            inside_lo.all()
+            and inside_hi.all()
+            and (active.n_fixed == 0 or (active.sign * g >= -tol).all())
+        ):
+            return np.minimum(np.maximum(x, lo), hi), active
+        active = ActiveSet.of(
+            (active.at_lo & (g >= -tol)) | ~inside_lo, (active.at_up & (g <= tol)) | ~inside_hi
+        )
     return None
 
 
@@ -128,7 +152,7 @@ def identify_active_set(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4
     g = problem.P @ x + problem.c
     at_lo = (x - lo <= gap) & (g >= 0.0)
     at_up = (hi - x <= gap) & (g <= 0.0) & ~at_lo
-    return ActiveSet(at_lo, at_up)
+    return ActiveSet.of(at_lo, at_up)
 
 
 def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarray:
@@ -278,7 +302,7 @@ class QPScaler:
         x_l[:n], x_l[n] = lower, v_lo
         x_u[:n], x_u[n] = upper, v_up
         return QPProblem(
-            np.asfortranarray(P),
+            P,
             c,
             x_l,
             x_u,
@@ -320,12 +344,11 @@ class QPScaler:
                 elapsed_us = (time.perf_counter() - t0) * 1e6
                 self._check_budget(elapsed_us, cycle)
                 return x, "solved", elapsed_us
+        P = np.asfortranarray(problem.P)
         if self._is_setup:
-            self.solver.update(P=problem.P, c=problem.c, x_l=problem.x_l, x_u=problem.x_u)
+            self.solver.update(P=P, c=problem.c, x_l=problem.x_l, x_u=problem.x_u)
         else:
-            self.solver.setup(
-                problem.P, problem.c, None, None, None, None, None, problem.x_l, problem.x_u
-            )
+            self.solver.setup(P, problem.c, None, None, None, None, None, problem.x_l, problem.x_u)
             self._is_setup = True
         status = self.solver.solve()
         elapsed_us = (time.perf_counter() - t0) * 1e6
@@ -361,7 +384,7 @@ class QPScaler:
         x, status, us = self.solve(problem, state.k)
         envelope = problem.caps.get("envelope")
         return ScalerStep(
-            x[: self.n].copy(),
+            x[: self.n],  # x is this cycle's own array
             float(x[self.n]),
             status,
             us,

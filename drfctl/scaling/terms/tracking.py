@@ -6,8 +6,8 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+import pinocchio as pin
 
-from drfctl.robot import pose_error
 from drfctl.scaling.terms.base import CycleContext, Objective
 
 
@@ -55,27 +55,34 @@ class Tracking:
 
     def residual(self, ctx: CycleContext) -> Residual:
         n, T = ctx.n, ctx.T
-        p, R, ahead, now = ctx.tool_position, ctx.tool_rotation, ctx.ahead, ctx.now
+        p, ahead, now = ctx.tool_position, ctx.ahead, ctx.now
+        RT = ctx.tool_rotation.T.copy()  # contiguous: two products with it below
         A = np.empty((6, n + 1))
         np.multiply(ctx.J, -T, out=A[:, :n])
         Td = A[:, n]
         Td[:3] = ahead.dpos
         Td[3:] = ahead.omega
         Td *= T
-        b = pose_error(p, R, ahead.position, ahead.rotation)
+        b = np.empty(6)  # the pose error to x_d(gamma + v_lin T), then b
+        np.subtract(ahead.position, p, out=b[:3])
+        b[3:] = pin.log3(ahead.rotation.dot(RT))
         b -= Td * ctx.v_lin
         if ctx.jdot_qdot is not None:
             b -= (0.5 * T * T) * ctx.jdot_qdot
-        e_now = pose_error(p, R, now.position, now.rotation)
-        kappa = np.full(6, self.kappa)
+        e_now = np.empty(6)  # the present pose error, to x_d(gamma)
+        np.subtract(now.position, p, out=e_now[:3])
+        e_now[3:] = pin.log3(now.rotation.dot(RT))
+        keep = []  # 1 - kappa of the position rows, then of the rotation rows
         half_ramp = 0.5 * self.t_ramp
-        for lo, accel in ((0, self.track_accel), (3, self.track_alpha)):
-            part = e_now[lo : lo + 3]
-            size = math.sqrt(part @ part)
+        for part, accel in ((e_now[:3], self.track_accel), (e_now[3:], self.track_alpha)):
+            kappa = self.kappa
+            size = math.sqrt(part.dot(part))
             if size > 0.0:
                 v = accel * (math.sqrt(half_ramp * half_ramp + 2.0 * size / accel) - half_ramp)
-                kappa[lo : lo + 3] = min(self.kappa, T * v / size)
-        b -= (1.0 - kappa) * e_now
+                kappa = min(kappa, T * v / size)
+            keep.append(1.0 - kappa)
+        k_pos, k_rot = keep
+        b -= np.array((k_pos, k_pos, k_pos, k_rot, k_rot, k_rot)) * e_now
         return Residual(A, b)
 
     def objective_of(self, res: Residual) -> Objective:
