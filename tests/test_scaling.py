@@ -248,7 +248,7 @@ def test_a_wrong_active_set_is_rejected_not_returned():
 
     rng = np.random.default_rng(3)
     problem = random_box_qp(rng)
-    x_star, active = solve_on_active_set(
+    _, active = solve_on_active_set(
         problem, ActiveSet.of(*(np.zeros(7, dtype=bool),) * 2), max_iter=20
     )
     # every bound fixed at its lower end: not optimal (unless it were), never accepted as is
