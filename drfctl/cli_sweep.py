@@ -17,15 +17,20 @@ WORKERS_PER_CPU = 4  # more local worker processes than this per CPU is refused
 EngineOpt = Annotated[
     str,
     typer.Option(
-        help="Where the cases run: local (process pool) or ray (pip install 'drfctl[ray]')."
+        metavar="local|ray",
+        help="Where the cases run: local (process pool) or ray (pip install 'drfctl[ray]').",
     ),
 ]
 AddressOpt = Annotated[
     str | None,
-    typer.Option(help="Ray cluster address (e.g. ray://head:10001, auto); default: a local Ray."),
+    typer.Option(
+        metavar="ADDRESS",
+        help="Ray cluster address (e.g. ray://head:10001, auto); default: a local Ray.",
+    ),
 ]
 WorkersOpt = Annotated[
-    int, typer.Option(help="Parallel workers (0: one per CPU, at most 4); Ray: its CPUs.")
+    int,
+    typer.Option(metavar="N", help="Parallel workers (0: one per CPU, at most 4); Ray: its CPUs."),
 ]
 
 
