@@ -6,8 +6,10 @@ drfctl did it before). A timing hook around the logger measures, per run, the lo
 (from the first cycle's hook call to the last one's) and the stall of every cycle on the
 loop thread (the time spent inside the logger's hook); the table prints the medians over the
 runs of the loop time, its ratio to the unlogged loop, and the median and the largest
-per-cycle stall. The log's own finish (drain, summary) comes after the loop and is shown
-apart. Usage: python benchmarks/logging_overhead.py [--repeat 5]
+per-cycle stall. What the log does after the loop (writing what is still buffered or
+queued, waiting for its thread, the summary, closing the file) is shown apart ("after
+loop"): loop + after loop is the logged run's whole cost.
+Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ class TimedHook:
         self.inner = inner
         self.entries: list[float] = []
         self.stalls: list[float] = []
+        self.drain_s = 0.0
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         t0 = time.perf_counter()
@@ -44,7 +47,11 @@ class TimedHook:
         self.stalls.append(time.perf_counter() - t0)
 
     def tool_poses(self) -> ToolPoses | None:
-        return self.inner.tool_poses() if self.inner is not None else None
+        """After the loop: the logger writes what it buffered (and waits for its thread)."""
+        t0 = time.perf_counter()
+        poses = self.inner.tool_poses() if self.inner is not None else None
+        self.drain_s = time.perf_counter() - t0
+        return poses
 
     @property
     def loop_s(self) -> float:
@@ -65,7 +72,7 @@ def one_run(robot, task, params, method, t_end, log: Path | None, threaded: bool
     t0 = time.perf_counter()
     logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
     writer.commit()
-    return hook, time.perf_counter() - t0
+    return hook, hook.drain_s + time.perf_counter() - t0
 
 
 def main() -> None:
@@ -75,7 +82,7 @@ def main() -> None:
     robot, params = load_robot("er3a-c60"), load_scaling("paper")
     print(
         f"{'case':<20} {'log':<7} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
-        f"{'stall median [us]':>18} {'stall max [ms]':>15} {'finish [ms]':>12}"
+        f"{'stall median [us]':>18} {'stall max [ms]':>15} {'after loop [ms]':>16}"
     )
     for task_name, method, t_end in [("circle", "drf", 0.85), ("pentagon", "drf", 1.0)]:
         task = load_task(task_name)
@@ -101,7 +108,7 @@ def main() -> None:
             print(
                 f"{task_name + ' ' + method + ' ' + str(t_end):<20} {mode:<7} {cycles:>6} "
                 f"{loop:9.3f} {loop / plain:10.3f} {statistics.median(medians[mode]) * 1e6:18.1f} "
-                f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(finishes[mode]) * 1e3:12.1f}"
+                f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(finishes[mode]) * 1e3:16.1f}"
             )
 
 

@@ -75,7 +75,8 @@ TF_TOPIC = "/tf"
 JOINT_STATES_TOPIC = "/joint_states"
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
 POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
-QUEUE_BATCHES = 16  # batches the loop may run ahead of the writer thread (3.2 s at 2 ms)
+QUEUE_BATCHES = 64  # batches the loop may run ahead of the writer thread (12.8 s at 2 ms)
+SLICE = 10  # cycles the writer thread encodes between handing the GIL back to the loop
 
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
@@ -199,6 +200,16 @@ class RunLogger:
         return ToolPoses.concat(self._poses) if self._poses else None
 
     def _write_batch(self, rows: list[tuple[CycleState, Command, Setpoint]]) -> None:
+        """Encode and write a batch, SLICE cycles at a time; on the writer thread, the GIL
+        goes back to the control loop after each slice (``time.sleep(0)`` releases it), so
+        the loop waits for at most one slice (about 1 ms), not for the whole batch."""
+        for start in range(0, len(rows), SLICE):
+            self._write_rows(rows[start : start + SLICE])
+            if self._thread is not None:
+                time.sleep(0)
+        self.writer.flush()
+
+    def _write_rows(self, rows: list[tuple[CycleState, Command, Setpoint]]) -> None:
         T = self.T
         states, cmds, sps = (list(x) for x in zip(*rows, strict=True))
         q = np.array([s.q for s in states])
@@ -237,7 +248,6 @@ class RunLogger:
                 write(TF_TOPIC, t_ns, foxglove_transforms(t_ns, frames[i]), sequence=state.k)
                 joints = joint_state(t_ns, names, q[i], qdot[i])
                 write(JOINT_STATES_TOPIC, t_ns, joints, sequence=state.k)
-        self.writer.flush()
 
     def finish(
         self,
