@@ -27,6 +27,9 @@ from drfctl.errors import DrfctlError, OutputExistsError
 
 # resolved target -> (st_dev, st_ino) of the placeholder this process created
 _claims: dict[Path, tuple[int, int]] = {}
+# this command's outputs: claimed and not yet settled, and put in place complete
+_pending: set[Path] = set()
+_complete: list[Path] = []
 
 
 class OutputWriteError(DrfctlError):
@@ -91,6 +94,7 @@ def claim(path: Path, force: bool) -> Path:
     if _key(path) in _claims:
         return path
     _check_place(path)
+    _pending.add(_key(path))
     if force:
         return path
     try:
@@ -125,9 +129,18 @@ def release(path: Path) -> None:
 
 
 def release_all() -> None:
-    """:func:`release` every placeholder still held (a command that failed)."""
+    """:func:`release` every placeholder still held (a command that failed), and forget
+    the command's outputs (:func:`all_complete`)."""
     for key in list(_claims):
         release(key)
+    _pending.clear()
+    _complete.clear()
+
+
+def all_complete() -> list[Path]:
+    """The command's outputs, if every one it claimed is in place and complete (else []):
+    an interrupt that comes then has interrupted nothing (see :func:`drfctl.cli.main`)."""
+    return [] if _pending else list(_complete)
 
 
 def open_partial(path: Path) -> IO[bytes]:
@@ -140,9 +153,12 @@ def open_partial(path: Path) -> IO[bytes]:
     return os.fdopen(fd, "wb")
 
 
-def commit(path: Path, dest: Path | None = None, writer: str = "the writer") -> Path:
+def commit(
+    path: Path, dest: Path | None = None, writer: str = "the writer", complete: bool = True
+) -> Path:
     """Rename the complete partial file of ``path`` to ``dest`` (default ``path``); the
-    partial file must exist and not be empty (``writer`` wrote nothing: it failed)."""
+    partial file must exist and not be empty (``writer`` wrote nothing: it failed).
+    ``complete``: False for the log of a run that did not complete (kept, marked)."""
     tmp = partial_path(path)
     dest = path if dest is None else dest
     try:
@@ -162,11 +178,15 @@ def commit(path: Path, dest: Path | None = None, writer: str = "the writer") -> 
         _claims.pop(_key(path), None)
     else:
         release(path)
+    _pending.discard(_key(path))
+    if complete:
+        _complete.append(dest)
     return dest
 
 
 def discard(path: Path) -> None:
-    """Remove the partial file of ``path`` and its placeholder."""
+    """Remove the partial file of ``path`` and its placeholder (the output stays pending:
+    the command did not write it)."""
     with suppress(OSError):
         partial_path(path).unlink(missing_ok=True)
     release(path)

@@ -84,14 +84,13 @@ def test_two_writers_of_one_name_cannot_both_succeed(tmp_path):
 
 def test_the_same_file_for_two_outputs_is_refused(tmp_path, capsys):
     a = tmp_path / "a.mcap"
-    assert main(["run", *FAST, "--out", str(a), "--rerun", str(a)]) == 2
-    assert _err(capsys) == (
-        f"drfctl: error: --rerun: {a} is also the --out file; give two different files"
-    )
-    # resolved paths: the same file by another spelling
-    other = tmp_path / "sub" / ".." / "a.mcap"
-    assert main(["run", *FAST, "--out", str(a), "--rerun", str(other)]) == 2
-    assert "is also the --out file" in _err(capsys)
+    # refused in one line naming it: as the --out file again, or (a --rerun that does not
+    # end in .rrd is a folder) as a folder that is the log
+    other = tmp_path / "sub" / ".." / "a.mcap"  # the same file by another spelling
+    for rerun in (a, other):
+        assert main(["run", *FAST, "--out", str(a), "--rerun", str(rerun)]) == 2
+        err = _err(capsys)
+        assert err.startswith("drfctl: error: ") and "a.mcap" in err
     assert _listing(tmp_path) == []
 
 
@@ -99,13 +98,13 @@ def _inject(monkeypatch, cycle: int, exc: BaseException) -> None:
     """The next logged run raises ``exc`` at ``cycle`` (as Ctrl-C or a solver fault)."""
     real = runner.run_stream
 
-    def run_stream(robot, stream, params, method, task_name, on_cycle=None):
+    def run_stream(robot, stream, params, method, task_name, on_cycle=None, progress=None):
         def hook(state, cmd):
             on_cycle(state, cmd)
             if state.k == cycle:
                 raise exc
 
-        return real(robot, stream, params, method, task_name, hook)
+        return real(robot, stream, params, method, task_name, hook, progress)
 
     monkeypatch.setattr(runner, "run_stream", run_stream)
 

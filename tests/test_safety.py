@@ -224,3 +224,75 @@ def runner_logged(robot, stream, params, method, name, log, source):
     from drfctl.runner import run_logged
 
     return run_logged(robot, stream, params, method, name, log, source, [])
+
+
+# ------------------------------------------------------------------ exit codes and the log
+
+
+def _status(path):
+    return read_mcap(path).metadata["summary"]["status"]
+
+
+def _run(tmp_path, capsys, name):
+    from drfctl.cli import main
+
+    out = tmp_path / name
+    code = main(["run", "--task", "pentagon", "--set", "T=0.008", "-o", str(out)])
+    return code, out, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("raise_", "status", "exit_code", "message"),
+    [
+        (KeyboardInterrupt, "interrupted", 2, "interrupted; the log"),
+        (lambda: SolverError(3, "max iterations"), "failed", 2, "QP failed at cycle 3"),
+    ],
+)
+def test_an_interrupted_or_failed_run_exits_non_zero_and_its_log_says_so(
+    tmp_path, capsys, monkeypatch, raise_, status, exit_code, message
+):
+    import drfctl.runner
+
+    real = drfctl.runner.run_stream
+
+    def stopping(robot, stream, params, method, task, hook, progress=None):
+        def on_cycle(state, cmd):
+            hook(state, cmd)
+            if state.k == 50:
+                raise raise_()
+
+        return real(robot, stream, params, method, task, on_cycle, progress)
+
+    monkeypatch.setattr(drfctl.runner, "run_stream", stopping)
+    code, out, err = _run(tmp_path, capsys, "stop.mcap")
+    assert (code, _status(out)) == (exit_code, status)
+    assert message in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_completed_run_exits_zero_even_if_interrupted_after_its_log_is_in_place(
+    tmp_path, capsys, monkeypatch
+):
+    import drfctl.cli
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    code, out, err = _run(tmp_path, capsys, "ok.mcap")
+    assert (code, _status(out), err) == (0, "completed", "")
+    # Ctrl-C while the summary is printed: the log is complete, so is the command
+    monkeypatch.setattr(drfctl.cli.typer, "echo", interrupted)
+    code, out, err = _run(tmp_path, capsys, "late.mcap")
+    assert (code, _status(out)) == (0, "completed")
+    assert err.strip() == f"drfctl: interrupted after {out} was complete"
+
+
+def test_ctrl_c_in_a_command_without_outputs_is_one_line_and_130(capsys, monkeypatch):
+    import drfctl.inspection
+    from drfctl.cli import main
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(drfctl.inspection, "inspect_file", interrupted)
+    assert main(["inspect", "recordings/circle_0.85.mcap"]) == 130
+    assert capsys.readouterr().err == "drfctl: interrupted\n"

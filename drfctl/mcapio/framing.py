@@ -163,7 +163,7 @@ class McapWriter:
         dest = self.path
         if not outputs.claimed(self.path) and self.path.exists():
             dest = outputs.kept_path(self.path, status)
-        return outputs.commit(self.path, dest)
+        return outputs.commit(self.path, dest, complete=False)
 
     def discard(self) -> None:
         """Give up a path target: close the file unfinished, remove the partial file and
