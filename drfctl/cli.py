@@ -329,8 +329,7 @@ def _main(args: list[str]) -> int:
         print(f"drfctl: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
     except (typer.Abort, KeyboardInterrupt):
-        print("drfctl: interrupted", file=sys.stderr)
-        return 130
+        return _interrupted()
     except Exception as exc:
         if hasattr(exc, "format_message") and hasattr(exc, "exit_code"):
             # a usage error of the command line parser (unknown option, bad value)
@@ -343,7 +342,21 @@ def _main(args: list[str]) -> int:
             file=sys.stderr,
         )
         return 1
+    if code == 130:  # typer's exit code for a KeyboardInterrupt inside a command
+        return _interrupted()
     return code if isinstance(code, int) else 0
+
+
+def _interrupted() -> int:
+    """Ctrl-C: exit 130 with one line, unless every output was already complete (the
+    run's log says completed): then nothing was interrupted, exit 0."""
+    from drfctl import outputs
+
+    if done := outputs.all_complete():
+        print(f"drfctl: interrupted after {done[-1]} was complete", file=sys.stderr)
+        return 0
+    print("drfctl: interrupted", file=sys.stderr)
+    return 130
 
 
 if __name__ == "__main__":
