@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drfctl.nearest import SegmentTree
 from drfctl.path import CartesianPath
 from drfctl.record import PathErrors, RunRecord, ToolPoses, pose_errors
 from drfctl.robot import Robot
@@ -111,12 +112,7 @@ def path_miss(path: CartesianPath, tool: np.ndarray) -> float:
             for e in np.linspace(0.0, m.length, max(2, int(np.ceil(m.length / MISS_SPACING_M))))
         ]
     )
-    nearest = np.full(len(points), np.inf)
-    for start in range(0, len(tool), 4096):  # bounded memory for long runs
-        chunk = tool[start : start + 4096]
-        d = np.linalg.norm(points[:, None, :] - chunk[None, :, :], axis=2).min(axis=1)
-        nearest = np.minimum(nearest, d)
-    return float(nearest.max())
+    return float(SegmentTree.of_points(tool).nearest(points).distance.max())
 
 
 def run_metrics(

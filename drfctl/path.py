@@ -15,6 +15,7 @@ import numpy as np
 import pinocchio as pin
 
 from drfctl.errors import ProfileError
+from drfctl.nearest import SegmentTree
 from drfctl.profiles import Pose, TaskProfile
 
 _EPS_LEN_M = 1e-9
@@ -336,18 +337,12 @@ class Polyline:
     def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.position(ell), self.tangent(ell), np.zeros(3)
 
-    def closest(self, points: np.ndarray, block: int = 256) -> tuple[np.ndarray, np.ndarray]:
-        a, seg, knots = self.points[:-1], self._seg, self.knots
-        seg_len2 = np.einsum("ij,ij->i", seg, seg)
-        ells = np.empty(len(points))
-        dists = np.empty(len(points))
-        for start in range(0, len(points), block):  # bounded memory: block x segments
-            p = points[start : start + block]
-            rel = p[:, None, :] - a[None, :, :]
-            tau = np.clip(np.einsum("bsj,sj->bs", rel, seg) / seg_len2, 0.0, 1.0)
-            d2 = np.sum((rel - tau[..., None] * seg[None]) ** 2, axis=2)
-            best = np.argmin(d2, axis=1)
-            rows = np.arange(len(p))
-            dists[start : start + block] = np.sqrt(d2[rows, best])
-            ells[start : start + block] = knots[best] + tau[rows, best] * np.sqrt(seg_len2[best])
-        return ells, dists
+    @cached_property
+    def _tree(self) -> SegmentTree:
+        return SegmentTree(self.points[:-1], self._seg)
+
+    def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Exact closest points, in O(N log M) for N points and M segments."""
+        nearest = self._tree.nearest(points)
+        seg_len = np.sqrt(self._tree.len2[nearest.segment])
+        return self.knots[nearest.segment] + nearest.tau * seg_len, nearest.distance

@@ -1,0 +1,121 @@
+"""Exact nearest segment of a polyline for many query points, in O(N log M).
+
+A bounding-sphere hierarchy over the polyline's consecutive segments (paths and tool
+traces are spatially coherent in their own order, so consecutive segments make tight
+spheres): each level groups :data:`BRANCHING` nodes of the one below. A query walks the
+hierarchy for all points at once, level by level, keeping per point only the nodes whose
+nearest possible distance, |p - c| - r, is not beyond the farthest possible distance,
+|p - c| + r, of some other node: those cannot hold the nearest segment. At the leaves the
+exact point-segment distances decide; ties go to the lower segment index (as an argmin
+over all segments would). Degenerate segments (a = b) make it a nearest-point query.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+BRANCHING = 8  # children per node
+
+
+class Nearest(NamedTuple):
+    """Per query point (N,): index of the nearest segment, position along it in [0, 1],
+    and the distance [m] to it."""
+
+    segment: np.ndarray
+    tau: np.ndarray
+    distance: np.ndarray
+
+
+class SegmentTree:
+    """The segments a[i] -> a[i] + seg[i] (M, 3) [m], ready for :meth:`nearest` queries."""
+
+    def __init__(self, a: np.ndarray, seg: np.ndarray) -> None:
+        if len(a) == 0:
+            raise ValueError("a segment tree needs at least one segment")
+        self.a = np.ascontiguousarray(a, dtype=float)
+        self.seg = np.ascontiguousarray(seg, dtype=float)
+        self.len2 = np.einsum("ij,ij->i", self.seg, self.seg)
+        self.m = len(self.a)
+        centers = self.a + 0.5 * self.seg
+        radii = 0.5 * np.sqrt(self.len2)
+        self.levels: list[tuple[np.ndarray, np.ndarray]] = []  # leaves first
+        while len(centers) > 1:
+            self.levels.append((centers, radii))
+            centers, radii = _group(centers, radii)
+        self.levels.append((centers, radii))
+
+    @staticmethod
+    def of_points(points: np.ndarray) -> SegmentTree:
+        """Points as zero-length segments: :meth:`nearest` finds the nearest point."""
+        points = np.asarray(points, dtype=float)
+        return SegmentTree(points, np.zeros_like(points))
+
+    def nearest(self, points: np.ndarray, chunk: int = 65536) -> Nearest:
+        """The nearest segment of each of ``points`` (N, 3) [m] (bounded memory: the
+        points are processed ``chunk`` at a time)."""
+        points = np.asarray(points, dtype=float)
+        parts = [self._nearest(points[s : s + chunk]) for s in range(0, len(points), chunk)]
+        if not parts:
+            return Nearest(np.zeros(0, dtype=int), np.zeros(0), np.zeros(0))
+        return Nearest(*(np.concatenate(x) for x in zip(*parts, strict=True)))
+
+    def _nearest(self, points: np.ndarray) -> Nearest:
+        n = len(points)
+        top_c, _ = self.levels[-1]
+        # (point, node) pairs still in the running, from the top level down
+        pi = np.repeat(np.arange(n), len(top_c))
+        ni = np.tile(np.arange(len(top_c)), n)
+        for level in range(len(self.levels) - 1, 0, -1):
+            centers, radii = self.levels[level]
+            d = np.linalg.norm(points[pi] - centers[ni], axis=1)
+            # a vertex of each node is a point of the polyline: its distance bounds the
+            # nearest distance from above
+            upper = np.full(n, np.inf)
+            vertex = self.a[np.minimum(ni * BRANCHING**level + BRANCHING**level // 2, self.m - 1)]
+            np.minimum.at(upper, pi, np.linalg.norm(points[pi] - vertex, axis=1))
+            keep = d - radii[ni] <= upper[pi] * (1.0 + 1e-9) + 1e-12  # margin: round-off
+            pi, ni = self._children(pi[keep], ni[keep], level)
+        tau, d2 = self._leaf_distances(points, pi, ni)
+        order = np.lexsort((ni, d2, pi))  # per point: nearest first, then lowest index
+        first = order[np.searchsorted(pi[order], np.arange(n))]
+        return Nearest(ni[first], tau[first], np.sqrt(d2[first]))
+
+    def _children(
+        self, pi: np.ndarray, ni: np.ndarray, level: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The (point, child) pairs of (point, node) pairs of ``level``."""
+        below = len(self.levels[level - 1][0])
+        child = ni[:, None] * BRANCHING + np.arange(BRANCHING)
+        valid = child < below
+        return np.broadcast_to(pi[:, None], child.shape)[valid], child[valid]
+
+    def _leaf_distances(
+        self, points: np.ndarray, pi: np.ndarray, ni: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """tau in [0, 1] and squared distance [m^2] of points[pi] to segments ni."""
+        rel = points[pi] - self.a[ni]
+        seg = self.seg[ni]
+        len2 = self.len2[ni]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            tau = np.where(len2 > 0.0, np.einsum("pj,pj->p", rel, seg) / len2, 0.0)
+        tau = np.clip(tau, 0.0, 1.0)
+        return tau, np.sum((rel - tau[:, None] * seg) ** 2, axis=1)
+
+
+def _group(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres enclosing each run of BRANCHING consecutive spheres: centred on the middle of
+    the runs' bounding boxes."""
+    m = len(centers)
+    groups = -(-m // BRANCHING)
+    pad = groups * BRANCHING - m
+    c = np.concatenate([centers, np.repeat(centers[-1:], pad, axis=0)])
+    r = np.concatenate([radii, np.repeat(radii[-1:], pad)])
+    c = c.reshape(groups, BRANCHING, 3)
+    r = r.reshape(groups, BRANCHING)
+    lo = (c - r[..., None]).min(axis=1)
+    hi = (c + r[..., None]).max(axis=1)
+    mid = 0.5 * (lo + hi)
+    radius = (np.linalg.norm(c - mid[:, None, :], axis=2) + r).max(axis=1)
+    return mid, radius
