@@ -142,7 +142,7 @@ def _load_log(data: bytes, name: str, full: bool) -> None:
     """What replay/inspect/view do with a run log: read it, check and parse its cycles
     (``full``: rebuild the whole run, robot, stream and record, as open_run_log does)."""
     if full:
-        open_run_log(read_mcap(data, name))
+        open_run_log(data, read_mcap(data, name))
         return
     contents = read_mcap(data, name)
     parse_cycles(name, [m for _, m in contents.messages.get(CYCLE_TOPIC, [])])
@@ -293,7 +293,13 @@ TASK_VALUES = [
 def case_task_profile(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, str]:
     from drfctl.profiles import load_task_text
 
-    lines = seeds.task_toml.splitlines()
+    text = mutate_toml(seeds.task_toml, rng)
+    return "task", judge_call(lambda: load_task_text(text, "t.toml"), "task", "t.toml")
+
+
+def mutate_toml(toml: str, rng: random.Random) -> str:
+    """One assignment of a profile's TOML changed to a hostile value, deleted, or broken."""
+    lines = toml.splitlines()
     assign = [i for i, ln in enumerate(lines) if "=" in ln and not ln.startswith("#")]
     i = rng.choice(assign)
     key = lines[i].split("=", 1)[0]
@@ -306,9 +312,51 @@ def case_task_profile(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str
         lines.insert(i, "[[moves]]\ntype = 'arc'\nto = 'X1'")
     else:
         lines[i] = lines[i].encode().decode("latin-1") + "\udcff"
-    text = "\n".join(lines)
-    what = f"task line {i}: {lines[i][:60]!r}"
-    return "task", judge_call(lambda: load_task_text(text, "t.toml"), what, "t.toml")
+    return "\n".join(lines)
+
+
+URDF_BOMB = (
+    b'<?xml version="1.0"?><!DOCTYPE r [<!ENTITY a "aaaaaaaaaa">'
+    b'<!ENTITY b "&a;&a;&a;&a;&a;&a;&a;&a;&a;&a;"><!ENTITY c "&b;&b;&b;&b;&b;&b;&b;&b;&b;&b;">'
+    b'<!ENTITY d "&c;&c;&c;&c;&c;&c;&c;&c;&c;&c;">]><robot name="&d;"/>'
+)
+
+
+def _urdf_mutation(urdf: bytes, rng: random.Random) -> bytes:
+    r = rng.randrange(7)
+    if r == 0:
+        return urdf[: rng.randrange(len(urdf))]
+    if r == 1:
+        return URDF_BOMB
+    if r == 2:
+        return b"<robot>" + b"<a>" * 50_000 + b"</a>" * 50_000 + b"</robot>"
+    if r == 3:  # a limit or an origin made absurd
+        key = rng.choice([b'velocity="', b'lower="', b'upper="', b'xyz="', b'effort="'])
+        return urdf.replace(key, key + rng.choice([b"nan", b"1e999", b"-", b"x"]), 1)
+    if r == 4:
+        return urdf.replace(b"<joint", b"<jnt", rng.randint(1, 3))
+    if r == 5:
+        return b""
+    i = rng.randrange(len(urdf))
+    return urdf[:i] + bytes([urdf[i] ^ (1 << rng.randrange(8))]) + urdf[i + 1 :]
+
+
+def case_attachment(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, str]:
+    """The embedded URDF (or the robot profile's TOML) of a stream mutated."""
+    contents = copy.copy(seeds.contents(seeds.stream))
+    name = contents.metadata["robot_profile"]["urdf"]
+    contents.attachments = dict(contents.attachments)
+    contents.metadata = dict(contents.metadata)
+    if rng.random() < 0.7:
+        contents.attachments[name] = _urdf_mutation(contents.attachments[name], rng)
+        kind = "urdf"
+    else:
+        robot = dict(contents.metadata["robot_profile"])
+        robot["toml"] = mutate_toml(robot["toml"], rng)
+        contents.metadata["robot_profile"] = robot
+        kind = "robot_toml"
+    data = _rewrite(contents, SETPOINT_TOPIC, SETPOINT_SCHEMA, {}, None if full else 30)
+    return kind, judge_call(lambda: load_stream(data, name="a.mcap"), kind, "a.mcap")
 
 
 OPTION_VALUES = {
@@ -409,6 +457,7 @@ KINDS: dict[str, Callable[[Seeds, random.Random, bool], tuple[str, str]]] = {
     "setpoint_field": case_setpoint_field,
     "metadata": case_metadata,
     "task_profile": case_task_profile,
+    "attachment": case_attachment,
     "options": case_options,
     "cli_file": case_cli_file,
 }
