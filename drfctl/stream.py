@@ -7,6 +7,7 @@ override of the safety system at any run time t [s] (1 when it carries none).
 
 from __future__ import annotations
 
+import bisect
 import itertools
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
@@ -127,6 +128,9 @@ class SimulatedStream(_Override):
         return check_plan(self.robot, self.planner, self.q_start)[0]
 
 
+_XYZ = (0, 1, 2)
+
+
 @dataclass(frozen=True)
 class StreamSamples:
     """Samples of a controller stream: nominal times gamma (N,) [s] from 0, strictly
@@ -175,6 +179,18 @@ class RecordedStream(_Override):
                 for R0, R1 in zip(samples.rotation[:-1], samples.rotation[1:], strict=True)
             ]
         )
+        # per interval, for _setpoint: the knots as Python floats and the angular rate
+        self._grid = g.tolist()
+        pl, ml = p.tolist(), tangents.tolist()
+        self._knots = list(zip(pl[:-1], ml[:-1], pl[1:], ml[1:], strict=True))
+        self._omega = [
+            R0 @ xi / (g1 - g0)
+            for R0, xi, g0, g1 in zip(
+                samples.rotation[:-1], self._log_rot, g[:-1], g[1:], strict=True
+            )
+        ]
+        # setpoint() is pure: the QP and the run logger ask for the same gammas in a cycle
+        self.setpoint = lru_cache(maxsize=8)(self._setpoint)
         self.path = self._polyline_path()
         seed = samples.q[0] if samples.q is not None else robot.q_seed
         res = robot.ik(pin.SE3(samples.rotation[0], samples.position[0]), seed)
@@ -185,30 +201,44 @@ class RecordedStream(_Override):
         self.q_start = res.q
 
     def _interval(self, gamma: float) -> tuple[int, float, float]:
-        g = self.samples.gamma
-        i = int(np.clip(np.searchsorted(g, gamma, side="right") - 1, 0, len(g) - 2))
-        h = g[i + 1] - g[i]
-        return i, min(max((gamma - g[i]) / h, 0.0), 1.0), h
+        """Sample interval i of ``gamma`` [s], the position s in [0, 1] in it, its length
+        h [s]."""
+        grid = self._grid
+        i = min(max(bisect.bisect_right(grid, gamma) - 1, 0), len(grid) - 2)
+        g0 = grid[i]
+        h = grid[i + 1] - g0
+        return i, min(max((gamma - g0) / h, 0.0), 1.0), h
 
-    def setpoint(self, gamma: float) -> Setpoint:
-        g = min(max(gamma, 0.0), self.t_end)
-        i, s, h = self._interval(g)
-        p, m = self.samples.position, self._tangents
+    @staticmethod
+    def _hermite(s: float, h: float) -> tuple[tuple[float, ...], ...]:
+        """Weights of (p_i, m_i, p_i+1, m_i+1) for the position, its first and its second
+        derivative in s (the tangent weights times h)."""
         s2, s3 = s * s, s * s * s
         h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
         d00, d10, d01, d11 = 6 * s2 - 6 * s, 3 * s2 - 4 * s + 1, -6 * s2 + 6 * s, 3 * s2 - 2 * s
         e00, e10, e01, e11 = 12 * s - 6, 6 * s - 4, -12 * s + 6, 6 * s - 2
-        position = h00 * p[i] + h10 * h * m[i] + h01 * p[i + 1] + h11 * h * m[i + 1]
-        dpos = (d00 * p[i] + d10 * h * m[i] + d01 * p[i + 1] + d11 * h * m[i + 1]) / h
-        ddpos = (e00 * p[i] + e10 * h * m[i] + e01 * p[i + 1] + e11 * h * m[i + 1]) / h**2
-        R0 = self.samples.rotation[i]
-        xi = self._log_rot[i]
+        return (
+            (h00, h10 * h, h01, h11 * h),
+            (d00, d10 * h, d01, d11 * h),
+            (e00, e10 * h, e01, e11 * h),
+        )
+
+    def _setpoint(self, gamma: float) -> Setpoint:
+        g = min(max(gamma, 0.0), self.t_end)
+        i, s, h = self._interval(g)
+        # scalar arithmetic in the order of the vector form w0 p_i + w1 m_i + w2 p_i+1 + ...
+        p0, m0, p1, m1 = self._knots[i]
+        (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = self._hermite(s, h)
+        h2 = h**2
+        position = np.array([a0 * p0[j] + a1 * m0[j] + a2 * p1[j] + a3 * m1[j] for j in _XYZ])
+        dpos = np.array([(b0 * p0[j] + b1 * m0[j] + b2 * p1[j] + b3 * m1[j]) / h for j in _XYZ])
+        ddpos = np.array([(c0 * p0[j] + c1 * m0[j] + c2 * p1[j] + c3 * m1[j]) / h2 for j in _XYZ])
         return Setpoint(
             gamma=g,
             position=position,
-            rotation=R0 @ pin.exp3(s * xi),
+            rotation=self.samples.rotation[i].dot(pin.exp3(s * self._log_rot[i])),
             dpos=dpos,
-            omega=R0 @ xi / h,
+            omega=self._omega[i].copy(),
             ddpos=ddpos,
             domega=np.zeros(3),
         )
@@ -219,11 +249,24 @@ class RecordedStream(_Override):
             [np.linspace(a, b, self.SUBSAMPLES, endpoint=False) for a, b in itertools.pairwise(g)]
             + [g[-1:]]
         )
-        sps = [self.setpoint(float(x)) for x in fine]
-        pts = np.array([sp.position for sp in sps])
+        # the spline at every subsample at once, with the operations of _setpoint
+        i = np.clip(np.searchsorted(g, fine, side="right") - 1, 0, len(g) - 2)
+        h = g[i + 1] - g[i]
+        s = np.clip((fine - g[i]) / h, 0.0, 1.0)
+        s2, s3 = s * s, s * s * s
+        weights = (2 * s3 - 3 * s2 + 1, (s3 - 2 * s2 + s) * h, -2 * s3 + 3 * s2, (s3 - s2) * h)
+        p, m = self.samples.position, self._tangents
+        terms = (p[i], m[i], p[i + 1], m[i + 1])
+        pts = weights[0][:, None] * terms[0]
+        for w, t in zip(weights[1:], terms[1:], strict=True):
+            pts = pts + w[:, None] * t
         keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12])
         pts = pts[keep]
-        rots = [sp.rotation for sp, k in zip(sps, keep, strict=True) if k]
+        rotation, log_rot = self.samples.rotation, self._log_rot
+        rots = [
+            rotation[k].dot(pin.exp3(sk * log_rot[k]))
+            for k, sk in zip(i[keep].tolist(), s[keep].tolist(), strict=True)
+        ]
         if len(pts) < 2:
             raise DrfctlError(f"{self.name}: the stream does not move")
         curve = Polyline(pts)
