@@ -5,7 +5,8 @@ Each case runs REPEAT times, alternating: no log, the log written on its writer 
 drfctl did it before). A timing hook around the logger measures, per run, the loop time
 (from the first cycle's hook call to the last one's) and the stall of every cycle on the
 loop thread (the time spent inside the logger's hook); the table prints the medians over the
-runs of the loop time, its ratio to the unlogged loop, and the median and the largest
+runs of the loop time, its ratio to the unlogged loop, the median cycle (hook call to hook
+call: less disturbed by other load than the total), and the median and the largest
 per-cycle stall. What the log does after the loop (writing what is still buffered or
 queued, waiting for its thread, the summary, closing the file) is shown apart ("after
 loop"): loop + after loop is the logged run's whole cost.
@@ -19,6 +20,8 @@ import statistics
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from drfctl.mcapio.framing import McapWriter
 from drfctl.mcapio.runlog import STATUS_COMPLETED, RunLogger
@@ -82,6 +85,7 @@ def main() -> None:
     robot, params = load_robot("er3a-c60"), load_scaling("paper")
     print(
         f"{'case':<20} {'log':<7} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
+        f"{'cycle median [us]':>18} "
         f"{'stall median [us]':>18} {'stall max [ms]':>15} {'after loop [ms]':>16}"
     )
     for task_name, method, t_end in [("circle", "drf", 0.85), ("pentagon", "drf", 1.0)]:
@@ -90,6 +94,7 @@ def main() -> None:
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
         maxima: dict[str, list[float]] = {m: [] for m in modes}
+        cycle_medians: dict[str, list[float]] = {m: [] for m in modes}
         finishes: dict[str, list[float]] = {m: [] for m in modes}
         cycles = 0
         with tempfile.TemporaryDirectory() as tmp:
@@ -101,13 +106,16 @@ def main() -> None:
                     loops[mode].append(hook.loop_s)
                     medians[mode].append(statistics.median(hook.stalls))
                     maxima[mode].append(max(hook.stalls))
+                    cycle_medians[mode].append(statistics.median(np.diff(hook.entries)))
                     finishes[mode].append(finish)
         plain = statistics.median(loops["none"])
         for mode in modes:
             loop = statistics.median(loops[mode])
             print(
                 f"{task_name + ' ' + method + ' ' + str(t_end):<20} {mode:<7} {cycles:>6} "
-                f"{loop:9.3f} {loop / plain:10.3f} {statistics.median(medians[mode]) * 1e6:18.1f} "
+                f"{loop:9.3f} {loop / plain:10.3f} "
+                f"{statistics.median(cycle_medians[mode]) * 1e6:18.1f} "
+                f"{statistics.median(medians[mode]) * 1e6:18.1f} "
                 f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(finishes[mode]) * 1e3:16.1f}"
             )
 

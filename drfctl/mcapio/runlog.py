@@ -76,7 +76,7 @@ JOINT_STATES_TOPIC = "/joint_states"
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
 POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
 QUEUE_BATCHES = 64  # batches the loop may run ahead of the writer thread (12.8 s at 2 ms)
-SLICE = 10  # cycles the writer thread encodes between handing the GIL back to the loop
+SLICE = 5  # cycles the writer thread encodes between handing the GIL back to the loop
 
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
