@@ -267,11 +267,16 @@ def view(
     save: Annotated[
         str | None, typer.Option(metavar="FILE.rrd", help="Write the Rerun recording here.")
     ] = None,
-    spawn: Annotated[bool, typer.Option("--spawn", help="Open the Rerun viewer.")] = False,
+    spawn: Annotated[
+        bool,
+        typer.Option("--spawn", help="Open the Rerun viewer (needs a display)."),
+    ] = False,
     force: ForceOpt = False,
     debug: DebugOpt = False,
 ) -> None:
     """Visualise run logs (overlaid) or a stream recording in Rerun."""
+    if spawn:
+        _check_display()
     from drfctl.spec import output_path
     from drfctl.viz import view as write_view
 
@@ -284,6 +289,21 @@ def view(
     typer.echo(
         f"{out or 'viewer'}: {len(sources)} file(s), {cycles} cycles, written in {elapsed:.2f} s"
     )
+
+
+def _check_display() -> None:
+    """``view --spawn`` opens a window: refuse at once (one line) where there is no display,
+    instead of waiting for a viewer that cannot start."""
+    import os
+
+    if sys.platform.startswith("linux") and not (
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    ):
+        raise DrfctlError(
+            "--spawn: no display to open the Rerun viewer on (DISPLAY and WAYLAND_DISPLAY are "
+            "unset); write the recording with --save FILE.rrd and open it with `rerun "
+            "FILE.rrd` where there is one"
+        )
 
 
 @app.command()

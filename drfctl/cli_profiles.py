@@ -53,9 +53,11 @@ def profiles_show(
     as_json: JsonOpt = False,
     debug: DebugOpt = False,
 ) -> None:
-    """Print a profile as drfctl resolves it (robot, task or scaling)."""
+    """Print a profile as drfctl resolves it, as TOML (a valid profile of its kind): a
+    robot's limits filled in from its URDF, a task's poses with their orientations."""
     from drfctl import strict_json
-    from drfctl.catalog import show
+    from drfctl.catalog import show, show_toml
 
-    resolved = show(name)
-    typer.echo(strict_json.dumps(resolved) if as_json else strict_json.dumps(resolved, indent=2))
+    typer.echo(strict_json.dumps(show(name), indent=2) if as_json else show_toml(name), nl=False)
+    if as_json:
+        typer.echo()

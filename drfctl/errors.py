@@ -265,3 +265,30 @@ class SweepStoppedError(DrfctlError):
         super().__init__(
             f"stopped by {signal.Signals(signum).name}: {done} of {total} cases done{where}"
         )
+
+
+class PoseOutOfReachError(UnreachablePoseError):
+    """A task pose that no IK start reaches inside the robot's joint limits.
+
+    Attributes: robot (its name), pose_name, source (the task file), position_error_m,
+    angle_error_rad (the smallest residual found), starts (IK starts tried).
+    """
+
+    def __init__(
+        self,
+        robot: str,
+        pose_name: str,
+        source: str,
+        position_error_m: float,
+        angle_error_rad: float,
+        starts: int,
+    ) -> None:
+        super().__init__(pose_name, position_error_m, angle_error_rad)
+        self.robot = robot
+        self.source = source
+        self.starts = starts
+        self.args = (
+            f"{source}: pose {pose_name} is out of reach of robot {robot}: none of {starts} "
+            f"IK starts within its joint limits reaches it (best residual "
+            f"{position_error_m:.3g} m, {angle_error_rad:.3g} rad)",
+        )

@@ -13,7 +13,9 @@ from xml.etree import ElementTree
 import numpy as np
 import pinocchio as pin
 
+from drfctl import ik
 from drfctl.errors import JointLimitError, ProfileError
+from drfctl.ik import IKResult
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -90,6 +92,32 @@ class UrdfLimits:
     qdot_max: np.ndarray
 
 
+#: the position limit [rad] a continuous (unbounded) joint is given: a stand-in for none,
+#: 1600 turns either way, never reached in a run (the position box never binds there)
+CONTINUOUS_LIMIT = 1.0e4
+
+
+def continuous_as_revolute(xml: str) -> str:
+    """The URDF text with every ``continuous`` joint made ``revolute`` with the position
+    limits +-:data:`CONTINUOUS_LIMIT` (its velocity and effort limits kept): one degree of
+    freedom (nq == nv) and an angle that is not wrapped. Unchanged if it has none."""
+    if "continuous" not in xml:
+        return xml
+    root = ElementTree.fromstring(xml)
+    changed = False
+    for joint in root.iter("joint"):
+        if joint.get("type") != "continuous":
+            continue
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ElementTree.SubElement(joint, "limit", {"effort": "0", "velocity": "0"})
+        limit.set("lower", repr(-CONTINUOUS_LIMIT))
+        limit.set("upper", repr(CONTINUOUS_LIMIT))
+        changed = True
+    return ElementTree.tostring(root, encoding="unicode") if changed else xml
+
+
 def load_model(
     urdf: bytes,
     joint_names: list[str],
@@ -102,7 +130,9 @@ def load_model(
     ``urdf`` is the URDF file's content, parsed in memory; ``label`` names it in errors
     (its path, or its name when it came without one). Movable joints not named are locked
     at ``locked[name]`` [rad or m] (default: their neutral position, clipped into their
-    limits). Returns the reduced model and the limits the URDF states for the kept joints.
+    limits). A continuous joint (kept or locked) is a revolute one without a position limit
+    (:func:`continuous_as_revolute`). Returns the reduced model and the limits the URDF
+    states for the kept joints.
     """
     locked = dict(locked or {})
     try:
@@ -113,6 +143,7 @@ def load_model(
         xml = urdf.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise ProfileError(source, "urdf", f"{label} is not UTF-8: {exc.reason}") from None
+    xml = continuous_as_revolute(xml)
     try:
         with _quiet_stderr():  # urdfdom prints its own diagnostics on fd 2
             full = pin.buildModelFromXML(xml)
@@ -153,9 +184,8 @@ def load_model(
             raise ProfileError(
                 source,
                 "joints" if name in joint_names else "urdf",
-                f"joint {name!r} is continuous or has several degrees of freedom; only "
-                "revolute and prismatic joints are supported (a continuous joint: make it "
-                "revolute with limits in the URDF)",
+                f"joint {name!r} has several degrees of freedom; only revolute, continuous "
+                "and prismatic joints are supported",
             )
     q_ref = pin.neutral(full)
     lock_ids = []
@@ -184,21 +214,6 @@ def load_model(
     q_max = stated(model.upperPositionLimit, -big, big)
     qdot_max = stated(model.velocityLimit, 0.0, big)
     return model, UrdfLimits(q_min, q_max, qdot_max)
-
-
-@dataclass(frozen=True)
-class IKResult:
-    """Outcome of an inverse kinematics solve.
-
-    Attributes:
-        q: configuration [rad]; position_error_m, angle_error_rad: final residuals;
-        converged: residuals below tolerance and q inside the position limits.
-    """
-
-    q: np.ndarray
-    position_error_m: float
-    angle_error_rad: float
-    converged: bool
 
 
 class Robot:
@@ -310,25 +325,10 @@ class Robot:
         max_iter: int = 200,
         damping: float = 1e-10,
     ) -> IKResult:
-        """Damped Gauss-Newton inverse kinematics on the SE(3) log error.
-
-        Steps are clipped into the position limits, so the solution found is the
-        one of the branch of ``q_seed`` (default: the profile's seed).
-        """
-        q = np.array(self.q_seed if q_seed is None else q_seed, dtype=float)
-        lo, hi = self.limits.q_min, self.limits.q_max
-        err = self.pose_error(q, target)
-        for _ in range(max_iter):
-            if np.linalg.norm(err[:3]) < tol_m and np.linalg.norm(err[3:]) < tol_rad:
-                break
-            J = pin.computeFrameJacobian(self.model, self.data, q, self.frame_id, _LWA)
-            dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), err)
-            q = np.clip(q + dq, lo, hi)
-            err = self.pose_error(q, target)
-        pos_err = float(np.linalg.norm(err[:3]))
-        ang_err = float(np.linalg.norm(err[3:]))
-        converged = pos_err < max(tol_m, 1e-9) and ang_err < max(tol_rad, 1e-9)
-        return IKResult(q, pos_err, ang_err, converged and self.within_limits(q))
+        """Inverse kinematics within the position limits: Gauss-Newton from ``q_seed``
+        (default: the profile's seed), then damped multi-start where that fails; of the
+        solutions, the closest to the seed (see :mod:`drfctl.ik`)."""
+        return ik.solve(self, target, q_seed, tol_m, tol_rad, max_iter, damping)
 
     def pose_error(self, q: np.ndarray, target: pin.SE3) -> np.ndarray:
         """Error from the tool pose at ``q`` to ``target`` in the base-aligned frame.

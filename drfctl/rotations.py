@@ -83,3 +83,15 @@ def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
         q[sel] = np.stack([x[sel], y[sel], z[sel], w[sel]], axis=1)
     q *= np.where(q[:, 3:4] < 0.0, -1.0, 1.0)
     return q
+
+
+def euler_xyz_deg_of(R: np.ndarray) -> np.ndarray:
+    """The intrinsic XYZ Euler angles [deg] of rotation matrix ``R`` (the inverse of
+    :func:`euler_xyz_deg`; at the gimbal lock b = +-90 deg, c is taken as 0)."""
+    b = np.arcsin(np.clip(R[0, 2], -1.0, 1.0))
+    if abs(R[0, 2]) < 1.0 - 1e-12:
+        a = np.arctan2(-R[1, 2], R[2, 2])
+        c = np.arctan2(-R[0, 1], R[0, 0])
+    else:
+        a, c = np.arctan2(R[2, 1], R[1, 1]), 0.0
+    return np.rad2deg(np.array([a, b, c]))

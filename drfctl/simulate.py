@@ -1,8 +1,12 @@
 """The closed loop: a constrained kinematic robot model driven by a scaling controller.
 
 The robot model is the paper's simulation model (Section IV-A): it integrates the commanded
-joint velocity exactly, q_next = q + qdot T. The run ends at the first cycle after which
-gamma is at t_end and every joint is at rest, or fails after a timeout.
+joint velocity exactly, q_next = q + qdot T. The run ends at the first cycle after which it
+is at rest at the end of the path (:func:`at_rest`: gamma at t_end, every joint's velocity
+below ``rest_qdot`` and its acceleration below :data:`REST_QDDOT`, and the tool within
+:data:`REST_POSITION_M` and :data:`REST_ANGLE_RAD` of the final pose x_d(t_end)), or fails
+after a timeout. (A velocity test alone takes a joint swinging about the last pose, at the
+instant it reverses, for a finished run.)
 
 The run budget is timeout_factor x the feasible duration max(t_end, t_plan) + 1 s, t_plan
 the stream's planner time at the robot's limits (simulated streams; t_end for the others).
@@ -21,6 +25,7 @@ import numpy as np
 from drfctl.errors import DrfctlError, RunTimeoutError
 from drfctl.params import MAX_CYCLES, ScalingParams
 from drfctl.robot import Robot
+from drfctl.rotations import angle_between
 from drfctl.scaling.base import Command, Controller, CycleState
 from drfctl.stream import ControllerStream
 
@@ -120,6 +125,36 @@ class Trace:
         return np.vstack([self.q, self.q_final])
 
 
+#: the largest joint acceleration [rad/s^2] of a run's last cycle: with |qdot| below
+#: rest_qdot it bounds the previous cycle's velocity by rest_qdot + REST_QDDOT T (a joint that
+#: reverses has its braking acceleration there, and the run goes on)
+REST_QDDOT = 1.0
+#: the largest distance [m] and angle [rad] of the tool from the final pose at the run's end
+REST_POSITION_M = 1.0e-4
+REST_ANGLE_RAD = 1.0e-3
+
+
+def at_rest(
+    robot: Robot,
+    q_next: np.ndarray,
+    qdot: np.ndarray,
+    qddot: np.ndarray,
+    rest_qdot: float,
+    final: tuple[np.ndarray, np.ndarray],
+) -> bool:
+    """Whether the robot, commanded ``qdot`` [rad/s] with acceleration ``qddot`` [rad/s^2]
+    and so at ``q_next`` [rad], is at rest at the final pose ``final`` (position [m],
+    rotation matrix): velocities below ``rest_qdot``, accelerations below
+    :data:`REST_QDDOT`, the tool within :data:`REST_POSITION_M` and :data:`REST_ANGLE_RAD`."""
+    if np.max(np.abs(qdot)) > rest_qdot or np.max(np.abs(qddot)) > REST_QDDOT:
+        return False
+    position, rotation = final
+    tool = robot.fk(q_next)
+    if np.linalg.norm(tool.translation - position) > REST_POSITION_M:
+        return False
+    return angle_between(tool.rotation, rotation) <= REST_ANGLE_RAD
+
+
 def feasible_duration(stream: ControllerStream) -> float:
     """max(t_end, t_plan) [s]: t_plan of a simulated stream's plan check, else t_end."""
     plan = getattr(stream, "plan_check", None)
@@ -159,6 +194,8 @@ def simulate(
     rows: list[tuple[float, ...]] = []
     qs, qdots = [], []
     done = False
+    end = stream.setpoint(t_end)
+    final = (np.asarray(end.position), np.asarray(end.rotation))
     k = -1
     while True:
         k += 1
@@ -183,7 +220,7 @@ def simulate(
         gamma = min(gamma + cmd.gamma_dot * T, t_end)
         qddot_prev = (cmd.qdot - qdot_prev) / T
         qdot_prev, gamma_dot_prev = cmd.qdot, cmd.gamma_dot
-        if gamma >= t_end and np.max(np.abs(cmd.qdot)) <= params.rest_qdot:
+        if gamma >= t_end and at_rest(robot, q, cmd.qdot, qddot_prev, params.rest_qdot, final):
             done = True
             break
     if not done:

@@ -2,17 +2,19 @@
 
 :class:`RunSpec` holds the command line's choices as given (names or paths, ``None`` for
 "default"); :meth:`RunSpec.resolve` applies the defaults rules once for every command: the
-robot is the task's own if it is bundled, else ``er3a-c60``; t_end is the task's, else
-0.85 s; the method must be one of :data:`drfctl.scaling.METHODS`.
+robot is the task's own (a bundled name, or a profile file beside the task; see
+:func:`task_robot`), else ``er3a-c60``; t_end is the task's, else 0.85 s; the method
+must be one of :data:`drfctl.scaling.METHODS`.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from drfctl.errors import DrfctlError, UnknownMethodError
+from drfctl.errors import DrfctlError, PoseOutOfReachError, ProfileError, UnknownMethodError
 from drfctl.mcapio.framing import check_output, default_log_name
 from drfctl.mcapio.source import RunSource
 from drfctl.override import SpeedOverride
@@ -38,6 +40,50 @@ DEFAULT_T_END = 0.85  # [s]
 #: t_end before the tool has moved, and a run "ends" without having traversed its path
 MIN_CYCLES_PER_MOVE = 4
 MAX_MOVES = 200  # moves of one task: its plan check is a dense IK of 400 samples per move
+
+
+def task_robot(task: TaskProfile) -> str | Path | None:
+    """The robot a task names in its ``robot`` key: a bundled robot's name, or a robot
+    profile file relative to the task's file (``ur10.toml``, or ``ur10`` for
+    ``ur10.toml``); a name ending in ``.toml`` is always a file. None if the key is empty;
+    :class:`~drfctl.errors.ProfileError` naming the task and the key if it names neither."""
+    ref = task.robot
+    if not ref:
+        return None
+    if not ref.endswith(".toml") and ref in bundled("robot"):
+        return ref
+    base = Path(task.source).parent
+    for candidate in (base / ref, base / f"{ref}.toml"):
+        if candidate.suffix == ".toml" and candidate.is_file():
+            return candidate
+    looked = base / (ref if ref.endswith(".toml") else f"{ref}.toml")
+    raise ProfileError(
+        task.source,
+        "robot",
+        f"{ref!r} is neither a bundled robot ({', '.join(bundled('robot'))}) nor a robot "
+        f"profile file next to the task (no {looked})",
+    )
+
+
+def check_reach(robot: Robot, task: TaskProfile) -> None:
+    """Every pose of ``task`` reachable by ``robot`` inside its joint limits, solved in
+    task order from the robot's seed (multi-start IK, :mod:`drfctl.ik`), else
+    :class:`~drfctl.errors.PoseOutOfReachError` naming the robot, the task and the pose."""
+    import pinocchio as pin
+
+    q = robot.q_seed
+    for name, pose in task.poses.items():
+        res = robot.ik(pin.SE3(pose.rotation, pose.position), q)
+        if not res.converged:
+            raise PoseOutOfReachError(
+                robot.name,
+                name,
+                task.source,
+                res.position_error_m,
+                res.angle_error_rad,
+                res.starts,
+            )
+        q = res.q
 
 
 def check_method(method: str) -> str:
@@ -195,11 +241,18 @@ class RunSpec:
                 f"{task.source}: {len(task.moves)} moves (a plan check of "
                 f"{400 * len(task.moves)} IK samples); at most {MAX_MOVES} moves per task"
             )
-        robot_name = self.robot
-        if robot_name is None:
-            robot_name = task.robot if task.robot in bundled("robot") else DEFAULT_ROBOT
+        robot_ref: str | Path | None = self.robot
+        if robot_ref is None:
+            robot_ref = task_robot(task) or DEFAULT_ROBOT
         t_end = self.t_end if self.t_end is not None else task.t_end or DEFAULT_T_END
-        robot = load_robot(robot_name)
+        robot = load_robot(robot_ref)
+        if self.robot is not None and task.robot and task.robot != self.robot:
+            print(
+                f"drfctl: note: --robot {self.robot} replaces the robot of task {task.name} "
+                f"({task.robot})",
+                file=sys.stderr,
+            )
+        check_reach(robot, task)
         params = load_scaling(self.scaling, list(self.sets))
         check_resolution(t_end, params.T, len(task.moves))
         cycle_budget(params, t_end)  # before the stream, its samples and the log's path

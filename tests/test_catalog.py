@@ -42,7 +42,7 @@ def test_a_robot_whose_package_is_missing_is_listed_unavailable(tmp_path, monkey
 def test_profiles_show_resolves_robots_tasks_scaling(capsys):
     assert main(["profiles", "show", "er3a-c60", "--json"]) == 0
     robot = json.loads(capsys.readouterr().out)
-    assert robot["kind"] == "robot" and robot["qddot_max"] == [20, 20, 22, 28, 28, 36]
+    assert robot["kind"] == "robot" and robot["limits"]["qddot_max"] == [20, 20, 22, 28, 28, 36]
     path = profiles_dir() / "tasks" / "pentagon.toml"
     assert main(["profiles", "show", str(path), "--json"]) == 0
     task = json.loads(capsys.readouterr().out)
@@ -52,8 +52,9 @@ def test_profiles_show_resolves_robots_tasks_scaling(capsys):
     assert main(["profiles", "show", "panda", "--json"]) == 0
     panda = json.loads(capsys.readouterr().out)
     # position and velocity limits from the URDF (the profile gives none), jerk from it
-    assert panda["q_max"][3] == -0.0698 and panda["qdot_max"][6] == 2.61
-    assert panda["qdddot_max"][0] == 7500 and len(panda["joints"]) == 7
+    limits = panda["limits"]
+    assert limits["q_max"][3] == -0.0698 and limits["qdot_max"][6] == 2.61
+    assert limits["qdddot_max"][0] == 7500 and len(panda["joints"]) == 7
     assert main(["profiles", "show", "step-0.3", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["points"] == [[0.5, 0.3], [1.5, 1.0]]
 
@@ -72,9 +73,9 @@ def test_show_looks_in_every_kind_and_names_them_all(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "stop-and-go").mkdir()  # a folder does not hide the bundled profile
     ov = show("stop-and-go")
-    assert ov["kind"] == "override" and ov["points"] == [(0.4, 0.0), (0.9, 1.0)]
+    assert ov["kind"] == "override" and ov["points"] == [[0.4, 0.0], [0.9, 1.0]]
     with pytest.raises(UnknownProfileError) as info:
         show("hexapod")
     assert info.value.kind is None
     assert info.value.available == [n for kind in KINDS for n in bundled(kind)]
-    assert len(info.value.available) == 8
+    assert len(info.value.available) == sum(len(bundled(kind)) for kind in KINDS) >= 8

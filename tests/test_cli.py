@@ -312,3 +312,19 @@ def test_an_interrupted_logs_replay_is_a_sentence(tmp_path):
     assert rep.message() == (
         "x.mcap: NOT reproduced: cycle 200 differs first, in field 'gamma': logged 1.0, re-run 1.5"
     )
+
+
+def test_view_spawn_without_a_display_fails_at_once(tmp_path, capsys, monkeypatch):
+    import time
+
+    log = tmp_path / "a.mcap"
+    assert main(["run", *FAST, "-o", str(log)]) == 0
+    capsys.readouterr()
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setattr("sys.platform", "linux")
+    t0 = time.monotonic()
+    assert main(["view", str(log), "--spawn"]) == 2
+    assert time.monotonic() - t0 < 2.0
+    err = capsys.readouterr().err
+    assert err.startswith("drfctl: error: --spawn: no display") and err.count("\n") == 1

@@ -31,8 +31,8 @@ TASK_CASES = {
     "task_unknown_pose.toml": "moves[0].to: unknown pose 'X9'",
     "task_unknown_key.toml": "speed: unknown key",
     "task_short_pose.toml": "poses.X2: must have 6 values, got 3",
-    "task_outside_workspace.toml": "pose X2 of",
-    "task_outside_joint_limits.toml": "pose X4 of",
+    "task_outside_workspace.toml": "pose X2 is out of reach of robot er3a-c60",
+    "task_outside_joint_limits.toml": "pose X4 is out of reach of robot er3a-c60",
     "task_collinear_arc.toml": "moves[0]: arc: the three points are collinear",
 }
 STREAM_CASES = {
@@ -116,3 +116,38 @@ def test_bad_command_lines(capsys, argv, message):
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and message in err and "Traceback" not in err
+
+
+# ------------------------------------------------------------------ shipped data, not stale
+def test_make_corpus_writes_exactly_the_tracked_corpus(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_corpus", DATA / "make_corpus.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(tmp_path)
+    made = sorted(p.relative_to(tmp_path) for p in tmp_path.rglob("*") if p.is_file())
+    assert len(made) >= 25
+    stale = [str(p) for p in made if (tmp_path / p).read_bytes() != (DATA / p).read_bytes()]
+    assert not stale, f"run python tests/data/make_corpus.py: {stale} differ"
+
+
+def test_a_shipped_recording_is_what_record_writes_today(tmp_path, capsys):
+    from drfctl.mcapio.framing import read_mcap
+
+    shipped = DATA.parent.parent / "recordings" / "pentagon_1.00.mcap"
+    out = tmp_path / "p.mcap"
+    assert main(["record", "--task", "pentagon", "--t-end", "1.00", "-o", str(out)]) == 0
+    capsys.readouterr()
+    a, b = read_mcap(shipped), read_mcap(out)
+    assert a.messages.keys() == b.messages.keys() and a.attachments == b.attachments
+    for topic in a.messages:
+        assert a.messages[topic] == b.messages[topic], (
+            f"{shipped} is stale ({topic}): regenerate recordings/ with drfctl record (README)"
+        )
+    for name in a.metadata:
+        old, new = dict(a.metadata[name]), dict(b.metadata[name])
+        if name == "drfctl":  # how and by which version it was made
+            for key in ("command_line", "version"):
+                old.pop(key, None), new.pop(key, None)
+        assert old == new, name

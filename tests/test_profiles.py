@@ -34,7 +34,7 @@ def test_bundled_profiles_are_listed():
     assert {"circle", "pentagon", "panda-circle"} <= set(bundled("task"))
     assert "paper" in bundled("scaling")
     assert set(bundled("override")) == {"step-0.3", "stop-and-go"}
-    assert set(KINDS) == {"robot", "task", "scaling", "override"}
+    assert set(KINDS) == {"robot", "task", "scaling", "override", "sweep"}
     assert bundled("task")["circle"] == profiles_dir() / "tasks" / "circle.toml"
 
 
@@ -161,11 +161,11 @@ def test_scaling_overrides_are_checked():
     assert load_scaling("paper", ["K=0.3", "Ff=50"]).K == 0.3
     for bad, message in [
         (["Kx=1"], "unknown key"),
-        (["T=0"], "must be > 0"),
+        (["T=0"], "must be a finite number > 0, got '0'"),
         (["Ff=2.5"], "whole number"),
         (["K"], "expected key=value"),
         (["gamma_dot_max=0.5"], "must be >= 1"),
-        (["Kf=-1"], "must be >= 0"),
+        (["Kf=-1"], "must be a finite number >= 0, got '-1'"),
     ]:
         with pytest.raises(ProfileError, match=message):
             load_scaling("paper", bad)
@@ -493,3 +493,56 @@ def test_value_types_import_no_loader(module):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
+
+
+# ------------------------------------------------------------------ profiles show, robot key
+@pytest.mark.parametrize("name", ["circle", "pentagon", "panda-circle", "er3a-c60", "panda"])
+def test_profiles_show_prints_a_valid_profile_as_resolved(tmp_path, capsys, name):
+    from drfctl.cli import main
+
+    assert main(["profiles", "show", name]) == 0
+    text = capsys.readouterr().out
+    copy = tmp_path / f"{name}.toml"
+    copy.write_text(text)
+    if name in ("er3a-c60", "panda"):
+        a, b = load_robot(name), load_robot(copy)
+        for key in ("q_min", "q_max", "qdot_max", "qddot_max"):
+            assert np.array_equal(getattr(a.limits, key), getattr(b.limits, key))
+        assert "qdot_max" in text and np.array_equal(a.q_seed, b.q_seed)
+        assert a.fk(a.q_seed).isApprox(b.fk(b.q_seed), 0.0)
+    else:
+        a, b = load_task(name), load_task(copy)
+        assert [m for m in a.moves] == [m for m in b.moves] and a.start == b.start
+        for k, pose in a.poses.items():  # orientations included
+            assert np.array_equal(pose.position, b.poses[k].position)
+            assert np.array_equal(pose.rotation, b.poses[k].rotation)
+    assert main(["profiles", "show", name, "--json"]) == 0
+    assert '"kind"' in capsys.readouterr().out
+
+
+def test_profiles_show_writes_orientations_of_poses_built_in_code():
+    from drfctl.rotations import euler_xyz_deg, euler_xyz_deg_of
+
+    for angles in ([5.0, -175.0, 5.0], [30.0, 20.0, -10.0], [0.0, 90.0, 0.0]):
+        R = euler_xyz_deg(np.array(angles))
+        assert np.allclose(euler_xyz_deg(euler_xyz_deg_of(R)), R, atol=1e-12)
+
+
+def test_a_tasks_robot_key_may_name_a_profile_file_beside_it(tmp_path, capsys):
+    from drfctl.cli import main
+
+    data = Path(__file__).parent / "data" / "robots"
+    shutil.copy(data / "ur5.toml", tmp_path / "my-ur5.toml")
+    text = (data / "ur5-circle.toml").read_text().replace('robot = "ur5"', 'robot = "my-ur5.toml"')
+    (tmp_path / "t.toml").write_text(text)
+    argv = ["run", "--task", str(tmp_path / "t.toml"), "--t-end", "3", "--set", "T=0.008"]
+    assert main([*argv, "--json"]) == 0
+    assert '"robot": "ur5"' in capsys.readouterr().out
+    assert main([*argv, "--robot", "er3a-c60", "--method", "none", "--json"]) in (0, 2)
+    assert "--robot er3a-c60 replaces the robot of task ur5-circle (my-ur5.toml)" in (
+        capsys.readouterr().err
+    )
+    (tmp_path / "t.toml").write_text(text.replace("my-ur5.toml", "nothere.toml"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "t.toml: robot: 'nothere.toml' is neither a bundled robot" in err

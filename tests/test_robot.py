@@ -1,8 +1,12 @@
+from pathlib import Path
+
 import numpy as np
 import pinocchio as pin
 import pytest
 
 from drfctl.errors import JointLimitError
+
+DATA = Path(__file__).parent / "data" / "robots"
 
 # eq. (8) of the paper
 Q_MAX = [2.91, 1.57, 1.76, 3.14, 1.97, 6.28]
@@ -148,3 +152,94 @@ def test_urdf_parsed_in_memory_is_the_file_parsed_by_pinocchio(arm, rng):
         pin.forwardKinematics(reduced, data_ref, q)
         for a, b in zip(data.oMi, data_ref.oMi, strict=True):
             np.testing.assert_allclose(a.homogeneous, b.homogeneous, rtol=0, atol=1e-12)
+
+
+# ------------------------------------------------------------------ multi-start IK
+def test_a_reachable_pose_the_seeds_gauss_newton_misses_is_found(robot, panda):
+    from drfctl import ik
+
+    cases = [
+        (robot, [0.055, 1.0352, -0.5862, 2.254, -0.5931, -0.7704]),
+        (panda, [-0.4209, 0.1399, -2.1901, -0.962, 0.1768, 1.354, 1.3371]),
+    ]
+    for arm, q in cases:
+        target = arm.fk(np.array(q))
+        _, err = ik.gauss_newton(arm, target, arm.q_seed, 1e-10, 1e-10, 200, 1e-10)
+        assert np.linalg.norm(err) > 1e-6  # the single-seed solve stops short of it
+        res = arm.ik(target)
+        assert res.converged and res.starts > 1
+        assert arm.fk(res.q).isApprox(target, 1e-8) and arm.within_limits(res.q)
+
+
+def test_ik_keeps_to_the_seeds_branch_and_stays_deterministic(robot, rng):
+    q = robot.q_seed + 0.2 * rng.standard_normal(robot.dof)
+    res = robot.ik(robot.fk(q), q + 1e-3)
+    assert res.converged and res.starts == 1 and np.allclose(res.q, q, atol=1e-8)
+    far = pin.SE3(np.eye(3), np.array([2.0, 0.0, 0.5]))
+    a, b = robot.ik(far), robot.ik(far)
+    assert not a.converged and np.array_equal(a.q, b.q) and a.starts == b.starts > 1
+
+
+def test_an_out_of_reach_task_pose_names_the_robot_and_the_pose(tmp_path, capsys):
+    from drfctl.cli import main
+    from drfctl.profiles import profiles_dir
+
+    text = (profiles_dir() / "tasks" / "circle.toml").read_text()
+    task = tmp_path / "far.toml"
+    task.write_text(text.replace("X3 = [0.3, 0.0, 0.5", "X3 = [2.3, 0.0, 0.5"))
+    assert main(["run", "--task", str(task)]) == 2
+    err = capsys.readouterr().err
+    assert "er3a-c60" in err and "X3" in err and str(task) in err and "residual" in err
+
+
+# ------------------------------------------------------------------ continuous joints
+def _ur5_urdf(tmp_path, continuous: list[str]):
+    from drfctl.profiles import load_robot
+
+    ur5 = load_robot(str(DATA / "ur5.toml"))
+    xml = ur5.urdf_bytes.decode()
+    for name in continuous:
+        start = xml.index(f'<joint name="{name}" type="revolute"')
+        xml = xml[:start] + xml[start:].replace('type="revolute"', 'type="continuous"', 1)
+    (tmp_path / "ur5c.urdf").write_text(xml)
+    profile = (DATA / "ur5.toml").read_text()
+    profile = profile.replace(
+        'urdf = "package://example-robot-data/robots/ur_description/urdf/'
+        'ur5_joint_limited_robot.urdf"',
+        'urdf = "ur5c.urdf"',
+    )
+    (tmp_path / "ur5c.toml").write_text(profile)
+    return ur5, tmp_path / "ur5c.toml"
+
+
+def test_continuous_joints_are_unbounded_revolute_joints(tmp_path):
+    from drfctl.profiles import load_robot
+    from drfctl.robot import CONTINUOUS_LIMIT
+
+    ur5, path = _ur5_urdf(tmp_path, ["wrist_3_joint"])
+    arm = load_robot(path)
+    assert arm.dof == 6 and arm.model.nq == arm.model.nv == 6
+    assert arm.limits.q_max[5] == CONTINUOUS_LIMIT and arm.limits.q_min[5] == -CONTINUOUS_LIMIT
+    assert np.array_equal(arm.limits.q_max[:5], ur5.limits.q_max[:5])
+    q = ur5.q_seed.copy()
+    q[5] = 7.0  # beyond one turn: a continuous joint's angle is not wrapped
+    assert arm.within_limits(q) and arm.fk(q).isApprox(ur5.fk(q - [0, 0, 0, 0, 0, 2 * np.pi]))
+    res = arm.ik(arm.fk(q), q + 0.01)
+    assert res.converged and abs(res.q[5] - 7.0) < 1e-8
+
+
+def test_a_continuous_joint_left_out_is_locked(tmp_path):
+    from drfctl.profiles import load_robot
+
+    ur5, path = _ur5_urdf(tmp_path, [])
+    urdf = tmp_path / "ur5c.urdf"
+    spindle = (
+        '<joint name="spindle" type="continuous"><parent link="tool0"/>'
+        '<child link="spindle_link"/><axis xyz="0 0 1"/></joint><link name="spindle_link"/>'
+    )
+    urdf.write_text(urdf.read_text().replace("</robot>", spindle + "</robot>"))
+    path.write_text(
+        path.read_text().replace("joints = [", "locked = { spindle = 12.5 }\njoints = [", 1)
+    )
+    arm = load_robot(path)  # 12.5 rad: inside a continuous joint's (absent) limits
+    assert arm.dof == 6 and arm.fk(ur5.q_seed).isApprox(ur5.fk(ur5.q_seed), 1e-12)

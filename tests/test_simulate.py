@@ -33,8 +33,11 @@ def test_drf_stays_with_fb_when_nothing_saturates(easy_runs):
     # with no limit active the QP still trades a hair of speed (gamma_dot ~ 1 - 1e-4)
     # against the linearisation error; DRF's fly-wheel (7) integrates that gamma_dot - u
     # and lags by at most a couple of cycles. Same path, same time, to a cycle or two.
+    # (the lag while on the path: once gamma is at t_end, t - gamma grows by T a cycle while
+    # the arm settles at the final pose, 5 cycles here)
     a, b = easy_runs["drf"], easy_runs["fb"]
-    assert np.max(a.trace.e_gamma) < 2.5 * a.trace.T
+    on_path = a.trace.gamma < a.trace.t_end
+    assert np.max(a.trace.e_gamma[on_path]) < 2.5 * a.trace.T
     assert abs(a.trace.cycles - b.trace.cycles) <= 2
     assert a.metrics.e_max_m == pytest.approx(b.metrics.e_max_m, abs=1e-6)
     assert a.metrics.e_mean_m == pytest.approx(b.metrics.e_mean_m, abs=1e-6)
@@ -146,3 +149,39 @@ def test_a_run_that_ends_without_traversing_its_path_is_not_done(robot, circle, 
     assert m.path_miss_m == pytest.approx(0.25, abs=1e-3) and m.e_max_m < 1e-3
     m = run_case(robot, circle, params, "none", 0.85).metrics
     assert m.traversed and m.path_miss_m == pytest.approx(0.1357, abs=1e-3)
+
+
+def test_at_rest_needs_velocity_acceleration_and_the_final_pose(robot):
+    from drfctl.simulate import REST_ANGLE_RAD, REST_POSITION_M, REST_QDDOT, at_rest
+
+    q = robot.q_seed
+    tool = robot.fk(q)
+    final = (tool.translation.copy(), tool.rotation.copy())
+    zero = np.zeros(robot.dof)
+    assert at_rest(robot, q, zero, zero, 1e-4, final)
+    # a joint reversing (velocity through zero, braking hard) is not at rest
+    swing = zero.copy()
+    swing[2] = 5.0 * REST_QDDOT
+    assert not at_rest(robot, q, zero, swing, 1e-4, final)
+    # nor is a tool at rest beside the final pose
+    moved = q.copy()
+    moved[0] += 3 * REST_POSITION_M
+    assert not at_rest(robot, moved, zero, zero, 1e-4, final)
+    turned = q.copy()
+    turned[5] += 2 * REST_ANGLE_RAD  # the last joint only turns the tool about its axis
+    assert not at_rest(robot, turned, zero, zero, 1e-4, final)
+    fast = zero.copy()
+    fast[1] = 2e-4
+    assert not at_rest(robot, q, fast, zero, 1e-4, final)
+
+
+def test_every_run_ends_settled_at_the_final_pose(easy_runs):
+    from drfctl.simulate import REST_ANGLE_RAD, REST_POSITION_M, REST_QDDOT
+
+    for res in easy_runs.values():
+        tr, robot = res.trace, res.robot
+        end = res.stream.setpoint(tr.t_end)
+        err = robot.pose_error(tr.q_final, end.pose)
+        assert np.linalg.norm(err[:3]) <= REST_POSITION_M
+        assert np.linalg.norm(err[3:]) <= REST_ANGLE_RAD
+        assert np.max(np.abs(tr.qddot[-1])) <= REST_QDDOT

@@ -9,7 +9,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from drfctl.mcapio.framing import McapWriter, read_mcap
+from mcap.writer import CompressionType, Writer
+
+from drfctl.mcapio.framing import PROFILE, read_mcap
 from drfctl.mcapio.recording import SETPOINT_SCHEMA, SETPOINT_TOPIC
 
 HERE = Path(__file__).parent
@@ -47,34 +49,49 @@ PROFILES = {
     "task_unknown_key.toml": task('plane = "xy"', 'plane = "xy"\nspeed = 3'),
     "task_short_pose.toml": task("X2 = [0.4, 0.2, 0.5, 5.0, -175.0, 5.0]", "X2 = [0.4, 0.2, 0.5]"),
     "task_outside_workspace.toml": task("X2 = [0.4, 0.2, 0.5,", "X2 = [2.0, 0.2, 0.5,"),
-    "task_outside_joint_limits.toml": task("X4 = [0.4, -0.2, 0.5,", "X4 = [0.05, 0.0, 0.3,"),
+    "task_outside_joint_limits.toml": task("X4 = [0.4, -0.2, 0.5,", "X4 = [-0.4, 0.0, 0.5,"),
     "task_collinear_arc.toml": task("X2 = [0.4, 0.2, 0.5,", "X2 = [0.4, 0.0, 0.5,"),
 }
 
 
 def stream_file(path: Path, edit=None, topic: str = SETPOINT_TOPIC) -> None:
     """A copy of the shipped circle_1.45 recording with one fault, written like a foreign
-    tool would (Python's json: NaN tokens)."""
+    tool would (Python's json: NaN tokens; the mcap library's writer, attachment times 0 so
+    that the file is the same every time it is made)."""
     src = read_mcap(ROOT / "recordings" / "circle_1.45.mcap")
     msgs = [m for _, m in src.messages[SETPOINT_TOPIC]][:60]
     if edit:
         edit(msgs)
-    with McapWriter(path, force=True) as w:
-        w.channel(topic, SETPOINT_SCHEMA)
+    with path.open("wb") as f:
+        w = Writer(f, chunk_size=32 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile=PROFILE, library="tests/data/make_corpus.py")
+        schema = w.register_schema(
+            name=SETPOINT_SCHEMA["title"],
+            encoding="jsonschema",
+            data=json.dumps(SETPOINT_SCHEMA).encode(),
+        )
+        channel = w.register_channel(topic=topic, message_encoding="json", schema_id=schema)
         for name, values in src.metadata.items():
-            w.metadata(name, values)
+            w.add_metadata(
+                name, {k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}
+            )
         for name, data in src.attachments.items():
-            w.attachment(name, "application/xml", data)
+            w.add_attachment(0, 0, name, "application/xml", data)
         for i, m in enumerate(msgs):
-            w.write_encoded(topic, i * 2_000_000, json.dumps(m).encode())
+            t = i * 2_000_000
+            w.add_message(channel, log_time=t, publish_time=t, data=json.dumps(m).encode())
+        w.finish()
 
 
-def main() -> None:
-    prof = HERE / "profiles"
+def main(out: Path = HERE) -> None:
+    """Write the corpus under ``out`` (default: this folder): ``profiles/``, ``streams/``."""
+    prof = out / "profiles"
+    streams = out / "streams"
+    prof.mkdir(parents=True, exist_ok=True)
+    streams.mkdir(parents=True, exist_ok=True)
     for name, text in PROFILES.items():
         (prof / name).write_text(text)
     (prof / "broken.urdf").write_text("<robot name='x'><link name='a'><joint></robot>\n")
-    streams = HERE / "streams"
     (streams / "not_mcap.mcap").write_text("this is a text file, not MCAP\n" * 20)
     (streams / "empty.mcap").write_bytes(b"")
     full = (ROOT / "recordings" / "circle_1.45.mcap").read_bytes()
