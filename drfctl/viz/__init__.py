@@ -1,10 +1,11 @@
 """Rerun recordings of run logs and stream recordings (``drfctl view``).
 
 Everything is logged with Rerun's columnar API (``send_columns``) on two timelines, the run
-time ``t`` and the ``cycle`` index, under a blueprint that lays out a 3D view (robot
-skeleton, nominal and performed paths), the path in its working plane, the speed ratio,
-per-joint position/velocity/acceleration with nominal trajectory and limits, and the path
-errors. Several runs share one recording under ``runs/<label>`` entity paths.
+time ``t`` and the ``cycle`` index, under a blueprint that lays out a 3D view (the first
+run's robot from its URDF through rerun's loader, moved by its joint transforms; every run's
+skeleton and tool axes; nominal and performed paths), the path in its working plane, the
+speed ratio, per-joint position/velocity/acceleration with nominal trajectory and limits,
+and the path errors. Several runs share one recording under ``runs/<label>`` entity paths.
 """
 
 from __future__ import annotations
