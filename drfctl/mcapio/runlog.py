@@ -76,7 +76,7 @@ JOINT_STATES_TOPIC = "/joint_states"
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
 POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
 QUEUE_BATCHES = 64  # batches the loop may run ahead of the writer thread (12.8 s at 2 ms)
-SLICE = 5  # cycles the writer thread encodes between handing the GIL back to the loop
+SLICE = 5  # cycles the writer thread writes between handing the GIL back to the loop
 
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
@@ -199,26 +199,26 @@ class RunLogger:
         self._drain()
         return ToolPoses.concat(self._poses) if self._poses else None
 
-    def _write_batch(self, rows: list[tuple[CycleState, Command, Setpoint]]) -> None:
-        """Encode and write a batch, SLICE cycles at a time; on the writer thread, the GIL
-        goes back to the control loop after each slice (``time.sleep(0)`` releases it), so
-        the loop waits for at most one slice (about 1 ms), not for the whole batch."""
-        for start in range(0, len(rows), SLICE):
-            self._write_rows(rows[start : start + SLICE])
-            if self._thread is not None:
-                time.sleep(0)
-        self.writer.flush()
+    def _pause(self) -> None:
+        """On the writer thread: hand the GIL back to the control loop (``time.sleep(0)``
+        releases it), so the loop waits for one step of the batch at most."""
+        if self._thread is not None:
+            time.sleep(0)
 
-    def _write_rows(self, rows: list[tuple[CycleState, Command, Setpoint]]) -> None:
-        T = self.T
+    def _write_batch(self, rows: list[tuple[CycleState, Command, Setpoint]]) -> None:
+        """Encode and write a batch: its tool poses, path errors, messages computed once for
+        the batch (vectorised), with a pause between steps and every SLICE cycles written."""
+        T, pause = self.T, self._pause
         states, cmds, sps = (list(x) for x in zip(*rows, strict=True))
         q = np.array([s.q for s in states])
         qdot = np.array([c.qdot for c in cmds])
         qdot_prev = np.array([s.qdot_prev for s in states])
         qddot_prev = np.array([s.qddot_prev for s in states])
         positions, rotations = self.tree.tool_poses(q)
+        pause()
         tool = ToolPoses(positions, rotations, pose_errors(self.stream.path, positions, rotations))
         self._poses.append(tool)
+        pause()
         qddot = (qdot - qdot_prev) / T
         batch = CycleBatch(
             states=states,
@@ -234,10 +234,14 @@ class RunLogger:
             active=self.box.active(qdot, q, qdot_prev, T, qddot_prev=qddot_prev),
             singular_sigma=self.singular_sigma,
         )
+        pause()
+        messages = cycle_messages(batch)
+        pause()
         root, names, write = self.tree.root, self.robot.joint_names, self.writer.write
         shown = [i for i, s in enumerate(states) if s.k % POSE_EVERY == 0]
         frames = dict(zip(shown, self.tree.transforms(q[shown]), strict=True))
-        for i, (state, message) in enumerate(zip(states, cycle_messages(batch), strict=True)):
+        pause()
+        for i, (state, message) in enumerate(zip(states, messages, strict=True)):
             t_ns = self.origin_ns + seconds_to_ns(state.t)
             write(CYCLE_TOPIC, t_ns, message, sequence=state.k)
             if i in frames:
@@ -248,6 +252,9 @@ class RunLogger:
                 write(TF_TOPIC, t_ns, foxglove_transforms(t_ns, frames[i]), sequence=state.k)
                 joints = joint_state(t_ns, names, q[i], qdot[i])
                 write(JOINT_STATES_TOPIC, t_ns, joints, sequence=state.k)
+            if i % SLICE == SLICE - 1:
+                pause()
+        self.writer.flush()
 
     def finish(
         self,
