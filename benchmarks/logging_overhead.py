@@ -16,6 +16,7 @@ Usage: python benchmarks/logging_overhead.py [--repeat 5]
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import tempfile
 import time
@@ -83,6 +84,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     robot, params = load_robot("er3a-c60"), load_scaling("paper")
+    print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
     print(
         f"{'case':<20} {'log':<7} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
         f"{'cycle median [us]':>18} "
@@ -122,3 +124,4 @@ def main() -> None:
 
 if __name__ == "__main__":
     main()
+    print(f"load average at end: {os.getloadavg()[0]:.2f}")
