@@ -66,7 +66,8 @@ def change_compression(data: bytes, rng: random.Random) -> bytes:
     rec = rng.choice(chunks(data))
     start, end = compression_span(data, rec)
     out = bytearray(data)
-    out[rng.randrange(start, end)] = ord(rng.choice("xyzq\x00\xff"))
+    i = rng.randrange(start, end)
+    out[i] = rng.choice([c for c in b"xyzq\x00\xff" if c != out[i]])
     return bytes(out)
 
 
