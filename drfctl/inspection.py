@@ -112,8 +112,12 @@ def _file_report(path: str | Path, contents: McapContents) -> dict[str, Any]:
 
 def inspect_file(path: str | Path) -> dict[str, Any]:
     """A report on one MCAP file (run log, controller stream, or foreign file)."""
-    contents = read_mcap(path)
+    contents = read_mcap(path, tolerate_damage=True)
     report = _file_report(path, contents)
+    if contents.damage is not None:  # what was read before it; nothing is rebuilt from it
+        report["damage"] = str(contents.damage)
+        report["metadata"] = {name: {} for name in report["metadata"]}  # names: unchecked
+        return report
     if contents.kind == KIND_RUN:
         try:
             report |= run_report(open_run_log(path, contents))
@@ -139,6 +143,11 @@ def format_report(report: dict[str, Any]) -> str:
         lines.append(
             f"  TRUNCATED: {report['messages_recovered']} messages recovered from the "
             f"intact chunks ({report.get('truncation')})"
+        )
+    if "damage" in report:
+        lines.append(
+            f"  DAMAGED: {report['messages_recovered']} messages read; commands that use "
+            f"the file refuse it: {report['damage']}"
         )
     if "status" in report:
         lines.append(f"  status: {report['status']}")

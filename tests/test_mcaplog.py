@@ -232,3 +232,26 @@ def test_a_record_length_past_the_end_of_a_complete_file_is_corruption(tmp_path)
     # the file still ends with its footer and magic: not a cut, a corrupt length
     with pytest.raises(McapCorruptError, match=f"at byte {rec.offset}: record .* runs past"):
         read_mcap(bytes(bad))
+
+
+def test_inspect_reports_the_damage_and_what_was_read(tmp_path, capsys):
+    from drfctl.cli import main
+    from drfctl.inspection import format_report, inspect_file
+
+    data = small_file(tmp_path / "a.mcap", n=3000).read_bytes()
+    rec = mutate.chunks(data)[4]
+    start, _ = mutate.compression_span(data, rec)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(data[:start] + b"q" + data[start + 1 :])
+    report = inspect_file(bad)
+    assert report["damage"].startswith(f"{bad}: chunk 4 at byte {rec.offset}: unknown comp")
+    assert 0 < report["messages_recovered"] < 3000
+    assert "  DAMAGED: " in format_report(report)
+    # metadata that fails its check is not shown (nor parsed) in the report
+    crafted = tmp_path / "meta.mcap"
+    with McapWriter(crafted) as w:
+        w.metadata("drfctl", {"kind": "run_log", "command_line": "[" * 5000})
+    assert main(["inspect", str(crafted)]) == 0
+    assert "drfctl metadata 'command_line': not JSON" in capsys.readouterr().out
+    assert main(["inspect", "--json", str(crafted)]) == 0
+    assert json.loads(capsys.readouterr().out)["metadata"] == {"drfctl": {}}
