@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import multiprocessing
 import os
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
@@ -114,10 +115,14 @@ class CaseResult:
 SPEC = "paper"  # the bundled sweep spec of these cases (profiles/sweep/paper.toml)
 
 
-def _signals(result: Any) -> dict[str, np.ndarray]:
-    """What the figures draw of a run (sent back from the worker with its row)."""
-    tr = result.trace
+def _signals(result: Any) -> dict[str, Any]:
+    """What the figures draw of a run and its view for the Rerun recording (sent back from
+    the worker with its row, so the recordings need not read the logs back)."""
+    from drfctl.viz.sources import run_view
+
+    tr, stream = result.trace, result.stream
     return {
+        "view": run_view("", stream, result.method, stream.task.plane, result.record),
         "t": tr.t,
         "speed_ratio": tr.gamma_dot,
         "q": tr.q,
@@ -127,10 +132,11 @@ def _signals(result: Any) -> dict[str, np.ndarray]:
     }
 
 
-def _view_case(logs: list[str], rrd: str) -> str:
-    from drfctl.viz import view
+def _view_case(sources: list[Any], rrd: str) -> str:
+    """One Rerun recording overlaying the views of a case's runs."""
+    from drfctl.viz import write_recording
 
-    view([Path(p) for p in logs], Path(rrd))
+    write_recording(sources, Path(rrd))
     return rrd
 
 
@@ -228,19 +234,22 @@ def run_paper(
             finished.append((c, out, log))
             report("runs", i + 1, len(todo))
     results = _case_results(finished)
+    views = {str(log): out.extra["view"] for _, out, log in finished}
     if rerun:
         (out_dir / "rerun").mkdir(exist_ok=True)
-        pairs: dict[str, list[str]] = {}
-        for r in results:
-            pairs.setdefault(r.case.name, []).append(r.log)
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            views = [
-                pool.submit(_view_case, logs, str(out_dir / "rerun" / f"{name}.rrd"))
-                for name, logs in pairs.items()
+        pairs: dict[str, list[Any]] = {}
+        for r in results:  # each labelled with its log's name, as `drfctl view LOGS` does
+            view = dataclasses.replace(views[r.log], label=Path(r.log).stem)
+            pairs.setdefault(r.case.name, []).append(view)
+        context = multiprocessing.get_context("forkserver")  # no fork of a threaded parent
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
+            jobs = [
+                pool.submit(_view_case, sources, str(out_dir / "rerun" / f"{name}.rrd"))
+                for name, sources in pairs.items()
             ]
-            for i, fut in enumerate(views):
+            for i, fut in enumerate(jobs):
                 fut.result()
-                report("recordings", i + 1, len(views))
+                report("recordings", i + 1, len(jobs))
     write_tables(results, out_dir)
     return results
 
