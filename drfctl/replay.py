@@ -22,7 +22,6 @@ from drfctl.profiles import (
     check_scaling,
     load_override,
     load_robot,
-    load_scaling,
     parse_set,
 )
 from drfctl.robot import Robot
@@ -35,7 +34,9 @@ IGNORED_FIELDS = {"solve_time_us"}  # wall-clock timing, not part of the computa
 
 def stream_params(loaded: LoadedStream, scaling: str, overrides: list[str]) -> ScalingParams:
     """Scaling parameters for a replay: the control period defaults to the stream's."""
-    params = load_scaling(scaling, overrides)
+    from drfctl.spec import robot_params
+
+    params = robot_params(loaded.stream.robot, scaling, overrides)
     if not any(o.split("=", 1)[0].strip() == "T" for o in overrides):
         values = params.as_dict() | {"T": loaded.stream.sample_period}
         params = check_scaling(f"{loaded.contents.path} (sample period)", values)
@@ -260,7 +261,9 @@ def what_if(
     if method:
         changes.append(f"--method {method}")
     if scaling:
-        values = load_scaling(scaling).as_dict()
+        from drfctl.spec import robot_params
+
+        values = robot_params(run.robot, scaling, []).as_dict()
         changes.append(f"--scaling {scaling}")
     else:
         values = run.params.as_dict()

@@ -227,7 +227,7 @@ class Robot:
     What it was made from, for a log to embed: ``source`` (the profile's path, or the name
     its text was given), ``profile_text`` (the profile's TOML), ``urdf_bytes`` (the URDF
     exactly as read), ``urdf_name`` (its file name) and ``urdf_path`` (where it was read,
-    None when it came as bytes).
+    None when it came as bytes); ``scaling``: the profile's ``[scaling]`` table.
     """
 
     def __init__(
@@ -244,6 +244,7 @@ class Robot:
         urdf_bytes: bytes = b"",
         urdf_name: str = "",
         urdf_path: Path | None = None,
+        scaling: dict[str, float] | None = None,
     ) -> None:
         joint_names = [model.names[i] for i in range(1, model.njoints)]
         if not model.existFrame(tool_frame):
@@ -267,6 +268,10 @@ class Robot:
         self.model = model
         self.data = model.createData()
         self.frame_id = model.getFrameId(tool_frame)
+        #: scaling parameters this robot needs (its profile's [scaling] table, e.g. the
+        #: tracking's braking and the planner's speeds from its own limits): applied over
+        #: the scaling profile's, under the command line's --set
+        self.scaling = dict(scaling or {})
 
     @property
     def dof(self) -> int:

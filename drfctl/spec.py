@@ -22,11 +22,14 @@ from drfctl.profiles import (
     ScalingParams,
     TaskProfile,
     bundled,
+    check_scaling,
     load_override,
     load_robot,
     load_scaling,
     load_task,
+    parse_set,
 )
+from drfctl.profiles.scaling import SET_SOURCE
 from drfctl.robot import Robot
 from drfctl.runner import RunResult, run_logged, run_stream
 from drfctl.scaling import METHODS
@@ -84,6 +87,19 @@ def check_reach(robot: Robot, task: TaskProfile) -> None:
                 res.starts,
             )
         q = res.q
+
+
+def robot_params(robot: Robot, scaling: str | Path, sets: list[str]) -> ScalingParams:
+    """The scaling parameters of a run on ``robot``: the scaling profile's, then the robot
+    profile's ``[scaling]`` table over them (its own braking and planner speeds, as
+    ``profiles new`` writes them), then ``--set`` items ``sets`` over both."""
+    if not robot.scaling:
+        return load_scaling(scaling, sets)
+    values = load_scaling(scaling).as_dict() | robot.scaling
+    for item in sets:
+        key, value = parse_set(item)
+        values[key] = value
+    return check_scaling(SET_SOURCE if sets else f"{robot.source} [scaling]", values)
 
 
 def check_method(method: str) -> str:
@@ -253,7 +269,7 @@ class RunSpec:
                 file=sys.stderr,
             )
         check_reach(robot, task)
-        params = load_scaling(self.scaling, list(self.sets))
+        params = robot_params(robot, self.scaling, list(self.sets))
         check_resolution(t_end, params.T, len(task.moves))
         cycle_budget(params, t_end)  # before the stream, its samples and the log's path
         speed_override: SpeedOverride | None = (

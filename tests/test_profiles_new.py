@@ -7,7 +7,7 @@ from drfctl.cli import main
 from drfctl.profiles import load_robot, load_scaling, load_task, resolve_urdf
 from drfctl.profiles.new import ACCEL_PER_VEL
 from drfctl.runner import run_case
-from drfctl.spec import task_robot
+from drfctl.spec import robot_params, task_robot
 from drfctl.stream import SimulatedStream
 
 ERD = "package://example-robot-data/robots/"
@@ -49,10 +49,11 @@ def test_the_profile_takes_joints_and_limits_from_the_urdf(made, capsys):
 def test_starter_tasks_run_settled_within_the_limits_at_every_demand(made, name):
     """The acceptance of issue 14 on a short task: DRF and FB at lambda 1, 0.5 and 0.3 of
     t_plan (T = 8 ms to keep it fast; README has the 2 ms table)."""
-    params = load_scaling("paper", ["T=0.008"])
     for kind in ("circle", "pentagon"):
         task = load_task(made[name] / f"{name}-{kind}.toml")
         robot = load_robot(task_robot(task))
+        params = robot_params(robot, "paper", ["T=0.008"])  # with the robot's own [scaling]
+        assert params.track_accel == robot.scaling["track_accel"] < 2.0
         assert robot.name == name  # the task's robot key names the profile beside it
         t_plan = SimulatedStream(robot, task, params, 1.0).plan_check.t_plan
         for lam in (1.0, 0.5, 0.3) if kind == "circle" else (0.3,):
@@ -82,3 +83,20 @@ def test_bad_urdf_or_tool_is_one_line(tmp_path, capsys):
     assert main(["profiles", "new", "--urdf", str(urdf), "-o", str(out), "--tool", "tool0"]) == 0
     assert main(["profiles", "new", "--urdf", str(urdf), "-o", str(out), "--tool", "tool0"]) == 2
     assert "exists" in capsys.readouterr().err
+
+
+def test_the_robots_own_scaling_sits_between_the_profile_and_set(made, tmp_path):
+    robot = load_robot(made["ur10"] / "ur10.toml")
+    own = robot.scaling
+    assert set(own) == {"track_accel", "track_alpha", "planner_v_max", "planner_a_max"}
+    paper = load_scaling("paper")
+    p = robot_params(robot, "paper", [])
+    assert (p.track_accel, p.planner_v_max) == (own["track_accel"], own["planner_v_max"])
+    assert p.K == paper.K  # the rest: the scaling profile's
+    assert robot_params(robot, "paper", ["track_accel=3"]).track_accel == 3.0
+    text = (made["ur10"] / "ur10.toml").read_text().replace("track_accel =", "track_acel =")
+    (tmp_path / "bad.toml").write_text(text.replace('urdf = "', 'urdf = "', 1))
+    from drfctl.errors import ProfileError
+
+    with pytest.raises(ProfileError, match=r"\[scaling\]: track_acel: unknown key"):
+        load_robot(tmp_path / "bad.toml")

@@ -13,6 +13,9 @@ What it decides, so that a new robot takes minutes:
 - seed: of :data:`CANDIDATES` configurations drawn within the limits (fixed generator), the
   one with the largest smallest singular value of the tool Jacobian among those with every
   joint at least :data:`MARGIN` of its range from its limits and the tool above the base;
+- the robot's own ``[scaling]``: the tracking's braking and the planner's speeds from its
+  limits (:func:`own_scaling`), so an arm that cannot brake at the ER3A's 2 m/s^2 is not
+  asked to;
 - starter tasks, ``NAME-circle.toml`` (two arcs, the paper's eq. (10) shape) and
   ``NAME-pentagon.toml`` (five lines), in the horizontal plane through the tool at the
   seed, orientation held at the seed's, sized to the arm (radius :data:`RADIUS_OF_REACH` of
@@ -47,6 +50,7 @@ RADIUS_MIN_M = 0.02  # [m] below this, no starter task is written
 PATH_MARGIN_RAD = 0.05  # [rad] joint margin along the starter tasks
 SIGMA_MIN = 0.05  # smallest singular value of J along the starter tasks
 GENERATOR_SEED = 14
+OWN_FRACTION = 0.5  # of the tool acceleration and speed the joints give (own_scaling)
 
 
 @dataclass(frozen=True)
@@ -276,6 +280,13 @@ def new_robot(urdf: Path, tool: str | None, out: Path, name: str | None = None) 
     if len(joints) > 6:
         doc["q_posture"] = doc["q_seed"]
         comments["q_posture"] = "null-space posture of a redundant arm: the seed"
+    doc["scaling"] = own_scaling(
+        load_robot_text(dumps(doc, comments), str(out), base_dir=out.parent)
+    )
+    comments["scaling"] = (
+        "this arm's own tracking braking and planner speeds, from its limits at the seed (see\n"
+        "drfctl/profiles/new.py, own_scaling); over the scaling profile's, under --set"
+    )
     text = "# robot profile written by drfctl profiles new\n" + dumps(doc, comments)
     robot = load_robot_text(text, str(out), base_dir=out.parent)
     tool_pose = robot.fk(robot.q_seed)
@@ -300,6 +311,27 @@ def new_robot(urdf: Path, tool: str | None, out: Path, name: str | None = None) 
         for kind, body in texts.items():
             tasks[out.parent / f"{name}-{kind}.toml"] = body
     return NewRobot(out, text, robot, p0, euler, reach, tasks, r if tasks else 0.0)
+
+
+def own_scaling(robot: Robot) -> dict[str, float]:
+    """The tracking's braking (track_accel [m/s^2], track_alpha [rad/s^2]) and the
+    planner's speeds (planner_v_max [m/s], planner_a_max [m/s^2]) of ``robot``:
+    :data:`OWN_FRACTION` of the tool's linear (angular) acceleration and linear speed that
+    the joint limits give in the weakest direction at the seed, the smallest singular value
+    of J_v diag(qddot_max) (J_w diag(qddot_max), J_v diag(qdot_max)). For the ER3A-C60 these
+    are 1.97 m/s^2, 13.6 rad/s^2, 0.39 m/s, near the paper's 2, 20 and 0.5."""
+    J = robot.jacobian(robot.q_seed)
+    lim = robot.limits
+
+    def weakest(M: np.ndarray) -> float:
+        return float(np.linalg.svd(M, compute_uv=False)[-1])
+
+    a_lin = OWN_FRACTION * weakest(J[:3] @ np.diag(lim.qddot_max))
+    a_ang = OWN_FRACTION * weakest(J[3:] @ np.diag(lim.qddot_max))
+    v_lin = OWN_FRACTION * weakest(J[:3] @ np.diag(lim.qdot_max))
+    values = {"track_accel": a_lin, "track_alpha": a_ang, "planner_v_max": v_lin}
+    values["planner_a_max"] = a_lin
+    return {k: float(f"{v:.3g}") for k, v in values.items()}
 
 
 def _candidates(robot: Robot, n: int = 200) -> np.ndarray:

@@ -23,6 +23,7 @@ _KEYS = (
     "q_seed",
     "q_posture",
     "limits",
+    "scaling",
 )
 _LIMIT_KEYS = ("q_min", "q_max", "qdot_max", "qddot_max", "qdddot_max")
 
@@ -120,6 +121,14 @@ def load_robot_text(
     if bad.size:
         i = int(bad[0])
         raise lt.error("q_min", f"{joints[i]}: q_min {limits.q_min[i]} >= q_max {limits.q_max[i]}")
+    scaling: dict[str, float] = {}
+    if "scaling" in t.table:
+        from drfctl.params import SCALING_RULES
+        from drfctl.profiles.scaling import check_scaling
+
+        st = t.sub("scaling", tuple(SCALING_RULES))
+        check_scaling(f"{source} [scaling]", dict(st.table))  # every key and value checked
+        scaling = {k: float(v) for k, v in st.table.items()}
     t.done()
     robot = Robot(
         name,
@@ -133,6 +142,7 @@ def load_robot_text(
         urdf_bytes=urdf,
         urdf_name=urdf_name,
         urdf_path=urdf_path,
+        scaling=scaling,
     )
     if not robot.within_limits(q_seed):
         raise t.error("q_seed", "outside the joint position limits")
