@@ -1,13 +1,14 @@
 """Controller stream recordings: write, read back, reject bad streams, replay."""
 
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
 from conftest import run_rerun_mcap_check
 
-from drfctl.errors import McapMetadataError, StreamError
+from drfctl.errors import McapMessageError, McapMetadataError, StreamError
 from drfctl.mcapio.framing import McapWriter, read_mcap
 from drfctl.mcapio.recording import SETPOINT_SCHEMA, SETPOINT_TOPIC, load_stream, record_stream
 from drfctl.mcapio.source import RunSource
@@ -245,3 +246,30 @@ def test_crafted_metadata_is_refused_naming_record_and_key(tmp_path, record, key
         load_stream(path)
     assert message in str(info.value) and str(info.value).startswith(f"{path}: ")
     assert (info.value.record, info.value.key) == (record, key)
+
+
+@pytest.mark.parametrize(
+    ("data", "message"),
+    [
+        (
+            b'{"t": [0.5], "value": 1}',
+            "/rp1/override message 0 (sequence 0, log time 0.000000 s): t",
+        ),
+        (b'{"t": ' + b"[" * 1000 + b"]" * 1000 + b', "value": 1}', "JSON nested more than 8 deep"),
+    ],
+)
+def test_override_messages_are_checked_on_read(tmp_path, data, message):
+    src = read_mcap(RECORDINGS / "pentagon_1.00.mcap")
+    path = tmp_path / "ov.mcap"
+    with McapWriter(path) as w:
+        w.channel(SETPOINT_TOPIC, SETPOINT_SCHEMA)
+        w.channel("/rp1/override", {"title": "drfctl.SpeedOverride"})
+        for name, values in src.metadata.items():
+            w.metadata(name, values)
+        for name, blob in src.attachments.items():
+            w.attachment(name, "application/octet-stream", blob)
+        for t, m in src.messages[SETPOINT_TOPIC]:
+            w.write(SETPOINT_TOPIC, t, m)
+        w.write_encoded("/rp1/override", 0, data)
+    with pytest.raises(McapMessageError, match=re.escape(message)):
+        load_stream(path)

@@ -27,8 +27,9 @@ from mcap.writer import CompressionType, Writer
 
 from drfctl import __version__, outputs
 from drfctl.errors import McapCorruptError, McapEncodingError, McapFileError, McapMessageError
+from drfctl.mcapio.channels import READ_CHECKS
 from drfctl.mcapio.metadata import check_metadata
-from drfctl.mcapio.schema_check import decode_json
+from drfctl.mcapio.schema_check import decode_json, within_depth
 
 PROFILE = "drfctl"
 CHUNK_SIZE = 32 * 1024  # [bytes]: ~20 cycles of 2 ms per chunk
@@ -258,6 +259,7 @@ MAX_RECORD = 1 << 30  # [bytes]: a larger record is corrupt, whatever its length
 MAX_CHUNK = 1 << 28  # [bytes] uncompressed: a chunk claiming more is corrupt
 # channels drfctl writes and reads: their messages must be JSON, decode and be in time order
 OURS = ("/drf/", "/rp1/")
+MAX_MESSAGE_DEPTH = 8  # JSON nesting of a message on them (drfctl's nest 3 deep)
 
 
 def is_ours(topic: str) -> bool:
@@ -531,13 +533,28 @@ class _Reader:
                 return
             self.last_time[cid] = log_time
             try:
-                msgs.append((log_time, decode_json(data)))
+                value = decode_json(data)
             except ValueError as exc:
+                value, reason = None, f"not JSON ({exc})"
+            else:
+                reason = self.check_message(ch.topic, data, value)
+            if reason is None:
+                msgs.append((log_time, value))
+            else:
                 self.message_fault(
-                    McapMessageError(
-                        out.path, ch.topic, len(msgs), f"not JSON ({exc})", None, seq, log_time
-                    )
+                    McapMessageError(out.path, ch.topic, len(msgs), reason, None, seq, log_time)
                 )
+
+    @staticmethod
+    def check_message(topic: str, data: bytes, value: Any) -> str | None:
+        """Why a decoded message of one of drfctl's channels is refused on read, or None:
+        nested too deep (bounded work for everything after), or not the shape its channel
+        promises (:data:`drfctl.mcapio.channels.READ_CHECKS`)."""
+        brackets = data.count(b"[") + data.count(b"{")
+        if brackets > 4 * MAX_MESSAGE_DEPTH and not within_depth(value, MAX_MESSAGE_DEPTH):
+            return f"JSON nested more than {MAX_MESSAGE_DEPTH} deep"
+        check = READ_CHECKS.get(topic)
+        return check(value) if check is not None else None
 
     # ---- summary
     def check_summary(self) -> None:

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 from drfctl.errors import McapMetadataError
-from drfctl.mcapio.schema_check import MAX_STRING, compile_schema, decode_json
+from drfctl.mcapio.schema_check import MAX_STRING, compile_schema, decode_json, within_depth
 
 ValueCheck = Callable[[str], str | None]  # the reason a value is refused, or None
 MAX_DEPTH = 16  # JSON nesting allowed in a metadata value
@@ -28,17 +28,6 @@ class Key(NamedTuple):
     required: bool = False
 
 
-def _depth(value: Any, limit: int) -> bool:
-    """``value`` nests at most ``limit`` deep."""
-    if limit < 0:
-        return False
-    if isinstance(value, list):
-        return all(_depth(v, limit - 1) for v in value)
-    if isinstance(value, dict):
-        return all(_depth(v, limit - 1) for v in value.values())
-    return True
-
-
 def json_value(schema: dict[str, Any] | None = None) -> ValueCheck:
     """A JSON text nested at most :data:`MAX_DEPTH` deep (and valid for ``schema``)."""
     check = compile_schema(schema or {})
@@ -48,7 +37,7 @@ def json_value(schema: dict[str, Any] | None = None) -> ValueCheck:
             value = decode_json(text)
         except ValueError as exc:
             return f"not JSON ({exc})"
-        if not _depth(value, MAX_DEPTH):
+        if not within_depth(value, MAX_DEPTH):
             return f"JSON nested more than {MAX_DEPTH} deep"
         return check(value)
 

@@ -21,14 +21,16 @@ import pinocchio as pin
 
 from drfctl import __version__
 from drfctl.errors import McapFileError, StreamError
+from drfctl.mcapio.channels import (
+    OVERRIDE_SCHEMA,
+    OVERRIDE_TOPIC,
+    SETPOINT_POSE_TOPIC,
+    SETPOINT_SCHEMA,
+    SETPOINT_TOPIC,
+)
 from drfctl.mcapio.cycles import MAX_JOINTS
 from drfctl.mcapio.foxglove import (
     FOXGLOVE_POSE_SCHEMA,
-    JSON_SCHEMA,
-    NUM,
-    QUAT,
-    VEC3,
-    VECN,
     foxglove_pose,
     seconds_to_ns,
 )
@@ -48,38 +50,6 @@ from drfctl.profiles import ScalingParams
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
 from drfctl.stream import RecordedStream, SimulatedStream, StreamSamples
-
-SETPOINT_TOPIC = "/rp1/setpoint"
-SETPOINT_POSE_TOPIC = "/rp1/pose"
-OVERRIDE_TOPIC = "/rp1/override"
-
-SETPOINT_SCHEMA: dict[str, Any] = {
-    "$schema": JSON_SCHEMA,
-    "title": "drfctl.RP1Setpoint",
-    "description": "One sample of the RP-1 controller stream: the planner's nominal setpoint.",
-    "type": "object",
-    "properties": {
-        "sample": {"type": "integer"},
-        "gamma": {**NUM, "description": "nominal time [s]"},
-        "position": {**VEC3, "description": "tool position setpoint [m]"},
-        "quaternion": QUAT,
-        "q": {**VECN, "description": "joint setpoint [rad], where known"},
-    },
-    "required": ["gamma", "position", "quaternion"],
-}
-
-OVERRIDE_SCHEMA: dict[str, Any] = {
-    "$schema": JSON_SCHEMA,
-    "title": "drfctl.SpeedOverride",
-    "description": "The safety system's speed override from this run time on, held until the "
-    "next message.",
-    "type": "object",
-    "properties": {
-        "t": {**NUM, "description": "run time [s]"},
-        "value": {**NUM, "description": "allowed fraction of nominal speed, in [0, 1]"},
-    },
-    "required": ["t", "value"],
-}
 
 
 def record_stream(

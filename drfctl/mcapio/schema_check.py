@@ -140,3 +140,14 @@ def decode_json(data: bytes | str) -> Any:
         return json.loads(data)
     except (ValueError, RecursionError):
         raise ValueError(reason) from None
+
+
+def within_depth(value: Any, limit: int) -> bool:
+    """``value`` nests at most ``limit`` deep (arrays and objects)."""
+    if limit < 0:
+        return False
+    if isinstance(value, list):
+        return all(within_depth(v, limit - 1) for v in value)
+    if isinstance(value, dict):
+        return all(within_depth(v, limit - 1) for v in value.values())
+    return True
