@@ -36,7 +36,13 @@ import mutate
 from drfctl.errors import DrfctlError
 from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC, FIELDS, parse_cycles
 from drfctl.mcapio.framing import McapWriter, read_mcap
-from drfctl.mcapio.recording import SETPOINT_SCHEMA, SETPOINT_TOPIC, load_stream
+from drfctl.mcapio.recording import (
+    OVERRIDE_SCHEMA,
+    OVERRIDE_TOPIC,
+    SETPOINT_SCHEMA,
+    SETPOINT_TOPIC,
+    load_stream,
+)
 from drfctl.mcapio.runlog import open_run_log
 
 ACCEPTED, REFUSED, INTERNAL = "accepted", "refused", "internal"
@@ -180,10 +186,22 @@ def _rewrite(
     return buf.getvalue()
 
 
+DEEP = "__deep__"  # a crafted value written as raw JSON nested 1020 deep (orjson: 1024)
+
+
 def _crafted(rng: random.Random) -> Any:
-    if rng.random() < 0.1:
+    r = rng.random()
+    if r < 0.05:
         return json.loads(mutate.deep_json(rng.choice([50, 900])))  # json.dumps: < 1000 deep
+    if r < 0.12:
+        return DEEP
     return rng.choice(mutate.CRAFTED_VALUES)
+
+
+def _encode(msg: Any) -> bytes:
+    """A message as JSON, the :data:`DEEP` marker made a value nested 1020 deep."""
+    text = json.dumps(msg)
+    return text.replace(f'"{DEEP}"', mutate.deep_json(1020)).encode()
 
 
 def case_cycle_field(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, str]:
@@ -196,7 +214,7 @@ def case_cycle_field(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str,
         msg.pop(f.key, None)
     else:
         msg[f.key] = value
-    data = _rewrite(contents, CYCLE_TOPIC, CYCLE_SCHEMA, {i: msg}, n)
+    data = _rewrite(contents, CYCLE_TOPIC, CYCLE_SCHEMA, {i: _encode(msg)}, n)
     what = f"cycle {i} {f.key}={value!r}"[:80]
     return f"cycle.{f.key}", judge_call(lambda: _load_log(data, "f.mcap", full), what, "f.mcap")
 
@@ -214,9 +232,43 @@ def case_setpoint_field(seeds: Seeds, rng: random.Random, full: bool) -> tuple[s
         msg = rng.choice([[], "x", 3, None, b"\xff{not json", b"[" * 5000])
     else:
         msg[key] = value
+    msg = _encode(msg) if not isinstance(msg, bytes) else msg
     data = _rewrite(contents, SETPOINT_TOPIC, SETPOINT_SCHEMA, {i: msg})
     what = f"setpoint {i} {key}={value!r}"[:80]
     return f"setpoint.{key}", judge_call(lambda: load_stream(data, name="s.mcap"), what, "s.mcap")
+
+
+def case_override(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, str]:
+    """A stream with an ``/rp1/override`` channel of crafted messages, loaded and inspected."""
+    contents = seeds.contents(seeds.stream)
+    rows: list[Any] = [{"t": 0.2, "value": 0.5}, {"t": 0.4, "value": 1.0}]
+    i = rng.randrange(2)
+    if rng.random() < 0.2:
+        rows[i] = rng.choice([[], "x", None, 3])
+    else:
+        rows[i][rng.choice(["t", "value"])] = _crafted(rng)
+    buf = io.BytesIO()
+    with McapWriter(buf) as w:
+        w.channel(SETPOINT_TOPIC, SETPOINT_SCHEMA)
+        w.channel(OVERRIDE_TOPIC, OVERRIDE_SCHEMA)
+        for name, values in contents.metadata.items():
+            w.metadata(name, values)
+        for name, blob in contents.attachments.items():
+            w.attachment(name, "application/octet-stream", blob)
+        for j, (t, _) in enumerate(contents.messages[SETPOINT_TOPIC]):
+            w.write_encoded(SETPOINT_TOPIC, t, contents.encoded[SETPOINT_TOPIC][j])
+        for k, row in enumerate(rows):
+            w.write_encoded(OVERRIDE_TOPIC, k * 200_000_000, _encode(row))
+        w.close()
+    data = buf.getvalue()
+    if full:  # inspect (text and --json) shows the override points too
+        folder = seeds.folder / f"ov_{time.perf_counter_ns()}"
+        folder.mkdir()
+        (folder / "ov.mcap").write_bytes(data)
+        for argv in (["inspect", "ov.mcap"], ["inspect", "--json", "ov.mcap"]):
+            code, _, err = cli(argv, folder)
+            judge_cli(code, err, " ".join(argv))
+    return "override", judge_call(lambda: load_stream(data, name="o.mcap"), "override", "o.mcap")
 
 
 METADATA_VALUES = [
@@ -352,7 +404,8 @@ def case_attachment(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, 
         kind = "urdf"
     else:
         robot = dict(contents.metadata["robot_profile"])
-        robot["toml"] = mutate_toml(robot["toml"], rng)
+        text = mutate_toml(robot["toml"], rng)  # MCAP metadata is UTF-8: no lone surrogates
+        robot["toml"] = text.encode("utf-8", "replace").decode()
         contents.metadata["robot_profile"] = robot
         kind = "robot_toml"
     data = _rewrite(contents, SETPOINT_TOPIC, SETPOINT_SCHEMA, {}, None if full else 30)
@@ -458,6 +511,7 @@ KINDS: dict[str, Callable[[Seeds, random.Random, bool], tuple[str, str]]] = {
     "metadata": case_metadata,
     "task_profile": case_task_profile,
     "attachment": case_attachment,
+    "override": case_override,
     "options": case_options,
     "cli_file": case_cli_file,
 }

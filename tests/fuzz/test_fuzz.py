@@ -38,12 +38,12 @@ def test_mutated_files_are_read_or_refused_in_one_line(seeds):
 
 def test_crafted_messages_and_metadata_are_refused_naming_the_field(seeds):
     plan = {"cycle_field": 60, "setpoint_field": 40, "metadata": 50, "task_profile": 40}
-    plan |= {"attachment": 20}
+    plan |= {"attachment": 20, "override": 20}
     tally = harness.run(seeds, plan, SEED)
     _check(tally)
     assert tally.refused["cycle_field"] > 30 and tally.refused["setpoint_field"] > 20
     assert tally.refused["metadata"] > 10 and tally.refused["task_profile"] > 10
-    assert tally.refused["attachment"] > 10
+    assert tally.refused["attachment"] > 10 and tally.refused["override"] > 10
 
 
 def test_cli_in_process_on_mutated_files_and_options(seeds):
