@@ -271,24 +271,61 @@ def view(
         bool,
         typer.Option("--spawn", help="Open the Rerun viewer (needs a display)."),
     ] = False,
+    connect: Annotated[
+        str | None,
+        typer.Option(
+            metavar="ADDR",
+            help="Send to a running Rerun viewer: HOST:PORT or its rerun+http:// URL "
+            "(e.g. 127.0.0.1:9876, the viewer's default).",
+        ),
+    ] = None,
     force: ForceOpt = False,
     debug: DebugOpt = False,
 ) -> None:
     """Visualise run logs (overlaid) or a stream recording in Rerun."""
     if spawn:
         _check_display()
+    url = _viewer_url(connect) if connect else None
     from drfctl.spec import output_path
     from drfctl.viz import view as write_view
 
     name = Path(files[0]).stem + ".rrd"
-    out = None if spawn and not save else output_path(save or name, name, force)
+    live = spawn or url is not None
+    out = None if live and not save else output_path(save or name, name, force)
     t0 = time.perf_counter()
-    sources = write_view([Path(f) for f in files], out, spawn)
+    sources = write_view([Path(f) for f in files], out, spawn, url)
     elapsed = time.perf_counter() - t0
     cycles = sum(len(s.t) for s in sources)
     typer.echo(
-        f"{out or 'viewer'}: {len(sources)} file(s), {cycles} cycles, written in {elapsed:.2f} s"
+        f"{out or url or 'viewer'}: {len(sources)} file(s), {cycles} cycles, written in "
+        f"{elapsed:.2f} s"
     )
+
+
+def _viewer_url(addr: str) -> str:
+    """``--connect``: the gRPC URL of a running viewer (HOST:PORT, or a rerun+http:// URL
+    as given), refused at once (one line) if nothing listens there."""
+    import socket
+    from urllib.parse import urlparse
+
+    url = addr if "://" in addr else f"rerun+http://{addr}/proxy"
+    parsed = urlparse(url)
+    try:
+        host, port = parsed.hostname, parsed.port
+    except ValueError:
+        host, port = None, None
+    if not host or not port:
+        raise DrfctlError(
+            f"--connect: {addr!r}: expected HOST:PORT or rerun+http://HOST:PORT/proxy"
+        )
+    try:
+        socket.create_connection((host, port), timeout=1.0).close()
+    except OSError as exc:
+        raise DrfctlError(
+            f"--connect: no Rerun viewer at {host}:{port} ({exc.strerror or exc}); start one "
+            f"with `rerun` (it listens on 9876), or use --save FILE.rrd"
+        ) from None
+    return url
 
 
 def _check_display() -> None:

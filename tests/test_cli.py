@@ -328,3 +328,49 @@ def test_view_spawn_without_a_display_fails_at_once(tmp_path, capsys, monkeypatc
     assert time.monotonic() - t0 < 2.0
     err = capsys.readouterr().err
     assert err.startswith("drfctl: error: --spawn: no display") and err.count("\n") == 1
+
+
+def test_view_connect_sends_to_a_running_viewer_or_fails_at_once(tmp_path, capsys):
+    import os
+    import signal
+    import socket
+    import subprocess
+    import time
+
+    from conftest import rerun_cli
+
+    log = tmp_path / "a.mcap"
+    assert main(["run", *FAST, "-o", str(log)]) == 0
+    capsys.readouterr()
+    with socket.socket() as s:  # a free port, nothing listening on it
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    assert main(["view", str(log), "--connect", f"127.0.0.1:{port}"]) == 2
+    assert f"--connect: no Rerun viewer at 127.0.0.1:{port}" in capsys.readouterr().err
+    assert main(["view", str(log), "--connect", "nonsense"]) == 2
+    assert "expected HOST:PORT" in capsys.readouterr().err
+    cli = rerun_cli()
+    if cli is None:
+        pytest.skip("rerun CLI not installed")
+    env = {**os.environ, "RERUN_ANALYTICS": "0", "HOME": str(tmp_path)}
+    server = subprocess.Popen(
+        [cli, "--serve-grpc", "--port", str(port)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        for _ in range(100):  # until it listens
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=0.1).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+        assert main(["view", str(log), "--connect", f"127.0.0.1:{port}"]) == 0
+        out = capsys.readouterr().out
+        assert out.startswith(f"rerun+http://127.0.0.1:{port}/proxy: 1 file(s)")
+        assert not list(tmp_path.glob("*.rrd"))  # sent, not saved
+    finally:
+        os.killpg(server.pid, signal.SIGTERM)
+        server.wait(timeout=10)

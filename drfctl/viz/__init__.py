@@ -28,8 +28,11 @@ __all__ = [
 ]
 
 
-def view(paths: list[Path], save: Path | None, spawn: bool = False) -> list[ViewSource]:
-    """``drfctl view``: read the files and write one recording of all of them."""
+def view(
+    paths: list[Path], save: Path | None, spawn: bool = False, connect: str | None = None
+) -> list[ViewSource]:
+    """``drfctl view``: read the files and write one recording of all of them (``connect``:
+    also send it to the viewer at that gRPC URL)."""
     sources = [load_source(Path(p)) for p in paths]
-    write_recording(sources, save, spawn)
+    write_recording(sources, save, spawn, connect)
     return sources

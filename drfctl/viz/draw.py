@@ -103,7 +103,12 @@ def blueprint(joint_names: list[str], plane: str, jerk: bool = False):
     )
 
 
-def write_recording(sources: list[ViewSource], save: Path | None, spawn: bool = False) -> None:
+def write_recording(
+    sources: list[ViewSource],
+    save: Path | None,
+    spawn: bool = False,
+    connect: str | None = None,
+) -> None:
     """Log ``sources`` into one Rerun recording, saved to ``save`` and/or sent to a viewer.
 
     ``save`` is claimed (unless the command claimed it already), written under its
@@ -111,14 +116,16 @@ def write_recording(sources: list[ViewSource], save: Path | None, spawn: bool = 
     if not sources:
         raise DrfctlError("nothing to view")
     if save is None:
-        _write_recording(sources, None, spawn)
+        _write_recording(sources, None, spawn, connect)
         return
     # written to the partial name, its existence and size checked, then renamed into place
     with atomic_path(save, force=True, writer="the Rerun writer") as partial:
-        _write_recording(sources, partial, spawn)
+        _write_recording(sources, partial, spawn, connect)
 
 
-def _write_recording(sources: list[ViewSource], save: Path | None, spawn: bool) -> None:
+def _write_recording(
+    sources: list[ViewSource], save: Path | None, spawn: bool, connect: str | None = None
+) -> None:
     import rerun as rr
 
     robot = sources[0].robot
@@ -129,6 +136,8 @@ def _write_recording(sources: list[ViewSource], save: Path | None, spawn: bool) 
         rec.save(save, default_blueprint=bp)
     if spawn:
         rec.spawn(default_blueprint=bp)
+    if connect:  # a running viewer (drfctl view --connect)
+        rec.connect_grpc(connect, default_blueprint=bp)
     a, b = PLANES[plane]
 
     # the nominal path once (static), dashed in the plane
