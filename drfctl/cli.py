@@ -219,7 +219,7 @@ def replay(
         if not (method or scaling or sets or override or out):
             rep = rerun_log(path)
             typer.echo(strict_json.dumps(rep.as_dict()) if as_json else rep.message())
-            raise typer.Exit(0 if rep.identical else 1)
+            raise typer.Exit(0 if rep.reproduced else 1)
         w = what_if(
             path,
             method,

@@ -29,9 +29,13 @@ class ScalingParams:
     envelope_override_decel: 1 to approach a lower speed override at the path-feasible
     deceleration instead of capping gamma_dot at it from the cycle it drops (0);
     second_order: 1 to include Jdot qdot T^2 / 2 in the QP's one-step prediction;
+    exact_qp: 1 to complete the active set piqp's interior point points at with up to
+    three primal-dual active-set updates, so that every cycle's command is the QP's exact
+    optimum; 0 to keep the interior point (projected onto the bounds) wherever the first
+    set fails the KKT check, as drfctl did before the key existed (see LEGACY_VALUES);
     warm_start: 1 to solve each cycle's QP on the previous cycle's active set first (kept
     when it passes the exact KKT check; piqp solves the cycle when it does not), 0 to solve
-    every cycle with piqp.
+    every cycle with piqp; only with exact_qp = 1.
     """
 
     T: float = 0.002
@@ -63,6 +67,7 @@ class ScalingParams:
     envelope_margin: float = 0.02
     envelope_override_decel: int = 0
     second_order: int = 0
+    exact_qp: int = 1
     warm_start: int = 1
 
     def as_dict(self) -> dict[str, float | int]:
@@ -111,8 +116,13 @@ SCALING_RULES: dict[str, Rule] = {
     "envelope_margin": _NONNEG,
     "envelope_override_decel": Rule(nonnegative=True, integer=True),
     "second_order": Rule(nonnegative=True, integer=True),
+    "exact_qp": Rule(nonnegative=True, integer=True),
     "warm_start": Rule(nonnegative=True, integer=True),
 }
+
+#: what a run log written before a key existed was run with: its re-run uses these
+#: where the log's scaling metadata has no such key
+LEGACY_VALUES: dict[str, float | int] = {"exact_qp": 0, "warm_start": 0}
 
 
 # ------------------------------------------------------------------ work bounds

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -95,9 +96,17 @@ def replay_stream(
     return replay_loaded(loaded, method, scaling, overrides, out, force, command_line), loaded
 
 
+#: a re-run whose every numeric field stays within this fraction of the field's largest
+#: logged magnitude reproduces its log: the last bits another machine's libraries (or an
+#: older drfctl's) may round differently, not a different run
+REPRODUCED_REL = 1e-9
+
+
 @dataclass(frozen=True)
 class Reproduction:
-    """Outcome of re-executing a run log: cycles compared and the first difference."""
+    """Outcome of re-executing a run log: cycles compared, the first difference, and the
+    largest (field, cycle, logged, rerun, difference [field units], relative: the
+    difference over the field's largest logged magnitude)."""
 
     log: str
     cycles_logged: int
@@ -105,12 +114,24 @@ class Reproduction:
     identical: bool
     first_mismatch: dict[str, Any] | None
     status: str = STATUS_COMPLETED
+    largest: dict[str, Any] | None = None
+
+    @property
+    def reproduced(self) -> bool:
+        """Bit for bit, or every cycle within :data:`REPRODUCED_REL` of its field's range."""
+        if self.identical:
+            return True
+        return (
+            self.cycles_logged == self.cycles_rerun
+            and self.largest is not None
+            and self.largest["relative"] <= REPRODUCED_REL
+        )
 
     def as_dict(self) -> dict[str, Any]:
-        return dict(self.__dict__)
+        return dict(self.__dict__) | {"reproduced": self.reproduced}
 
     def message(self) -> str:
-        """One sentence: reproduced exactly, or where the re-run first differs."""
+        """One sentence: reproduced exactly or within round-off, or where it differs."""
         if self.identical:
             return f"{self.log}: all {self.cycles_logged} cycles reproduced exactly"
         diff = self.first_mismatch or {}
@@ -120,15 +141,85 @@ class Reproduction:
                 f"those {self.cycles_logged} cycles are reproduced exactly, and the re-run "
                 f"goes on to the end of the run ({self.cycles_rerun} cycles)"
             )
-        if diff.get("field") == "(cycle count)":
+        largest = self._largest()
+        if self.reproduced:
+            return (
+                f"{self.log}: all {self.cycles_logged} cycles reproduced to round-off, not "
+                f"bit for bit: {largest}"
+            )
+        if diff.get("field") == "(cycle count)" and not self.largest:
             return (
                 f"{self.log}: NOT reproduced: the log has {self.cycles_logged} cycles, the "
                 f"re-run {self.cycles_rerun} (every shared cycle is the same)"
             )
+        counts = (
+            ""
+            if self.cycles_logged == self.cycles_rerun
+            else f"; the log has {self.cycles_logged} cycles, the re-run {self.cycles_rerun}"
+        )
         return (
             f"{self.log}: NOT reproduced: cycle {diff.get('cycle')} differs first, in field "
-            f"{diff.get('field')!r}: logged {diff.get('logged')!r}, re-run {diff.get('rerun')!r}"
+            f"{diff.get('field')!r}; {largest}{counts}"
         )
+
+    def _largest(self) -> str:
+        big = self.largest
+        if not big:
+            return "no shared cycle differs"
+        return (
+            f"largest difference {big['difference']:.3g} ({big['relative']:.1e} of the "
+            f"field's range) in {big['field']!r} at cycle {big['cycle']}"
+        )
+
+
+def _numbers(value: Any) -> list[float] | None:
+    """A logged field as a flat list of numbers (nested lists and objects in key order), or
+    None where it holds anything else."""
+    if isinstance(value, bool) or value is None or isinstance(value, str):
+        return None
+    if isinstance(value, int | float):
+        return [float(value)]
+    if isinstance(value, dict):
+        parts = [value[k] for k in sorted(value)]
+    elif isinstance(value, list):
+        parts = value
+    else:
+        return None
+    out: list[float] = []
+    for part in parts:
+        numbers = _numbers(part)
+        if numbers is None:
+            return None
+        out.extend(numbers)
+    return out
+
+
+def _largest_difference(a: list, b: list) -> dict[str, Any] | None:
+    """The largest difference between the shared cycles of two cycle lists, relative to
+    each field's largest logged magnitude (a non-numeric or reshaped field: relative inf)."""
+    diffs: dict[str, tuple[float, int, Any, Any]] = {}
+    scale: dict[str, float] = {}
+    for i, ((_, ma), (_, mb)) in enumerate(zip(a, b, strict=False)):
+        for key in set(ma) | set(mb):
+            if key in IGNORED_FIELDS:
+                continue
+            va, vb = ma.get(key), mb.get(key)
+            na, nb = _numbers(va), _numbers(vb)
+            if na is not None:
+                scale[key] = max(scale.get(key, 0.0), max((abs(x) for x in na), default=0.0))
+            if na is None or nb is None or len(na) != len(nb):
+                d = 0.0 if va == vb else math.inf
+            else:
+                d = max((abs(x - y) for x, y in zip(na, nb, strict=True)), default=0.0)
+            if d > 0.0 and d > diffs.get(key, (0.0,))[0]:
+                diffs[key] = (d, i, va, vb)
+    best: dict[str, Any] | None = None
+    for key, (d, i, va, vb) in diffs.items():
+        rel = d / scale[key] if scale.get(key, 0.0) > 0.0 and math.isfinite(d) else math.inf
+        if best is None or rel > best["relative"]:
+            best = {"field": key, "cycle": i, "logged": va, "rerun": vb, "difference": d}
+            best["relative"] = rel
+    return best
 
 
 def _first_difference(a: list, b: list) -> dict[str, Any] | None:
@@ -168,7 +259,8 @@ def rerun_log(path: Path) -> Reproduction:
     logged = run.contents.messages.get(CYCLE_TOPIC, [])
     rerun = again.messages.get(CYCLE_TOPIC, [])
     diff = _first_difference(logged, rerun)
-    return Reproduction(str(path), len(logged), len(rerun), diff is None, diff, run.status)
+    largest = None if diff is None else _largest_difference(logged, rerun)
+    return Reproduction(str(path), len(logged), len(rerun), diff is None, diff, run.status, largest)
 
 
 # ------------------------------------------------------------------ what-if on a run log

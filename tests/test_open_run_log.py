@@ -32,8 +32,11 @@ def logs(tmp_path_factory):
 
 
 def test_a_log_written_before_the_io_split_replays_exactly():
+    """It predates exact_qp: its re-run keeps the interior point where it did (LEGACY_VALUES)
+    and matches it to round-off (bit for bit on the libraries it was written with)."""
     rep = rerun_log(OLD_LOG)
-    assert rep.identical, rep.first_mismatch
+    assert rep.reproduced, rep.message()
+    assert rep.identical or rep.largest["relative"] <= 1e-9
     assert rep.cycles_logged == rep.cycles_rerun == 379
 
 

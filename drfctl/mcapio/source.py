@@ -15,6 +15,7 @@ from pathlib import Path
 from drfctl.errors import DrfctlError, McapFileError
 from drfctl.mcapio.framing import McapContents, McapWriter
 from drfctl.mcapio.schema_check import decode_json
+from drfctl.params import LEGACY_VALUES
 from drfctl.profiles import (
     ScalingParams,
     TaskProfile,
@@ -114,6 +115,8 @@ def embedded_scaling(contents: McapContents) -> ScalingParams:
         values = {k: decode_json(v) for k, v in raw.items()}
     except ValueError as exc:
         raise McapFileError(contents.path, f"scaling metadata: {exc}") from None
+    # a key the log predates: the value its run had then
+    values = {k: v for k, v in LEGACY_VALUES.items() if k not in values} | values
     return check_scaling(f"{contents.path} (scaling metadata)", values)
 
 

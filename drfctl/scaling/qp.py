@@ -240,7 +240,10 @@ class QPScaler:
         self.solver.settings.eps_abs = 1e-10
         self.solver.settings.eps_rel = 1e-10
         self._is_setup = False
-        self.warm_start = bool(params.warm_start)
+        # exact_qp 0: the polish of drfctl before it (one active set tried, else piqp's
+        # interior point), what older run logs re-run with
+        self.active_set_iterations = ACTIVE_SET_ITERATIONS if params.exact_qp else 1
+        self.warm_start = bool(params.warm_start and params.exact_qp)
         self._active: ActiveSet | None = None  # the last cycle's optimal active set
         self.warm_hits = 0  # cycles solved on the previous active set
         self.piqp_solves = 0  # cycles solved by piqp
@@ -337,7 +340,7 @@ class QPScaler:
         and polished onto the active set its solution points at."""
         t0 = time.perf_counter()
         if self._active is not None:
-            found = solve_on_active_set(problem, self._active, ACTIVE_SET_ITERATIONS)
+            found = solve_on_active_set(problem, self._active, self.active_set_iterations)
             if found is not None:
                 x, self._active = found
                 self.warm_hits += 1
@@ -363,7 +366,7 @@ class QPScaler:
             raise SolverError(cycle, "non-finite solution")
         self._check_budget(elapsed_us, cycle)
         found = solve_on_active_set(
-            problem, identify_active_set(problem, x_ipm), ACTIVE_SET_ITERATIONS
+            problem, identify_active_set(problem, x_ipm), self.active_set_iterations
         )
         if found is None:
             return np.clip(x_ipm, problem.x_l, problem.x_u), "solved", elapsed_us
