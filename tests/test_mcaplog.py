@@ -255,3 +255,28 @@ def test_inspect_reports_the_damage_and_what_was_read(tmp_path, capsys):
     assert "drfctl metadata 'command_line': not JSON" in capsys.readouterr().out
     assert main(["inspect", "--json", str(crafted)]) == 0
     assert json.loads(capsys.readouterr().out)["metadata"] == {"drfctl": {}}
+
+
+def _chunk_record(raw: bytes, compression: str = "zstd") -> bytes:
+    import zlib
+
+    import zstandard
+
+    data = zstandard.compress(raw) if compression == "zstd" else raw
+    c = compression.encode()
+    body = struct.pack("<QQQI", 0, 0, len(raw), zlib.crc32(raw))
+    body += struct.pack("<I", len(c)) + c + struct.pack("<Q", len(data)) + data
+    return b"\x06" + struct.pack("<Q", len(body)) + body
+
+
+def test_a_zstd_bomb_and_invalid_records_in_a_chunk_are_refused_before_the_work(tmp_path):
+    data = small_file(tmp_path / "a.mcap", n=100).read_bytes()
+    first = mutate.chunks(data)[0]
+    at = first.offset + first.length  # a chunk inserted after the first
+    bomb = data[:at] + _chunk_record(bytes(40 << 20)) + data[at:]
+    assert len(bomb) < 100_000
+    with pytest.raises(McapCorruptError, match="more than 50 times the file's"):
+        read_mcap(bomb)
+    zeros = data[:at] + _chunk_record(bytes(1000)) + data[at:]
+    with pytest.raises(McapCorruptError, match=r"opcode 0x00 \(invalid\)"):
+        read_mcap(zeros)

@@ -246,8 +246,11 @@ def _open(source: Source, name: Path) -> tuple[IO[bytes], bool]:
     if isinstance(source, str | os.PathLike):
         if not name.is_file():
             raise McapFileError(name, "no such file")
-        if name.stat().st_size == 0:
+        size = name.stat().st_size
+        if size == 0:
             raise McapFileError(name, "empty file")
+        if size > MAX_FILE:
+            raise McapFileError(name, f"{size} bytes; drfctl reads MCAP files of at most 2 GiB")
         return name.open("rb"), True
     return source, False
 
@@ -257,6 +260,10 @@ def _open(source: Source, name: Path) -> tuple[IO[bytes], bool]:
 MAGIC = b"\x89MCAP0\r\n"
 MAX_RECORD = 1 << 30  # [bytes]: a larger record is corrupt, whatever its length field says
 MAX_CHUNK = 1 << 28  # [bytes] uncompressed: a chunk claiming more is corrupt
+# all chunks together unpack to at most this many times the file's size, plus 16 MiB
+# (drfctl's logs: about 4 times): a zstd bomb is refused before it is unpacked
+MAX_RATIO = 50
+MAX_FILE = 1 << 31  # [bytes] a larger file is refused (it is read into memory)
 # channels drfctl writes and reads: their messages must be JSON, decode and be in time order
 OURS = ("/drf/", "/rp1/")
 MAX_MESSAGE_DEPTH = 8  # JSON nesting of a message on them (drfctl's nest 3 deep)
@@ -346,6 +353,7 @@ class _Reader:
         self.out = out
         self.until_kind = until_kind
         self.chunks: list[ChunkRead] = []
+        self.unpacked = 0  # [bytes] uncompressed size of the chunks so far
         self.chunk_index: list[Any] = []
         self.statistics: dict[str, Any] | None = None
         self.counts: dict[int, int] = {}
@@ -467,6 +475,14 @@ class _Reader:
         if size > MAX_CHUNK:
             self.corrupt(f"claims {size} bytes uncompressed (at most {MAX_CHUNK})", pos, index)
             return
+        self.unpacked += size
+        if self.unpacked > MAX_RATIO * len(self.buf) + (16 << 20):
+            reason = (
+                f"the chunks claim {self.unpacked} bytes uncompressed up to here, more than "
+                f"{MAX_RATIO} times the file's {len(self.buf)} bytes"
+            )
+            self.corrupt(reason, pos, index)
+            return
         try:
             raw = _decompress(compression, data, size)
         except ValueError as exc:
@@ -482,6 +498,8 @@ class _Reader:
                 body = _Bytes(inner.buf, inner.pos, inner.pos + length)
                 if body.end > inner.end:
                     raise _CutError(f"record of {length} bytes runs past the chunk's end")
+                if opcode == 0x00:
+                    raise _CutError("a record of opcode 0x00 (invalid)")
                 self.inner(opcode, body, pos, index)
                 inner.pos = body.end
                 if self.stopped:
