@@ -14,7 +14,7 @@ import hashlib
 import itertools
 import json
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -68,7 +68,6 @@ class Case:
     lam: float | None = None
     t_base: float | None = None
     error: str = ""
-    tags: tuple[tuple[str, str], ...] = field(default=())
 
     def row_params(self) -> dict[str, Any]:
         """The identity and parameter columns of this case's row."""
@@ -312,7 +311,6 @@ def expand(spec: SweepSpec, limit: int | None = None) -> list[Case]:
                         lam=_float(v.get("lambda")),
                         t_base=_float(v.get("t_base")),
                         error=next((e for e in errors if e), ""),
-                        tags=block.tags,
                     )
                 )
     return cases

@@ -154,21 +154,11 @@ def _execute(case: Case, log: bool) -> tuple[dict[str, Any], Any, bytes | None]:
         robot = stream.robot
     else:
         run, plan, t_opt_key = _task_run(case, params)
-        result = run.run(None, COMMAND_LINE, True) if buffer is None else None
-        if buffer is not None:
-            from drfctl.runner import run_logged
-
-            result = run_logged(
-                run.robot,
-                run.stream,
-                run.params,
-                run.method,
-                run.task.name,
-                buffer,
-                run.source,
-                COMMAND_LINE,
-                True,
-            )
+        if buffer is None:
+            result = run.run(None, COMMAND_LINE, True)
+        else:
+            args = (run.robot, run.stream, run.params, run.method, run.task.name)
+            result = run_logged(*args, buffer, run.source, COMMAND_LINE, True)
         robot, stream = run.robot, run.stream
     figures = result.metrics.as_dict() | plan
     try:
