@@ -36,9 +36,10 @@ t_end = 0.01
 """
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def ray_session():
-    """One local Ray for the suite (the engine uses it rather than starting its own)."""
+    """One local Ray for these tests (the engine uses it rather than starting its own);
+    shut down after them, so that no later test forks a process with Ray's threads."""
     ray = pytest.importorskip("ray")
     ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, logging_level="WARNING")
     yield ray
