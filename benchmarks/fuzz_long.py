@@ -32,7 +32,8 @@ SHARES = {  # of the cases, per kind
     "task_profile": 0.06,
     "attachment": 0.04,
     "options": 0.05,
-    "cli_file": 0.10,
+    "cli_file": 0.07,
+    "cli_cycle": 0.03,
 }
 
 

@@ -116,10 +116,11 @@ def subprocess_cli(argv: list[str], cwd: Path) -> tuple[int, str, str]:
 
 
 def judge_cli(code: int, err: str, what: str) -> str:
-    """accepted / refused from an exit code and stderr; InternalError otherwise."""
+    """accepted / refused from an exit code and stderr; InternalError otherwise. ``replay``
+    of a run log exits 1 when the log is not reproduced (said on stdout): accepted."""
     lines = [ln for ln in err.splitlines() if not ln.startswith("drfctl: warning:")]
     bad = "Traceback" in err or "internal error" in err
-    if code == 0 and not bad:
+    if (code == 0 or (code == 1 and what.startswith("replay") and not lines)) and not bad:
         return ACCEPTED
     if code == 2 and len(lines) == 1 and lines[0].startswith("drfctl: error: ") and not bad:
         return REFUSED
@@ -503,6 +504,35 @@ def case_cli_file(
     return f"cli.{command}.{mutation}", outcome
 
 
+def case_cli_cycle(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, str]:
+    """``inspect`` (and, ``full``, ``view --save`` / ``replay``) of a run log with one
+    crafted cycle value (huge finite numbers pass the schema: the commands must still end
+    in a result)."""
+    contents = seeds.contents(seeds.log)
+    n = len(contents.messages[CYCLE_TOPIC])
+    i, f = rng.randrange(n), rng.choice(FIELDS)
+    msg = dict(contents.messages[CYCLE_TOPIC][i][1])
+    big = rng.choice([1e308, -1e308, 1e300, 0.0, -1.0, 10**15])
+    value = msg.get(f.key)
+    if isinstance(value, list):
+        msg[f.key] = [big] * len(value)
+    elif isinstance(value, dict):
+        msg[f.key] = {k: [big] * len(v) if isinstance(v, list) else v for k, v in value.items()}
+    elif isinstance(value, float | int) and not isinstance(value, bool):
+        msg[f.key] = big if f.key != "cycle" else rng.choice([i, i + 1, 0])
+    data = _rewrite(contents, CYCLE_TOPIC, CYCLE_SCHEMA, {i: _encode(msg)})
+    command = rng.choice(["inspect", "inspect-json"] + (["view", "replay"] if full else []))
+    argv, outputs = {
+        "inspect": (["inspect", "in.mcap"], []),
+        "inspect-json": (["inspect", "--json", "in.mcap"], []),
+        "view": (["view", "in.mcap", "--save", "v.rrd"], ["v.rrd"]),
+        "replay": (["replay", "in.mcap"], []),
+    }[command]
+    case = _WithInput(seeds, data)
+    outcome = run_cli_case(case, argv, ["in.mcap", *outputs])  # type: ignore[arg-type]
+    return f"cli_cycle.{command}", outcome
+
+
 KINDS: dict[str, Callable[[Seeds, random.Random, bool], tuple[str, str]]] = {
     "log_bytes": case_log_bytes,
     "stream_bytes": case_stream_bytes,
@@ -514,6 +544,7 @@ KINDS: dict[str, Callable[[Seeds, random.Random, bool], tuple[str, str]]] = {
     "override": case_override,
     "options": case_options,
     "cli_file": case_cli_file,
+    "cli_cycle": case_cli_cycle,
 }
 
 
