@@ -105,6 +105,13 @@ class TimingLaw:
         return self.starts[1:].copy()
 
 
+class Pose(NamedTuple):
+    """A pose of the nominal path x_d(gamma): position (3,) [m], rotation matrix (3, 3)."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+
+
 class Setpoint(NamedTuple):
     """Nominal setpoint x_d(gamma) and its derivatives with respect to gamma.
 
@@ -162,6 +169,14 @@ class Planner:
             curvature * ell_dot**2 + tangent * ell_ddot,
             rate * ell_ddot,
         )
+
+    def pose(self, gamma: float) -> Pose:
+        """The position and rotation of :meth:`setpoint` (the same numbers), alone."""
+        g = min(max(gamma, 0.0), self.t_end)
+        m, ell, _, _ = self.timing.at(g)
+        move = self.path.moves[m]
+        position, _, _ = move.curve.evaluate(ell)
+        return Pose(position, move.orientation.rotation(ell))
 
 
 @dataclass(frozen=True)

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import bisect
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
-from functools import cached_property, lru_cache
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
@@ -24,6 +25,7 @@ from drfctl.planner import (
     JointTrajectory,
     PlanCheck,
     Planner,
+    Pose,
     Setpoint,
     check_plan,
     check_task_poses,
@@ -57,6 +59,10 @@ class ControllerStream(Protocol):
         """Nominal setpoint at nominal time ``gamma`` [s] (clamped into [0, t_end])."""
         ...
 
+    def pose(self, gamma: float) -> Pose:
+        """The position and rotation of ``setpoint(gamma)`` (the same numbers), alone."""
+        ...
+
     def joint_setpoint(self, gamma: float) -> np.ndarray:
         """Nominal joint configuration [rad] at nominal time ``gamma`` [s]."""
         ...
@@ -64,6 +70,31 @@ class ControllerStream(Protocol):
     def override(self, t: float) -> float:
         """Allowed fraction of nominal speed [-] at run time ``t`` [s]."""
         ...
+
+
+class _Memo:
+    """The last ``size`` setpoints by gamma [s]: the QP and the run logger ask for the same
+    ones within a cycle and from one cycle to the next. A pose asked for is taken from a
+    memoised setpoint where there is one, else computed alone (cheaper)."""
+
+    def __init__(
+        self, setpoint: Callable[[float], Setpoint], pose: Callable[[float], Pose], size: int = 8
+    ) -> None:
+        self._setpoint, self._pose, self.size = setpoint, pose, size
+        self.memo: dict[float, Setpoint] = {}
+
+    def setpoint(self, gamma: float) -> Setpoint:
+        sp = self.memo.get(gamma)
+        if sp is None:
+            sp = self._setpoint(gamma)
+            if len(self.memo) >= self.size:
+                del self.memo[next(iter(self.memo))]  # the oldest
+            self.memo[gamma] = sp
+        return sp
+
+    def pose(self, gamma: float) -> Pose:
+        sp = self.memo.get(gamma)
+        return self._pose(gamma) if sp is None else Pose(sp.position, sp.rotation)
 
 
 class _Override:
@@ -105,7 +136,8 @@ class SimulatedStream(_Override):
         self.t_end = self.planner.t_end
         self.q_start = start_configuration(robot, self.planner, task.start)
         # setpoint() is pure: the QP and the run logger ask for the same gammas in a cycle
-        self.setpoint = lru_cache(maxsize=8)(self.planner.setpoint)
+        memo = _Memo(self.planner.setpoint, self.planner.pose)
+        self.setpoint, self.pose = memo.setpoint, memo.pose
 
     @property
     def n_samples(self) -> int:
@@ -190,7 +222,8 @@ class RecordedStream(_Override):
             )
         ]
         # setpoint() is pure: the QP and the run logger ask for the same gammas in a cycle
-        self.setpoint = lru_cache(maxsize=8)(self._setpoint)
+        memo = _Memo(self._setpoint, self._pose)
+        self.setpoint, self.pose = memo.setpoint, memo.pose
         self.path = self._polyline_path()
         seed = samples.q[0] if samples.q is not None else robot.q_seed
         res = robot.ik(pin.SE3(samples.rotation[0], samples.position[0]), seed)
@@ -242,6 +275,14 @@ class RecordedStream(_Override):
             ddpos=ddpos,
             domega=np.zeros(3),
         )
+
+    def _pose(self, gamma: float) -> Pose:
+        g = min(max(gamma, 0.0), self.t_end)
+        i, s, h = self._interval(g)
+        p0, m0, p1, m1 = self._knots[i]
+        a0, a1, a2, a3 = self._hermite(s, h)[0]
+        position = np.array([a0 * p0[j] + a1 * m0[j] + a2 * p1[j] + a3 * m1[j] for j in _XYZ])
+        return Pose(position, self.samples.rotation[i].dot(pin.exp3(s * self._log_rot[i])))
 
     def _polyline_path(self) -> CartesianPath:
         g = self.samples.gamma

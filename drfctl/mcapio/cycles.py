@@ -20,7 +20,7 @@ import numpy as np
 from drfctl.errors import McapFileError, McapMessageError
 from drfctl.mcapio.foxglove import BOOLS, JSON_SCHEMA, NUM, POSE, VECN
 from drfctl.mcapio.schema_check import Check, compile_schema
-from drfctl.planner import Setpoint
+from drfctl.planner import Pose
 from drfctl.record import ToolPoses
 from drfctl.scaling.base import Command, CycleState
 from drfctl.simulate import Trace
@@ -42,7 +42,7 @@ class CycleBatch(NamedTuple):
 
     states: list[CycleState]
     cmds: list[Command]
-    setpoints: list[Setpoint]
+    setpoints: list[Pose]
     q: np.ndarray
     qdot: np.ndarray
     qddot: np.ndarray

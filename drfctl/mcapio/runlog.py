@@ -60,7 +60,7 @@ from drfctl.mcapio.source import (
 )
 from drfctl.metrics import RunMetrics
 from drfctl.override import SpeedOverride, check_samples
-from drfctl.planner import Setpoint
+from drfctl.planner import Pose
 from drfctl.profiles import ScalingParams
 from drfctl.record import RunRecord, ToolPoses, pose_errors
 from drfctl.robot import Robot
@@ -122,7 +122,7 @@ class RunLogger:
         self.origin_ns = time.time_ns() if origin_ns is None else origin_ns
         self.box = JointBox(default_limits(robot.limits))
         self.tree = FrameTree.of(robot)
-        self._rows: list[tuple[CycleState, Command, Setpoint]] = []
+        self._rows: list[tuple[CycleState, Command, Pose]] = []
         self._poses: list[ToolPoses] = []
         writer.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
         writer.channel(TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
@@ -172,7 +172,7 @@ class RunLogger:
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         # the desired pose now, while the stream has it at hand from the controller's query
-        self._rows.append((state, cmd, self.stream.setpoint(state.gamma)))
+        self._rows.append((state, cmd, self.stream.pose(state.gamma)))
         if len(self._rows) >= BATCH:
             self._hand_over()
 
@@ -205,7 +205,7 @@ class RunLogger:
         if self._thread is not None:
             time.sleep(0)
 
-    def _write_batch(self, rows: list[tuple[CycleState, Command, Setpoint]]) -> None:
+    def _write_batch(self, rows: list[tuple[CycleState, Command, Pose]]) -> None:
         """Encode and write a batch: its tool poses, path errors, messages computed once for
         the batch (vectorised), with a pause between steps and every SLICE cycles written."""
         T, pause = self.T, self._pause

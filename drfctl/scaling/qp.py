@@ -274,7 +274,7 @@ class QPScaler:
             J=J,
             sigma_min=linalg.smallest_singular_value(J),
             ahead=self.stream.setpoint(min(state.gamma + v_lin * self.T, t_end)),
-            now=self.stream.setpoint(state.gamma),
+            now=self.stream.pose(state.gamma),
             jdot_qdot=jdot_qdot,
         )
 

@@ -6,7 +6,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from drfctl.planner import Setpoint
+from drfctl.planner import Pose, Setpoint
 from drfctl.scaling.base import CycleState
 
 
@@ -24,7 +24,7 @@ class CycleContext(NamedTuple):
     gamma_dot the one-cycle-ahead prediction is linearised about; T [s]; tool_position
     (3,) [m] and tool_rotation (3, 3): the tool pose at state.q; J (6, n): tool Jacobian
     there (LOCAL_WORLD_ALIGNED); sigma_min [-]: its
-    smallest singular value; ahead: x_d(gamma + v_lin T); now: x_d(gamma); jdot_qdot
+    smallest singular value; ahead: x_d(gamma + v_lin T); now: the pose of x_d(gamma); jdot_qdot
     (6,) [m/s^2; rad/s^2]: Jdot qdot_prev qdot_prev-wise (the second-order term of the
     one-step prediction), or None when it is not used.
     """
@@ -38,7 +38,7 @@ class CycleContext(NamedTuple):
     J: np.ndarray
     sigma_min: float
     ahead: Setpoint
-    now: Setpoint
+    now: Pose
     jdot_qdot: np.ndarray | None = None
 
     @property
