@@ -15,6 +15,7 @@ class AccelerationLimit:
 
     def __init__(self, qddot_max: np.ndarray) -> None:
         self.qddot_max = qddot_max
+        self._step: tuple[float, np.ndarray] | None = None  # (T, qddot_max T)
 
     def velocity_box(
         self,
@@ -23,5 +24,7 @@ class AccelerationLimit:
         T: float,
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
-        step = self.qddot_max * T  # [rad/s]
+        if self._step is None or self._step[0] != T:
+            self._step = (T, self.qddot_max * T)  # [rad/s] the largest change in a cycle
+        step = self._step[1]
         return VelocityBox(qdot_prev - step, qdot_prev + step)
