@@ -204,6 +204,7 @@ def test_killed_writer_loses_at_most_the_last_fraction_of_a_second(tmp_path):
     out = _partial(out, proc)
     report = inspect_file(out)
     assert report["truncated"] and report["status"] == "unfinished"
+    assert "metrics" in report, {k: v for k, v in report.items() if k != "metadata"}
     cycles = report["metrics"]["cycles"]
     assert cycles > 100
     # everything up to the last flush is there: the file holds no more than one flush
