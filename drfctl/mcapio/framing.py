@@ -3,8 +3,16 @@
 Every channel is JSON with a JSON Schema (schema encoding ``jsonschema``); log times are
 nanoseconds of run time (0 at the first cycle or sample); chunks are zstd-compressed and
 small, and the writer flushes every ``FLUSH_EVERY`` messages, so a writer killed mid-run
-loses at most the last fraction of a second. Reading tolerates truncation: every complete
-chunk before the damage is recovered and the file is reported as truncated.
+loses at most the last fraction of a second; the data section and the summary carry CRCs.
+
+Reading (:func:`read_mcap`, one pass over the file in memory) tolerates truncation: every
+complete chunk before the cut is recovered and the file is reported as truncated (a
+warning). Damage is an error (:class:`~drfctl.errors.McapCorruptError`, naming the chunk
+and byte offset; :class:`~drfctl.errors.McapMessageError` for one message): CRCs (chunks,
+attachments, data section, summary), decompression bounded by the sizes claimed, the
+summary's statistics and chunk index against what was read, drfctl's channels JSON, in
+time order and nested at most :data:`MAX_MESSAGE_DEPTH` deep, drfctl's metadata records
+(:mod:`drfctl.mcapio.metadata`).
 """
 
 from __future__ import annotations
