@@ -35,9 +35,11 @@ def paper(
     from drfctl.mcapio.framing import check_output
     from drfctl.paper import paper_figures, progress_bars, run_paper
     from drfctl.paper_tables import tables_markdown
+    from drfctl.sweep.engine import check_engine
     from drfctl.sweep.signals import Stop, exit_code, stop_signals
 
     n = check_workers(workers)
+    check_engine(engine, address)
     out = Path(out_dir)
     check_output(out / "results.csv", force)
     t0 = time.perf_counter()

@@ -48,8 +48,11 @@ def check_workers(workers: int) -> int:
 
 
 def sweep(
-    spec: Annotated[str, typer.Argument(help="A sweep spec (TOML) or a bundled spec's name.")],
-    out: Annotated[str, typer.Option("--out", "-o", help="Results folder.")],
+    spec: Annotated[
+        str,
+        typer.Argument(metavar="SPEC.toml|NAME", help="A sweep spec or a bundled spec's name."),
+    ],
+    out: Annotated[str, typer.Option("--out", "-o", metavar="DIR", help="Results folder.")],
     engine: EngineOpt = "local",
     address: AddressOpt = None,
     workers: WorkersOpt = 0,
@@ -58,7 +61,7 @@ def sweep(
     ] = False,
     logs: Annotated[bool, typer.Option(help="Write every run's MCAP log to OUT/logs/.")] = False,
     limit: Annotated[
-        int | None, typer.Option(help="Run only the first N cases of the spec.")
+        int | None, typer.Option(metavar="N", help="Run only the first N cases of the spec.")
     ] = None,
     force: ForceOpt = False,
     as_json: Annotated[
@@ -68,6 +71,7 @@ def sweep(
 ) -> None:
     """Run a sweep: a grid or sample of cases, rows in OUT/results.parquet and .csv."""
     from drfctl import strict_json
+    from drfctl.sweep.engine import check_engine
     from drfctl.sweep.progress import progress_bar
     from drfctl.sweep.report import summary_markdown, write_report
     from drfctl.sweep.runner import plan_sweep, run_sweep
@@ -79,6 +83,7 @@ def sweep(
     if resume and force:
         raise DrfctlError("--resume and --force: give one (keep the results, or replace them)")
     n = check_workers(workers)
+    check_engine(engine, address)
     the_spec = load_spec(spec)
     out_dir = Path(out)
     plan = plan_sweep(the_spec, out_dir, resume, force, limit)

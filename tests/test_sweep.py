@@ -201,3 +201,16 @@ def test_the_report_summarises_and_draws(tmp_path):
     files = write_report(spec, rows, tmp_path)
     assert [f.name for f in files] == ["summary.md", "heatmap_K_Kf.png", "emax_vs_t_opt.png"]
     assert all(f.stat().st_size > 1000 for f in files[1:])
+
+
+def test_engine_options_are_checked_before_the_results_folder_is_made(tmp_path, capsys):
+    spec = tmp_path / "s.toml"
+    spec.write_text('name = "s"\n[[grid]]\nmethod = "fb"\n')
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "-o", str(out), "--address", "auto"]) == 2
+    assert capsys.readouterr().err == "drfctl: error: --address: only for --engine ray\n"
+    assert main(["sweep", str(spec), "-o", str(out), "--engine", "dask"]) == 2
+    assert "--engine: unknown engine 'dask'; engines are local, ray" in capsys.readouterr().err
+    assert main(["sweep", str(spec), "-o", str(out), "--resume", "--force"]) == 2
+    assert main(["sweep", str(spec), "-o", str(out), "--limit", "0"]) == 2
+    assert not out.exists()

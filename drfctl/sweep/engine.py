@@ -37,8 +37,6 @@ class Engine(Protocol):
 def _local(workers: int, address: str | None) -> Engine:
     from drfctl.sweep.local import LocalEngine
 
-    if address is not None:
-        raise DrfctlError("--address: only for --engine ray")
     return LocalEngine(workers)
 
 
@@ -52,8 +50,15 @@ def _ray(workers: int, address: str | None) -> Engine:
 ENGINES: dict[str, Callable[[int, str | None], Engine]] = {"local": _local, "ray": _ray}
 
 
-def make_engine(name: str, workers: int, address: str | None = None) -> Engine:
-    """The engine ``name`` with ``workers`` worker processes."""
+def check_engine(name: str, address: str | None = None) -> None:
+    """Refuse an unknown engine, or an address for an engine that takes none."""
     if name not in ENGINES:
         raise DrfctlError(f"--engine: unknown engine {name!r}; engines are {', '.join(ENGINES)}")
+    if address is not None and name != "ray":
+        raise DrfctlError("--address: only for --engine ray")
+
+
+def make_engine(name: str, workers: int, address: str | None = None) -> Engine:
+    """The engine ``name`` with ``workers`` worker processes."""
+    check_engine(name, address)
     return ENGINES[name](workers, address)
