@@ -82,19 +82,28 @@ class _Memo:
     ) -> None:
         self._setpoint, self._pose, self.size = setpoint, pose, size
         self.memo: dict[float, Setpoint] = {}
+        self.poses: dict[float, Pose] = {}
 
     def setpoint(self, gamma: float) -> Setpoint:
         sp = self.memo.get(gamma)
         if sp is None:
             sp = self._setpoint(gamma)
-            if len(self.memo) >= self.size:
-                del self.memo[next(iter(self.memo))]  # the oldest
-            self.memo[gamma] = sp
+            _keep(self.memo, gamma, sp, self.size)
         return sp
 
     def pose(self, gamma: float) -> Pose:
-        sp = self.memo.get(gamma)
-        return self._pose(gamma) if sp is None else Pose(sp.position, sp.rotation)
+        pose = self.poses.get(gamma)
+        if pose is None:
+            sp = self.memo.get(gamma)
+            pose = self._pose(gamma) if sp is None else Pose(sp.position, sp.rotation)
+            _keep(self.poses, gamma, pose, self.size)
+        return pose
+
+
+def _keep(memo: dict, key: float, value: object, size: int) -> None:
+    if len(memo) >= size:
+        del memo[next(iter(memo))]  # the oldest
+    memo[key] = value
 
 
 class _Override:
