@@ -1,7 +1,8 @@
 """A sweep's rows on disk: ``results.parquet`` and ``results.csv``, rewritten as cases finish.
 
 Both files are always complete: each write goes to a partial file renamed into place
-(:func:`drfctl.outputs.atomic_path`), at most every :data:`FLUSH_EVERY_S` and at the end
+(:func:`drfctl.outputs.atomic_path`), at most every :data:`FLUSH_EVERY_S` (or ten times
+the last write's duration, for large sweeps) and at the end
 (also on Ctrl-C or SIGTERM), so an interrupted sweep leaves readable results and
 ``--resume`` runs only the cases whose key is not in them. Rows are in the spec's case
 order. pyarrow (a dependency of rerun-sdk, so always installed) is imported only here.
@@ -69,6 +70,7 @@ class Results:
         self.rows = rows
         self.added = 0
         self._last = 0.0
+        self._cost = 0.0  # [s] the last write's duration: writes take at most 10 % of the time
 
     @classmethod
     def open(cls, out_dir: Path, order: dict[str, int], resume: bool, force: bool) -> Results:
@@ -97,7 +99,7 @@ class Results:
         """One finished case's row; written with the next flush."""
         self.rows.append(row)
         self.added += 1
-        if time.monotonic() - self._last >= FLUSH_EVERY_S:
+        if time.monotonic() - self._last >= max(FLUSH_EVERY_S, 10 * self._cost):
             self.flush()
 
     def sorted_rows(self) -> list[dict[str, Any]]:
@@ -120,7 +122,7 @@ class Results:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        self._last = time.monotonic()
+        t0 = time.monotonic()
         if not self.rows:
             return
         columns = self.columns()
@@ -132,3 +134,5 @@ class Results:
             writer = csv.DictWriter(f, fieldnames=columns)
             writer.writeheader()
             writer.writerows(rows)
+        self._last = time.monotonic()
+        self._cost = self._last - t0
