@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from pathlib import Path
@@ -99,10 +100,14 @@ def run(
     from drfctl.spec import RunSpec, output_path, resolve_out
 
     case = RunSpec.from_options(task, robot, scaling, set_, t_end, override, method).resolve()
-    distinct(
-        ("--out", resolve_out(out, case.log_name) if out else None),
-        ("--rerun", resolve_out(rerun, case.log_name[:-5] + ".rrd") if rerun else None),
-    )
+    log_path = resolve_out(out, case.log_name) if out else None
+    rrd_path = resolve_out(rerun, case.log_name[:-5] + ".rrd") if rerun else None
+    if log_path and rrd_path and os.path.abspath(rrd_path.parent) == os.path.abspath(log_path):
+        raise DrfctlError(
+            f"--rerun: {rerun} does not end in .rrd, so it is a folder, and it is the --out "
+            f"file {out}; give the recording a name ending in .rrd"
+        )
+    distinct(("--out", log_path), ("--rerun", rrd_path))
     log = output_path(out, case.log_name, force)
     rrd = output_path(rerun, case.log_name[:-5] + ".rrd", force)
     result = case.run(log, _argv, force, Progress(f"run {case.task.name}"))

@@ -306,11 +306,12 @@ def test_an_interrupted_logs_replay_is_a_sentence(tmp_path):
         "x.mcap: the log is interrupted after 120 cycles; those 120 cycles are reproduced "
         "exactly, and the re-run goes on to the end of the run (379 cycles)"
     )
-    rep = Reproduction(
-        "x.mcap", 379, 379, False, {"cycle": 200, "field": "gamma", "logged": 1.0, "rerun": 1.5}
-    )
+    first = {"cycle": 200, "field": "gamma", "logged": 1.0, "rerun": 1.5}
+    largest = {"field": "gamma", "cycle": 210, "difference": 0.6, "relative": 0.2}
+    rep = Reproduction("x.mcap", 379, 379, False, first, "completed", largest)
     assert rep.message() == (
-        "x.mcap: NOT reproduced: cycle 200 differs first, in field 'gamma': logged 1.0, re-run 1.5"
+        "x.mcap: NOT reproduced: cycle 200 differs first, in field 'gamma'; largest "
+        "difference 0.6 (2.0e-01 of the field's range) in 'gamma' at cycle 210"
     )
 
 

@@ -77,7 +77,8 @@ def test_a_fast_t_end_runs_at_the_limits_within_the_feasible_budget(capsys):
     # t_plan = 2.351 s lets the run end at the robot's limits
     assert main(["run", "--t-end", "0.05", "--json"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["cycles"] == 1255 and out["t_real"] == pytest.approx(2.51)
+    # 1252 cycles since the QP's exact optimum every cycle (a6bd1f5; 1255 before)
+    assert out["cycles"] == 1252 and out["t_real"] == pytest.approx(2.504)
     assert out["peak_vel_ratio"] == pytest.approx(1.0) and out["peak_acc_ratio"] <= 1 + 1e-9
     assert out["t_plan"] == pytest.approx(2.351, abs=1e-3)
     assert out["traversed"] is True
