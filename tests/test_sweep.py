@@ -64,6 +64,12 @@ def test_a_case_carries_its_files_and_its_key_follows_their_contents(tmp_path):
     ]
     assert todo[0].stream.data == (rec / "circle_1.45.mcap").read_bytes()
     assert todo[0].task is None and todo[0].robot is None  # the stream embeds its robot
+    drawn = expand(spec_of(text.replace("[[grid]]", "[[sample]]\nn = 6\nseed = 1"), tmp_path))
+    assert len(drawn) == 6  # a sample draws one of the glob's files per case
+    assert {dict(c.params)["stream"] for c in drawn} <= {
+        "rec/circle_1.45.mcap",
+        "rec/pentagon_2.20.mcap",
+    }
     task = spec_of('name = "s"\n[[grid]]\nmethod = "fb"\n', tmp_path)
     (case,) = expand(task)
     assert b"<robot" in case.urdf.data and "[limits]" in case.robot.text

@@ -248,6 +248,7 @@ def expand(spec: SweepSpec, limit: int | None = None) -> list[Case]:
     cases: list[Case] = []
     names: set[str] = set()
     for block in spec.blocks:
+        pick = np.random.default_rng([block.seed, 1])  # a sample's stream of each case
         for combo in _combinations(block):
             if limit is not None and len(cases) >= limit:
                 return cases
@@ -256,6 +257,8 @@ def expand(spec: SweepSpec, limit: int | None = None) -> list[Case]:
             streams = [None]
             if "stream" in values:
                 streams = files.globbed(str(values["stream"]), block.where)
+                if block.kind == "sample":  # one of the files, drawn; a grid runs them all
+                    streams = [streams[int(pick.integers(len(streams)))]]
                 if len(cases) + len(streams) > MAX_CASES:
                     raise ProfileError(spec.source, None, f"more than {MAX_CASES} cases")
             for stream_path in streams:
