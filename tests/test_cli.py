@@ -225,8 +225,9 @@ def test_out_without_mcap_suffix_is_a_folder(tmp_path, capsys, name):
     folder = tmp_path / name.rstrip("/")
     assert folder.is_dir() and [p.name for p in folder.iterdir()] == ["pentagon_drf_3.00.mcap"]
     assert f"log: {folder / 'pentagon_drf_3.00.mcap'}" in capsys.readouterr().out
-    assert main(["run", *FAST, "--out", str(tmp_path / "x.mcap")]) == 0
-    assert (tmp_path / "x.mcap").is_file()
+    if name == "newdir":  # a name ending in .mcap is the file
+        assert main(["run", *FAST, "--out", str(tmp_path / "x.mcap")]) == 0
+        assert (tmp_path / "x.mcap").is_file()
 
 
 def test_log_names_agree_between_run_record_and_replay(tmp_path, capsys):
