@@ -1,8 +1,14 @@
 """Solver faults: a failed or late QP is never emitted; the robot decelerates safely."""
 
+import os
+import signal
+import sys
+import time
+
 import numpy as np
 import piqp
 import pytest
+import typer
 
 from drfctl.errors import SolverError
 from drfctl.limits import JointBox, default_limits
@@ -275,7 +281,8 @@ def test_a_completed_run_exits_zero_even_if_interrupted_after_its_log_is_in_plac
     import drfctl.cli
 
     def interrupted(*args, **kwargs):
-        raise KeyboardInterrupt
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C
+        time.sleep(1)  # the handler raises here
 
     code, out, err = _run(tmp_path, capsys, "ok.mcap")
     assert (code, _status(out), err) == (0, "completed", "")
@@ -291,8 +298,19 @@ def test_ctrl_c_in_a_command_without_outputs_is_one_line_and_130(capsys, monkeyp
     from drfctl.cli import main
 
     def interrupted(*args, **kwargs):
-        raise KeyboardInterrupt
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(1)
 
     monkeypatch.setattr(drfctl.inspection, "inspect_file", interrupted)
     assert main(["inspect", "recordings/circle_0.85.mcap"]) == 130
     assert capsys.readouterr().err == "drfctl: interrupted\n"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # restored
+
+    # a command that handles the signal itself and says so (paper, sweep): its line only
+    def stopped(*args, **kwargs):
+        print("drfctl: stopped by SIGINT: ...", file=sys.stderr)
+        raise typer.Exit(130)
+
+    monkeypatch.setattr(drfctl.inspection, "inspect_file", stopped)
+    assert main(["inspect", "recordings/circle_0.85.mcap"]) == 130
+    assert capsys.readouterr().err == "drfctl: stopped by SIGINT: ...\n"
