@@ -384,7 +384,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _main(args: list[str]) -> int:
     try:
-        code = app(args=args, standalone_mode=False, prog_name="drfctl")
+        with _SigintWatch() as sigint:
+            code = app(args=args, standalone_mode=False, prog_name="drfctl")
     except DrfctlError as exc:
         if "--debug" in args:
             raise
@@ -404,9 +405,40 @@ def _main(args: list[str]) -> int:
             file=sys.stderr,
         )
         return 1
-    if code == 130:  # typer's exit code for a KeyboardInterrupt inside a command
+    if code == 130 and sigint.seen:  # typer's exit code for a Ctrl-C inside a command
         return _interrupted()
     return code if isinstance(code, int) else 0
+
+
+class _SigintWatch:
+    """Notes whether a Ctrl-C reached the command (typer turns it into a silent exit 130,
+    which ``paper`` and ``sweep`` also return, after their own line, from their own
+    handlers): the default SIGINT handler, replaced for the command if it is in place."""
+
+    def __init__(self) -> None:
+        self.seen = False
+        self._previous: object = None
+
+    def _handler(self, signum: int, frame: object) -> None:
+        self.seen = True
+        raise KeyboardInterrupt
+
+    def __enter__(self) -> _SigintWatch:
+        import signal
+        import threading
+
+        if (
+            threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        ):
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
 
 
 def _interrupted() -> int:
