@@ -8,7 +8,6 @@ override of the safety system at any run time t [s] (1 when it carries none).
 from __future__ import annotations
 
 import bisect
-import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
@@ -295,10 +294,11 @@ class RecordedStream(_Override):
 
     def _polyline_path(self) -> CartesianPath:
         g = self.samples.gamma
-        fine = np.concatenate(
-            [np.linspace(a, b, self.SUBSAMPLES, endpoint=False) for a, b in itertools.pairwise(g)]
-            + [g[-1:]]
-        )
+        # np.linspace(g[i], g[i + 1], SUBSAMPLES, endpoint=False) for every i at once (the
+        # same arithmetic: start + k (stop - start) / SUBSAMPLES)
+        k = np.arange(self.SUBSAMPLES)
+        step = (g[1:] - g[:-1]) / self.SUBSAMPLES
+        fine = np.concatenate([(k[None, :] * step[:, None] + g[:-1, None]).ravel(), g[-1:]])
         # the spline at every subsample at once, with the operations of _setpoint
         i = np.clip(np.searchsorted(g, fine, side="right") - 1, 0, len(g) - 2)
         h = g[i + 1] - g[i]
