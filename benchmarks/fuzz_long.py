@@ -28,10 +28,11 @@ SHARES = {  # of the cases, per kind
     "cycle_field": 0.15,
     "setpoint_field": 0.07,
     "override": 0.03,
-    "metadata": 0.12,
+    "metadata": 0.11,
     "task_profile": 0.06,
     "attachment": 0.04,
-    "options": 0.05,
+    "options": 0.04,
+    "override_csv": 0.02,
     "cli_file": 0.07,
     "cli_cycle": 0.03,
 }

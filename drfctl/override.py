@@ -77,6 +77,8 @@ def check_samples(
             raise OverrideError(source, row, f"time and value must be finite, got {t}, {v}")
         if t < 0.0:
             raise OverrideError(source, row, f"time must be >= 0 s, got {t}")
+        if t > 1e6:  # beyond any run (and a log time in ns): 11.6 days
+            raise OverrideError(source, row, f"time must be <= 1e6 s, got {t:g} s")
         if t <= prev:
             raise OverrideError(source, row, f"times must increase, got {t} after {prev}")
         if not 0.0 <= v <= 1.0:

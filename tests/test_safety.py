@@ -314,3 +314,15 @@ def test_ctrl_c_in_a_command_without_outputs_is_one_line_and_130(capsys, monkeyp
     monkeypatch.setattr(drfctl.inspection, "inspect_file", stopped)
     assert main(["inspect", "recordings/circle_0.85.mcap"]) == 130
     assert capsys.readouterr().err == "drfctl: stopped by SIGINT: ...\n"
+
+
+def test_an_override_time_no_log_can_hold_is_refused(tmp_path, capsys):
+    from drfctl.cli import main
+
+    csv = tmp_path / "ov.csv"
+    csv.write_text("time,value\n0.2,0.5\n1e308,1\n")
+    argv = ["record", "--task", "pentagon", "--set", "T=0.008", "--override", str(csv)]
+    assert main([*argv, "-o", str(tmp_path / "s.mcap")]) == 2
+    err = capsys.readouterr().err
+    assert err == f"drfctl: error: {csv}: row 3: time must be <= 1e6 s, got 1e+308 s\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ov.csv"]

@@ -413,6 +413,41 @@ def case_attachment(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, 
     return kind, judge_call(lambda: load_stream(data, name="a.mcap"), kind, "a.mcap")
 
 
+CSV_LINES = [
+    b"",
+    b"0,nan",
+    b"inf,0.5",
+    b"1" * 400 + b",0.5",
+    b"0,0.5,1",
+    b"0\x00,0.5",
+    b"0," * 1000,
+    b"-1,0.5",
+    b"0.5,0.3",
+    b"\xff\xfe",
+    b'"0",0.5',
+    b"0,2",
+    b"1e308,1",
+]
+
+
+def case_override_csv(seeds: Seeds, rng: random.Random, full: bool) -> tuple[str, str]:
+    """``record --override FILE.csv`` with a hostile row, header or byte."""
+    rows = [b"time,value", b"0.2,0.5", b"0.4,1"]
+    r = rng.random()
+    if r < 0.6:
+        rows.insert(rng.randrange(1, 4), rng.choice(CSV_LINES))
+    elif r < 0.8:
+        rows[0] = rng.choice([b"", b"t,v", b"\xef\xbb\xbftime,value", b"time,value,x"])
+    else:
+        data = bytearray(b"\n".join(rows))
+        data[rng.randrange(len(data))] = rng.randrange(256)
+        rows = [bytes(data)]
+    case = _WithInput(seeds, b"\n".join(rows) + b"\n", "in.csv")
+    argv = ["record", "--task", "pentagon", "--set", "T=0.008", "--override", "in.csv"]
+    outcome = run_cli_case(case, [*argv, "-o", "o.mcap"], ["in.csv", "o.mcap"])  # type: ignore[arg-type]
+    return "override_csv", outcome
+
+
 OPTION_VALUES = {
     "--t-end": ["inf", "1e309", "nan", "-1", "0", "abc", "1e6", "0.003", "1e-300", "2.0"],
     "--set": [
@@ -454,9 +489,9 @@ def run_cli_case(seeds: Seeds, argv: list[str], outputs: list[str], sub: bool = 
     (and their ``.interrupted``/``.failed`` siblings)."""
     folder = seeds.folder / f"case_{time.perf_counter_ns()}"
     folder.mkdir()
-    for name, data in (("in.mcap", getattr(seeds, "_input", b"")),):
-        if data:
-            (folder / name).write_bytes(data)
+    data = getattr(seeds, "_input", b"")
+    if data:
+        (folder / getattr(seeds, "_name", "in.mcap")).write_bytes(data)
     before = set(os.listdir(folder))
     code, _, err = (subprocess_cli if sub else cli)(argv, folder)
     after = set(os.listdir(folder))
@@ -478,6 +513,7 @@ class _WithInput:
 
     seeds: Seeds
     _input: bytes
+    _name: str = "in.mcap"
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.seeds, name)
@@ -545,6 +581,7 @@ KINDS: dict[str, Callable[[Seeds, random.Random, bool], tuple[str, str]]] = {
     "options": case_options,
     "cli_file": case_cli_file,
     "cli_cycle": case_cli_cycle,
+    "override_csv": case_override_csv,
 }
 
 

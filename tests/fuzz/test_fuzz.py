@@ -47,7 +47,8 @@ def test_crafted_messages_and_metadata_are_refused_naming_the_field(seeds):
 
 
 def test_cli_in_process_on_mutated_files_and_options(seeds):
-    tally = harness.run(seeds, {"cli_file": 14, "options": 12, "cli_cycle": 3}, SEED)
+    plan = {"cli_file": 14, "options": 12, "cli_cycle": 3, "override_csv": 6}
+    tally = harness.run(seeds, plan, SEED)
     _check(tally)
     assert tally.refused["cli_file"] > 0 and tally.refused["options"] > 0
 
