@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from contextlib import redirect_stdout
+from pathlib import Path
 
 import pytest
 
@@ -93,11 +94,19 @@ def test_failures_are_rows_with_their_error(local_1):
 def test_two_workers_and_ray_give_the_same_figures(spec, local_1, tmp_path, ray_session):
     code, local_2 = sweep(spec, tmp_path / "w2", "--workers", "2")
     assert code == 0
-    code, on_ray = sweep(spec, tmp_path / "ray", "--workers", "2", "--engine", "ray")
+    code, on_ray = sweep(spec, tmp_path / "ray", "--workers", "2", "--engine", "ray", "--logs")
     assert code == 0
     assert figures(local_2) == figures(local_1)
+    logs = [r.pop("log") for r in on_ray]  # the logs came back from the Ray tasks as bytes
     assert figures(on_ray) == figures(local_1)
-    assert figures(read_rows(tmp_path / "ray" / "results.parquet")) == figures(local_1)
+    parquet = read_rows(tmp_path / "ray" / "results.parquet")
+    assert [r.pop("log") for r in parquet] == logs
+    assert figures(parquet) == figures(local_1)
+    assert logs[0] == str(tmp_path / "ray" / "logs" / "ok_circle_fb.mcap") and logs[2] is None
+    from drfctl.mcapio.runlog import open_run_log
+
+    run = open_run_log(Path(logs[1]))
+    assert run.method == "drf" and run.record.trace.cycles == on_ray[1]["cycles"]
 
 
 def test_resume_after_sigterm_runs_only_the_missing_cases(spec, local_1, tmp_path, capsys):
