@@ -48,12 +48,20 @@ class UnknownProfileError(DrfctlError):
 class UnreachablePoseError(DrfctlError):
     """Inverse kinematics found no configuration inside the joint limits for a pose."""
 
-    def __init__(self, pose_name: str, position_error_m: float, angle_error_rad: float) -> None:
+    def __init__(
+        self,
+        pose_name: str,
+        position_error_m: float,
+        angle_error_rad: float,
+        robot: str | None = None,
+    ) -> None:
         self.pose_name = pose_name
         self.position_error_m = position_error_m
         self.angle_error_rad = angle_error_rad
+        self.robot = robot
+        of_robot = "" if robot is None else f" of robot {robot}"
         super().__init__(
-            f"pose {pose_name} is not reachable inside the joint limits "
+            f"pose {pose_name} is not reachable inside the joint limits{of_robot} "
             f"(best IK residual {position_error_m:.3g} m, {angle_error_rad:.3g} rad)"
         )
 

@@ -216,7 +216,7 @@ def nominal_joint_trajectory(
         res = robot.ik(sp.pose, q_prev)
         if not res.converged:
             raise UnreachablePoseError(
-                f"x_d(gamma = {g:.4f} s)", res.position_error_m, res.angle_error_rad
+                f"x_d(gamma = {g:.4f} s)", res.position_error_m, res.angle_error_rad, robot.name
             )
         J = robot.jacobian(res.q)
         qd[k] = np.linalg.solve(J, sp.velocity) if n == 6 else np.linalg.pinv(J) @ sp.velocity
@@ -241,7 +241,7 @@ def check_task_poses(robot: Robot, task) -> None:
             res = robot.ik(target)
         if not res.converged:
             raise UnreachablePoseError(
-                f"{name} of {task.source}", res.position_error_m, res.angle_error_rad
+                f"{name} of {task.source}", res.position_error_m, res.angle_error_rad, robot.name
             )
         q = res.q
 
@@ -250,7 +250,7 @@ def start_configuration(robot: Robot, planner: Planner, pose_name: str) -> np.nd
     """Joint configuration at the task's start pose, from the robot's IK seed."""
     res = robot.ik(planner.setpoint(0.0).pose)
     if not res.converged:
-        raise UnreachablePoseError(pose_name, res.position_error_m, res.angle_error_rad)
+        raise UnreachablePoseError(pose_name, res.position_error_m, res.angle_error_rad, robot.name)
     return res.q
 
 

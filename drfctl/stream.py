@@ -237,7 +237,7 @@ class RecordedStream(_Override):
         res = robot.ik(pin.SE3(samples.rotation[0], samples.position[0]), seed)
         if not res.converged:
             raise UnreachablePoseError(
-                f"{name}: first setpoint", res.position_error_m, res.angle_error_rad
+                f"{name}: first setpoint", res.position_error_m, res.angle_error_rad, robot.name
             )
         self.q_start = res.q
 

@@ -40,7 +40,10 @@ def joint_path(
             res = robot.ik(move.pose(float(ell)), q)
             if not res.converged:
                 raise UnreachablePoseError(
-                    f"move {m} at {ell:.4f} m", res.position_error_m, res.angle_error_rad
+                    f"move {m} at {ell:.4f} m",
+                    res.position_error_m,
+                    res.angle_error_rad,
+                    robot.name,
                 )
             qs[i] = q = res.q
         out.append((ells, qs))

@@ -80,3 +80,17 @@ def test_t_plan_is_where_the_nominal_trajectory_touches_a_limit(robot, circle_pa
     np.testing.assert_allclose(
         traj.qdot[k], (traj.q[k + 1] - traj.q[k - 1]) / dg, rtol=2e-3, atol=1e-4
     )
+
+
+def test_an_unreachable_path_sample_names_the_robot(robot, circle, params):
+    """The IK along the path fails at a sample out of reach: the error names the sample,
+    the robot and the residual."""
+    from drfctl.errors import UnreachablePoseError
+    from drfctl.planner import nominal_joint_trajectory
+    from drfctl.stream import SimulatedStream
+
+    stream = SimulatedStream(robot, circle, params, 2.0)
+    sp = stream.setpoint(1.0)
+    far = sp._replace(position=sp.position + np.array([2.0, 0.0, 0.0]))  # 2 m out of reach
+    with pytest.raises(UnreachablePoseError, match=r"of robot er3a-c60 \(best IK residual"):
+        nominal_joint_trajectory(robot, lambda g: far, np.array([0.0]), stream.q_start)
