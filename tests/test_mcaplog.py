@@ -280,3 +280,14 @@ def test_a_zstd_bomb_and_invalid_records_in_a_chunk_are_refused_before_the_work(
     zeros = data[:at] + _chunk_record(bytes(1000)) + data[at:]
     with pytest.raises(McapCorruptError, match=r"opcode 0x00 \(invalid\)"):
         read_mcap(zeros)
+
+
+def test_an_unreadable_file_is_one_line(tmp_path, monkeypatch):
+    path = small_file(tmp_path / "a.mcap")
+
+    def denied(*args, **kwargs):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Path, "open", denied)  # as root, chmod 000 does not deny
+    with pytest.raises(McapFileError, match=r"a\.mcap: cannot read: Permission denied$"):
+        read_mcap(path)

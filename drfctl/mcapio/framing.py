@@ -254,12 +254,15 @@ def _open(source: Source, name: Path) -> tuple[IO[bytes], bool]:
     if isinstance(source, str | os.PathLike):
         if not name.is_file():
             raise McapFileError(name, "no such file")
-        size = name.stat().st_size
-        if size == 0:
-            raise McapFileError(name, "empty file")
-        if size > MAX_FILE:
-            raise McapFileError(name, f"{size} bytes; drfctl reads MCAP files of at most 2 GiB")
-        return name.open("rb"), True
+        try:
+            size = name.stat().st_size
+            if size == 0:
+                raise McapFileError(name, "empty file")
+            if size > MAX_FILE:
+                raise McapFileError(name, f"{size} bytes; drfctl reads MCAP files up to 2 GiB")
+            return name.open("rb"), True
+        except OSError as exc:  # permission denied, ...
+            raise McapFileError(name, f"cannot read: {exc.strerror or exc}") from None
     return source, False
 
 
