@@ -28,7 +28,15 @@ from drfctl.mcapio.recording import LoadedStream, load_stream
 from drfctl.override import SpeedOverride
 from drfctl.robot import Robot
 
-__all__ = ["READERS", "InputError", "InputReader", "is_stream_input", "load_input", "reader_for"]
+__all__ = [
+    "READERS",
+    "InputError",
+    "InputReader",
+    "import_input",
+    "is_stream_input",
+    "load_input",
+    "reader_for",
+]
 
 HEAD_BYTES = 4096  # [bytes] read to tell a file's kind
 MAX_FILE_BYTES = 1 << 30  # [bytes]: a larger CSV or bag is refused (work bound)
@@ -43,9 +51,10 @@ class InputReader(Protocol):
         """Whether this reader takes ``path`` (whose first bytes are ``head``)."""
         ...
 
-    def read(self, path: Path, data: bytes) -> JointSamples | PoseSamples:
+    def read(self, path: Path, data: bytes, topic: str | None = None) -> JointSamples | PoseSamples:
         """The samples of the file ``data`` (named ``path``), checked (:class:`InputError`
-        naming the field at fault)."""
+        naming the field at fault); ``topic``: the bag topic to read (None: the one
+        candidate; a kind without topics refuses one)."""
         ...
 
 
@@ -59,11 +68,16 @@ def reader_for(name: Path, head: bytes) -> InputReader | None:
 
 
 def stream_recording(
-    path: Path, stream_name: str, data: bytes, robot: Robot, reader: InputReader
+    path: Path,
+    stream_name: str,
+    data: bytes,
+    robot: Robot,
+    reader: InputReader,
+    topic: str | None = None,
 ) -> bytes:
-    """The file ``data`` (named ``path`` in errors) read by ``reader``, as the bytes of a
-    drfctl stream recording on ``robot`` named ``stream_name``."""
-    samples = reader.read(path, data)
+    """The file ``data`` (named ``path`` in errors) read by ``reader`` (the bag's ``topic``
+    if given), as the bytes of a drfctl stream recording on ``robot`` named ``stream_name``."""
+    samples = reader.read(path, data, topic)
     if isinstance(samples, JointSamples):
         samples = to_robot_joints(path, "", samples, robot)
     return recording_bytes(samples, robot, stream_name, reader.name)
@@ -72,6 +86,31 @@ def stream_recording(
 def is_stream_input(path: Path) -> bool:
     """Whether a reader of :data:`READERS` takes the file ``path`` (a CSV, a ROS 2 bag)."""
     return reader_for(path, _head(path)) is not None
+
+
+def import_input(path: Path, robot: Robot, topic: str | None = None) -> bytes:
+    """The CSV file or ROS 2 bag ``path`` (its ``topic``, if given) as the bytes of a drfctl
+    stream recording on ``robot`` (what ``drfctl import`` writes); anything else is refused
+    with its name."""
+    reader = reader_for(path, _head(path))
+    if reader is None:
+        if not path.is_file():
+            raise InputError(path, "", "no such file")
+        raise InputError(
+            path, "", "not a CSV file (.csv) or a ROS 2 bag (.mcap of profile ros2, .db3)"
+        )
+    return stream_recording(path, path.stem, _read(path), robot, reader, topic)
+
+
+def _read(path: Path) -> bytes:
+    """The bytes of an input file, within the work bound."""
+    try:
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise InputError(path, "", f"{size} bytes; at most {MAX_FILE_BYTES} are read")
+        return path.read_bytes()
+    except OSError as exc:
+        raise InputError(path, "", f"cannot read: {exc.strerror or exc}") from None
 
 
 def _head(path: Path) -> bytes:
@@ -102,10 +141,7 @@ def load_input(
         path = Path(name or source)
         if reader_for(path, _head(Path(source))) is None:
             return load_stream(source, robot, speed_override=speed_override, name=name)
-        size = Path(source).stat().st_size
-        if size > MAX_FILE_BYTES:
-            raise InputError(path, "", f"{size} bytes; at most {MAX_FILE_BYTES} are read")
-        data = Path(source).read_bytes()
+        data = _read(Path(source))
     own = Path(file_name) if file_name else path
     reader = reader_for(own, data[:HEAD_BYTES])
     if reader is None:

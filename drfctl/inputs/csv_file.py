@@ -30,7 +30,9 @@ class CsvReader:
     def accepts(self, path: Path, head: bytes) -> bool:
         return path.suffix.lower() == ".csv"
 
-    def read(self, path: Path, data: bytes) -> JointSamples | PoseSamples:
+    def read(self, path: Path, data: bytes, topic: str | None = None) -> JointSamples | PoseSamples:
+        if topic is not None:
+            raise InputError(path, f"--topic {topic}", "a CSV file has no topics")
         try:
             with io.StringIO(data.decode("utf-8"), newline="") as f:
                 rows = csv.reader(f)

@@ -28,7 +28,7 @@ class Ros2McapReader:
     def accepts(self, path: Path, head: bytes) -> bool:
         return mcap_profile(head) == "ros2"
 
-    def read(self, path: Path, data: bytes) -> JointSamples | PoseSamples:
+    def read(self, path: Path, data: bytes, topic: str | None = None) -> JointSamples | PoseSamples:
         from mcap.exceptions import McapError
         from mcap.reader import make_reader
 
@@ -49,7 +49,7 @@ class Ros2McapReader:
                     for ch in summary.channels.values()
                     if ch.schema_id in summary.schemas
                 }
-                topic, msgtype = choose_topic(path, topics)
+                topic, msgtype = choose_topic(path, topics, topic)
                 msgs = []
                 for _, _, message, decoded in reader.iter_decoded_messages(topics=[topic]):
                     if len(msgs) >= MAX_SAMPLES:

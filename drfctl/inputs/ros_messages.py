@@ -1,7 +1,7 @@
 """ROS 2 messages (decoded by mcap-ros2-support or rosbags: objects with the ROS field
 names) turned into checked joint or pose samples.
 
-Supported, in this order of preference when a bag has several: a
+Supported (a bag with several topics of these types needs the topic named): a
 ``trajectory_msgs/msg/JointTrajectory`` (a MoveIt plan: its first message, times from
 ``time_from_start``), ``sensor_msgs/msg/JointState`` (every message, times from
 ``header.stamp``, or the log times where the stamps are all zero) and
@@ -118,15 +118,28 @@ EXTRACTORS: dict[str, Callable[[Path, str, list[BagMessage]], JointSamples | Pos
 }
 
 
-def choose_topic(path: Path, topics: dict[str, str]) -> tuple[str, str]:
-    """The topic to read of a bag's ``topics`` (name -> message type): the first of the
-    supported types in :data:`EXTRACTORS` order, then by name."""
-    for msgtype in EXTRACTORS:
-        found = sorted(t for t, ty in topics.items() if ty == msgtype)
-        if found:
-            return found[0], msgtype
+def choose_topic(path: Path, topics: dict[str, str], wanted: str | None = None) -> tuple[str, str]:
+    """The topic to read of a bag's ``topics`` (name -> message type): ``wanted`` if given
+    (it must be one of a supported type), else the one topic of a type in
+    :data:`EXTRACTORS`; several such topics are refused with their names (give ``--topic``)."""
     listing = ", ".join(f"{t} ({ty})" for t, ty in sorted(topics.items())) or "none"
-    raise InputError(path, "", f"no {', '.join(EXTRACTORS)} topic; the bag has {listing}")
+    candidates = sorted(t for t, ty in topics.items() if ty in EXTRACTORS)
+    if wanted is not None:
+        if wanted not in topics:
+            raise InputError(path, f"--topic {wanted}", f"no such topic; the bag has {listing}")
+        if wanted not in candidates:
+            raise InputError(
+                path,
+                f"--topic {wanted}",
+                f"is a {topics[wanted]}, not one of {', '.join(EXTRACTORS)}",
+            )
+        return wanted, topics[wanted]
+    if not candidates:
+        raise InputError(path, "", f"no {', '.join(EXTRACTORS)} topic; the bag has {listing}")
+    if len(candidates) > 1:
+        named = ", ".join(f"{t} ({topics[t]})" for t in candidates)
+        raise InputError(path, "", f"several topics could be the stream: {named}; give --topic")
+    return candidates[0], topics[candidates[0]]
 
 
 def samples_of(path: Path, topic: str, msgtype: str, msgs: list[BagMessage]):

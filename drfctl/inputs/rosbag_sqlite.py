@@ -19,7 +19,7 @@ class RosbagSqliteReader:
     def accepts(self, path: Path, head: bytes) -> bool:
         return head.startswith(SQLITE_MAGIC) and path.suffix.lower() == ".db3"
 
-    def read(self, path: Path, data: bytes) -> JointSamples | PoseSamples:
+    def read(self, path: Path, data: bytes, topic: str | None = None) -> JointSamples | PoseSamples:
         try:
             from rosbags.highlevel import AnyReader
             from rosbags.typesys import Stores, get_typestore
@@ -34,7 +34,7 @@ class RosbagSqliteReader:
                 bag = Path(tmp) / "bag.db3"
                 bag.write_bytes(data)
                 topic, msgtype, msgs = _read_bag(
-                    bag, path, AnyReader, get_typestore(Stores.ROS2_HUMBLE)
+                    bag, path, AnyReader, get_typestore(Stores.ROS2_HUMBLE), topic
                 )
         except InputError:
             raise
@@ -45,10 +45,12 @@ class RosbagSqliteReader:
         return samples_of(path, topic, msgtype, msgs)
 
 
-def _read_bag(bag: Path, path: Path, any_reader, typestore) -> tuple[str, str, list[BagMessage]]:
+def _read_bag(
+    bag: Path, path: Path, any_reader, typestore, wanted: str | None
+) -> tuple[str, str, list[BagMessage]]:
     with any_reader([bag], default_typestore=typestore) as reader:
         topics = {c.topic: c.msgtype for c in reader.connections}
-        topic, msgtype = choose_topic(path, topics)
+        topic, msgtype = choose_topic(path, topics, wanted)
         conns = [c for c in reader.connections if c.topic == topic]
         msgs = []
         for conn, t_ns, raw in reader.messages(connections=conns):
