@@ -10,6 +10,7 @@ from typing import Annotated
 
 import typer
 
+from drfctl.cli_io import register as register_io
 from drfctl.cli_options import (
     METHOD_DESCRIPTIONS,
     PROFILE,
@@ -351,6 +352,15 @@ def _check_display() -> None:
 @app.command()
 def inspect(
     file: Annotated[str, typer.Argument(metavar="FILE.mcap", help="An MCAP file.")],
+    layout: Annotated[
+        str | None,
+        typer.Option(
+            metavar="FILE.json",
+            help="Also write a Foxglove layout for the run log (3D robot, scaling and joint "
+            "plots): import it in Foxglove with Layouts -> Import from file.",
+        ),
+    ] = None,
+    force: ForceOpt = False,
     as_json: JsonOpt = False,
     debug: DebugOpt = False,
 ) -> None:
@@ -358,12 +368,20 @@ def inspect(
     from drfctl import strict_json
     from drfctl.inspection import format_report, inspect_file
 
+    if layout is not None:
+        from drfctl.mcapio.framing import read_mcap
+        from drfctl.mcapio.layout import write_layout
+
+        panels = write_layout(read_mcap(file), Path(layout), force)["configById"]
     report = inspect_file(file)
     typer.echo(strict_json.dumps(report) if as_json else format_report(report))
+    if layout is not None and not as_json:
+        typer.echo(f"Foxglove layout: {layout} ({', '.join(panels)})")
 
 
 app.command()(paper)
 app.command()(sweep)
+register_io(app)  # import, export
 app.add_typer(profiles_app, name="profiles")
 
 
