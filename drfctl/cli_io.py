@@ -23,8 +23,12 @@ def import_(
         typer.Option("--out", "-o", metavar="FILE.mcap", help="The stream recording to write."),
     ] = None,
     robot: Annotated[
-        str, typer.Option(metavar=PROFILE, help="Robot profile the joint names map to.")
-    ] = "er3a-c60",
+        str | None,
+        typer.Option(
+            metavar=PROFILE,
+            help="Robot profile the input's joint names map to (required: an input names none).",
+        ),
+    ] = None,
     topic: Annotated[
         str | None,
         typer.Option(
@@ -48,7 +52,7 @@ def import_(
         raise DrfctlError("--out: give the recording to write, e.g. -o plan.mcap")
     source = Path(file)
     path = output_path(out, source.stem + ".mcap", force)
-    data = import_input(source, load_robot(robot), topic)
+    data = import_input(source, load_robot(robot) if robot else None, topic)
     stream = load_stream(data, name=source).stream  # read back as replay will read it
     with atomic_path(path, force, "the import") as tmp:
         tmp.write_bytes(data)

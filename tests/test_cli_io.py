@@ -54,13 +54,17 @@ def test_a_moveit_bag_imports_and_its_drf_replay_reruns_exactly(tmp_path, record
     bag, q_points, t_points = _two_topic_bag(tmp_path, recorded, robot)
     out = tmp_path / "plan.mcap"
     # two candidate topics: the choice is the user's, the error names both
-    assert main(["import", str(bag), "-o", str(out)]) == 2
+    assert main(["import", str(bag), "--robot", "er3a-c60", "-o", str(out)]) == 2
     err = _error(capsys)
     assert "/joint_states (sensor_msgs/msg/JointState)" in err and "/plan (trajectory_msgs" in err
-    assert "give --topic" in err and not out.exists()
-    assert main(["import", str(bag), "--topic", "/nope", "-o", str(out)]) == 2
+    assert f"choose one: drfctl import {bag.name} --topic TOPIC" in err and not out.exists()
+    assert (
+        main(["import", str(bag), "--robot", "er3a-c60", "--topic", "/nope", "-o", str(out)]) == 2
+    )
     assert f"{bag}: --topic /nope: no such topic" in _error(capsys)
-    assert main(["import", str(bag), "--topic", "/plan", "-o", str(out)]) == 0
+    assert (
+        main(["import", str(bag), "--robot", "er3a-c60", "--topic", "/plan", "-o", str(out)]) == 0
+    )
     printed = capsys.readouterr().out
     assert printed.startswith(f"{out}: ") and "on er3a-c60" in printed
     loaded = load_stream(out)  # a drfctl recording with the robot embedded
@@ -74,7 +78,10 @@ def test_a_moveit_bag_imports_and_its_drf_replay_reruns_exactly(tmp_path, record
     assert "reproduced exactly" in capsys.readouterr().out
     # the other topic of the same bag
     js = tmp_path / "js.mcap"
-    assert main(["import", str(bag), "--topic", "/joint_states", "-o", str(js)]) == 0
+    assert (
+        main(["import", str(bag), "--robot", "er3a-c60", "--topic", "/joint_states", "-o", str(js)])
+        == 0
+    )
     assert load_stream(js).stream.t_end == pytest.approx(recorded.samples.gamma[::5][-1])
 
 
@@ -90,14 +97,18 @@ def test_a_csv_imports_and_its_drf_replay_reruns_exactly(tmp_path, recorded, rob
     capsys.readouterr()
     assert main(["replay", str(log)]) == 0
     assert "reproduced exactly" in capsys.readouterr().out
-    assert main(["import", str(path), "-o", str(out)]) == 2  # exists, no --force
+    assert main(["import", str(path), "--robot", "er3a-c60", "-o", str(out)]) == 2
     assert _error(capsys) == f"drfctl: error: {out}: exists; use --force to overwrite it"
+    assert main(["import", str(path), "-o", str(tmp_path / "y.mcap")]) == 2
+    assert _error(capsys) == (
+        f"drfctl: error: {path}: a CSV file names no robot: give --robot NAME|FILE.toml"
+    )
 
 
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--topic", "/plan"], "{src}: --topic /plan: a CSV file has no topics"),
+        (["--robot", "er3a-c60", "--topic", "/p"], "{src}: --topic /p: a CSV file has no topics"),
         (["--robot", "panda"], "{src}: joint 'panda_joint1' of robot panda is missing"),
     ],
 )
@@ -110,12 +121,13 @@ def test_import_errors_name_the_file_and_field(tmp_path, recorded, robot, capsys
 
 
 def test_import_refuses_what_is_not_an_input(tmp_path, capsys):
-    assert main(["import", str(RECORDING), "-o", str(tmp_path / "x.mcap")]) == 2
+    x = str(tmp_path / "x.mcap")
+    assert main(["import", str(RECORDING), "--robot", "er3a-c60", "-o", x]) == 2
     assert _error(capsys) == (
         f"drfctl: error: {RECORDING}: not a CSV file (.csv) or a ROS 2 bag (.mcap of profile "
         "ros2, .db3)"
     )
-    assert main(["import", str(tmp_path / "none.csv"), "-o", str(tmp_path / "x.mcap")]) == 2
+    assert main(["import", str(tmp_path / "none.csv"), "--robot", "er3a-c60", "-o", x]) == 2
     assert "none.csv: cannot read: No such file or directory" in _error(capsys)
 
 

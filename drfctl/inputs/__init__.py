@@ -88,10 +88,10 @@ def is_stream_input(path: Path) -> bool:
     return reader_for(path, _head(path)) is not None
 
 
-def import_input(path: Path, robot: Robot, topic: str | None = None) -> bytes:
+def import_input(path: Path, robot: Robot | None, topic: str | None = None) -> bytes:
     """The CSV file or ROS 2 bag ``path`` (its ``topic``, if given) as the bytes of a drfctl
-    stream recording on ``robot`` (what ``drfctl import`` writes); anything else is refused
-    with its name."""
+    stream recording on ``robot`` (what ``drfctl import`` writes; required: the input names
+    none); anything else is refused with its name."""
     reader = reader_for(path, _head(path))
     if reader is None:
         if not path.is_file():
@@ -99,6 +99,8 @@ def import_input(path: Path, robot: Robot, topic: str | None = None) -> bytes:
         raise InputError(
             path, "", "not a CSV file (.csv) or a ROS 2 bag (.mcap of profile ros2, .db3)"
         )
+    if robot is None:
+        raise InputError(path, "", f"a {reader.name} names no robot: give --robot NAME|FILE.toml")
     return stream_recording(path, path.stem, _read(path), robot, reader, topic)
 
 

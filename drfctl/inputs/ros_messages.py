@@ -138,7 +138,12 @@ def choose_topic(path: Path, topics: dict[str, str], wanted: str | None = None) 
         raise InputError(path, "", f"no {', '.join(EXTRACTORS)} topic; the bag has {listing}")
     if len(candidates) > 1:
         named = ", ".join(f"{t} ({topics[t]})" for t in candidates)
-        raise InputError(path, "", f"several topics could be the stream: {named}; give --topic")
+        raise InputError(
+            path,
+            "",
+            f"several topics could be the stream: {named}; choose one: drfctl import "
+            f"{path.name} --topic TOPIC -o stream.mcap",
+        )
     return candidates[0], topics[candidates[0]]
 
 
