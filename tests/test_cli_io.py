@@ -91,6 +91,11 @@ def test_a_csv_imports_and_its_drf_replay_reruns_exactly(tmp_path, recorded, rob
     assert main(["import", str(path), "--robot", "er3a-c60", "-o", str(out)]) == 0
     assert f"{out}: 421 setpoints of plan.csv on er3a-c60, t_end 0.84 s" in capsys.readouterr().out
     direct = load_stream(out).stream
+    # the channels, metadata and attachments of a file `drfctl record` writes
+    mine, recorded_file = read_mcap(out), read_mcap(RECORDING)
+    for part in ("messages", "metadata", "attachments"):
+        assert sorted(getattr(mine, part)) == sorted(getattr(recorded_file, part))
+    assert len(mine.messages["/rp1/pose"]) == len(direct.samples.gamma)
     np.testing.assert_allclose(direct.samples.q[::10], recorded.samples.q[::10][:43], atol=1e-12)
     log = tmp_path / "csv_drf.mcap"
     assert main(["replay", str(out), "--method", "drf", "--set", "T=0.008", "-o", str(log)]) == 0

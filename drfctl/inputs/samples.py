@@ -21,9 +21,9 @@ import numpy as np
 
 from drfctl import __version__
 from drfctl.errors import DrfctlError
-from drfctl.mcapio.foxglove import seconds_to_ns
+from drfctl.mcapio.foxglove import FOXGLOVE_POSE_SCHEMA, foxglove_pose, seconds_to_ns
 from drfctl.mcapio.framing import KIND_STREAM, PROFILE, McapWriter
-from drfctl.mcapio.recording import SETPOINT_SCHEMA, SETPOINT_TOPIC
+from drfctl.mcapio.recording import SETPOINT_POSE_TOPIC, SETPOINT_SCHEMA, SETPOINT_TOPIC
 from drfctl.mcapio.source import RunSource
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
@@ -139,6 +139,7 @@ def recording_bytes(
     buffer = io.BytesIO()
     with McapWriter(buffer) as w:
         w.channel(SETPOINT_TOPIC, SETPOINT_SCHEMA)
+        w.channel(SETPOINT_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)  # as `record` writes it
         w.metadata(
             PROFILE,
             {
@@ -170,5 +171,8 @@ def recording_bytes(
             }
             if q is not None:
                 message["q"] = q[k].tolist()
-            w.write(SETPOINT_TOPIC, seconds_to_ns(float(t[k])), message, sequence=k)
+            t_ns = seconds_to_ns(float(t[k]))
+            w.write(SETPOINT_TOPIC, t_ns, message, sequence=k)
+            pose = foxglove_pose(t_ns, "base", message["position"], message["quaternion"])
+            w.write(SETPOINT_POSE_TOPIC, t_ns, pose, sequence=k)
     return buffer.getvalue()
