@@ -199,6 +199,13 @@ def replay(
             help="Speed override replacing the recording's or the log's own (as for run).",
         ),
     ] = None,
+    topic: Annotated[
+        str | None,
+        typer.Option(
+            metavar="TOPIC",
+            help="A ROS 2 bag's topic to scale (as for import; the log embeds it imported).",
+        ),
+    ] = None,
     out: OutOpt = None,
     force: ForceOpt = False,
     as_json: JsonOpt = False,
@@ -210,7 +217,7 @@ def replay(
     from drfctl import strict_json
     from drfctl.inputs import is_stream_input
     from drfctl.mcapio.framing import KIND_RUN, default_log_name, file_kind
-    from drfctl.replay import load_replay, replay_loaded, rerun_log, what_if
+    from drfctl.replay import load_replay, load_topic, replay_loaded, rerun_log, what_if
     from drfctl.runner import Progress
     from drfctl.spec import check_method, output_path
 
@@ -222,6 +229,8 @@ def replay(
     if not is_stream_input(path) and file_kind(path) == KIND_RUN:
         if robot:
             raise DrfctlError("--robot: a run log is re-run on the robot it embeds")
+        if topic:
+            raise DrfctlError("--topic: a run log is re-run on the stream it embeds")
         if not (method or scaling or sets or override or out):
             rep = rerun_log(path)
             typer.echo(strict_json.dumps(rep.as_dict()) if as_json else rep.message())
@@ -240,11 +249,19 @@ def replay(
         _warn_untraversed(w.result.metrics)
         typer.echo(strict_json.dumps(w.as_dict()) if as_json else w.table())
         return
-    loaded = load_replay(path, robot, override)
+    if topic is not None and not is_stream_input(path):
+        raise DrfctlError(f"--topic: {path} is not a ROS 2 bag (a topic is a bag's)")
+    embed = None
+    if topic is None:
+        loaded = load_replay(path, robot, override)
+    else:
+        loaded, embed = load_topic(path, robot, override, topic)
     method = method or "drf"
     stream = loaded.stream
     log = output_path(out, default_log_name(stream.name, method, stream.t_end), force)
-    result = replay_loaded(loaded, method, scaling or "paper", sets, log, force, _argv, progress)
+    result = replay_loaded(
+        loaded, method, scaling or "paper", sets, log, force, _argv, progress, embed
+    )
     _warn_untraversed(result.metrics)
     if loaded.contents.truncated:
         print(

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from drfctl.inputs import load_input
+from drfctl.inputs import import_input, load_input
 from drfctl.mcapio.cycles import CYCLE_TOPIC
 from drfctl.mcapio.framing import default_log_name, read_mcap
 from drfctl.mcapio.recording import LoadedStream
@@ -57,6 +57,24 @@ def load_replay(
     return load_input(path, robot, speed_override)  # a recording, a CSV or a ROS 2 bag
 
 
+def load_topic(
+    path: Path,
+    robot: Robot | str | None,
+    speed_override: SpeedOverride | str | None,
+    topic: str,
+) -> tuple[LoadedStream, tuple[str, bytes]]:
+    """The ``topic`` of the bag ``path`` imported in memory (what ``drfctl import`` writes)
+    and loaded, with what a log of it embeds: that recording (``STEM.mcap``, its bytes), so
+    the log re-runs without the topic."""
+    if isinstance(robot, str):
+        robot = load_robot(robot)
+    if isinstance(speed_override, str):
+        speed_override = load_override(speed_override)
+    data = import_input(path, robot, topic)
+    name = path.stem + ".mcap"
+    return load_input(data, robot, speed_override, name=path, file_name=name), (name, data)
+
+
 def replay_loaded(
     loaded: LoadedStream,
     method: str,
@@ -66,17 +84,19 @@ def replay_loaded(
     force: bool,
     command_line: list[str],
     progress: ProgressHook | None = None,
+    embed: tuple[str, bytes] | None = None,
 ) -> RunResult:
-    """Run ``method`` against a loaded recording, logged to ``out`` if given."""
+    """Run ``method`` against a loaded recording, logged to ``out`` if given. The log
+    embeds the loaded file, or ``embed`` (file name, bytes) where the stream was made from
+    it (a bag's topic imported in memory)."""
     stream = loaded.stream
     params = stream_params(loaded, scaling, overrides)
     args = (stream.robot, stream, params, method, stream.name)
     if out is None:
         return run_stream(*args, progress=progress)
     path = Path(loaded.contents.path)
-    source = RunSource.of_recording(
-        stream.robot, stream.name, loaded.task_toml, path.name, path.read_bytes()
-    )
+    name, data = embed or (path.name, path.read_bytes())
+    source = RunSource.of_recording(stream.robot, stream.name, loaded.task_toml, name, data)
     return run_logged(*args, out, source, command_line, force, progress)
 
 

@@ -57,7 +57,7 @@ def test_a_moveit_bag_imports_and_its_drf_replay_reruns_exactly(tmp_path, record
     assert main(["import", str(bag), "--robot", "er3a-c60", "-o", str(out)]) == 2
     err = _error(capsys)
     assert "/joint_states (sensor_msgs/msg/JointState)" in err and "/plan (trajectory_msgs" in err
-    assert f"choose one: drfctl import {bag.name} --topic TOPIC" in err and not out.exists()
+    assert err.endswith("; choose one with --topic TOPIC") and not out.exists()
     assert (
         main(["import", str(bag), "--robot", "er3a-c60", "--topic", "/nope", "-o", str(out)]) == 2
     )
@@ -76,6 +76,20 @@ def test_a_moveit_bag_imports_and_its_drf_replay_reruns_exactly(tmp_path, record
     assert "er3a-c60 / plan.mcap / drf" in capsys.readouterr().out
     assert main(["replay", str(log)]) == 0
     assert "reproduced exactly" in capsys.readouterr().out
+    # replay takes the topic directly; its log embeds the topic imported, and re-runs
+    direct = tmp_path / "direct_drf.mcap"
+    argv = ["replay", str(bag), "--robot", "er3a-c60", "--set", "T=0.008"]
+    assert main(argv) == 2 and "choose one with --topic" in _error(capsys)
+    assert main([*argv, "--topic", "/plan", "--out", str(direct)]) == 0
+    assert main(["replay", str(direct)]) == 0
+    assert "reproduced exactly" in capsys.readouterr().out
+    run, imported = open_run_log(direct), open_run_log(log)
+    assert run.header.stream == bag.name  # the embedded stream is the import, not the bag
+    embedded = load_stream(run.source.stream_mcap, name="embedded").stream.samples
+    np.testing.assert_array_equal(embedded.q, loaded.stream.samples.q)
+    np.testing.assert_array_equal(run.cycles.q, imported.cycles.q)
+    assert main(["replay", str(direct), "--topic", "/plan"]) == 2
+    assert _error(capsys) == "drfctl: error: --topic: a run log is re-run on the stream it embeds"
     # the other topic of the same bag
     js = tmp_path / "js.mcap"
     assert (

@@ -139,10 +139,7 @@ def choose_topic(path: Path, topics: dict[str, str], wanted: str | None = None) 
     if len(candidates) > 1:
         named = ", ".join(f"{t} ({topics[t]})" for t in candidates)
         raise InputError(
-            path,
-            "",
-            f"several topics could be the stream: {named}; choose one: drfctl import "
-            f"{path.name} --topic TOPIC -o stream.mcap",
+            path, "", f"several topics could be the stream: {named}; choose one with --topic TOPIC"
         )
     return candidates[0], topics[candidates[0]]
 
