@@ -51,13 +51,13 @@ def cycle_table(cycles: CycleColumns, joints: list[str]) -> CycleTable:
         value = getattr(cycles, f.name)
         if isinstance(value, list):
             out[f.name] = value
-        elif isinstance(value, dict) and f.name == "active":
-            for limit, mask in value.items():
-                out.update(_joint_columns(f"{f.name}_{limit}", mask, joints))
-        elif isinstance(value, dict):
+        elif isinstance(value, dict) and value.keys() == POSE_PARTS.keys():  # a pose
             for part, names in POSE_PARTS.items():
                 for i, name in enumerate(names):
                     out[f"{f.name}_{name}"] = value[part][:, i]
+        elif isinstance(value, dict):  # per-joint masks by limit
+            for limit, mask in value.items():
+                out.update(_joint_columns(f"{f.name}_{limit}", mask, joints))
         elif value.ndim == 2:
             out.update(_joint_columns(f.name, value, joints))
         else:
