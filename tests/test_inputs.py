@@ -250,3 +250,29 @@ def test_poses_in_a_bag_and_errors_naming_the_message(tmp_path, recorded, robot)
     )
     with pytest.raises(InputError, match=r"the bag has /chatter \(std_msgs/msg/String\)"):
         load_input(other, robot)
+
+
+def test_the_topic_is_chosen_explicitly_where_several_could_be():
+    from drfctl.inputs.ros_messages import choose_topic
+
+    topics = {
+        "/plan": "trajectory_msgs/msg/JointTrajectory",
+        "/joint_states": "sensor_msgs/msg/JointState",
+        "/chatter": "std_msgs/msg/String",
+    }
+    bag = Path("b.mcap")
+    with pytest.raises(InputError) as err:
+        choose_topic(bag, topics)
+    assert str(err.value) == (
+        "b.mcap: several topics could be the stream: /joint_states (sensor_msgs/msg/JointState),"
+        " /plan (trajectory_msgs/msg/JointTrajectory); choose one with --topic TOPIC"
+    )
+    assert choose_topic(bag, topics, "/joint_states") == ("/joint_states", topics["/joint_states"])
+    assert choose_topic(bag, {"/plan": topics["/plan"], "/chatter": topics["/chatter"]}) == (
+        "/plan",
+        topics["/plan"],
+    )
+    with pytest.raises(
+        InputError, match=r"^b.mcap: --topic /chatter: is a std_msgs/msg/String, not"
+    ):
+        choose_topic(bag, topics, "/chatter")
