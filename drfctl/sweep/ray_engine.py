@@ -4,8 +4,8 @@ Each task carries its case (profile and URDF texts, stream bytes: nothing that n
 file of this machine) and returns its outcome (row, and the run log's bytes with
 ``--logs``); the driver writes everything into the results folder as tasks finish
 (``ray.wait``), so nodes need drfctl installed but no shared file system. At most
-``workers`` tasks are in flight (a cluster: twice its CPUs), so a large sweep does not
-fill the object store with queued cases. Ray is an optional extra: ``pip install
+twice the CPUs' tasks are in flight (one running and one queued per CPU), so a large sweep
+does not fill the object store with queued cases. Ray is an optional extra: ``pip install
 'drfctl[ray]'``.
 """
 
@@ -55,7 +55,7 @@ class RayEngine:
                 raise DrfctlError(f"--engine ray: cannot start Ray: {exc}") from None
         cpus = int(ray.cluster_resources().get("CPU", workers))
         self.workers = workers if address is None else cpus
-        self.in_flight = workers if address is None else 2 * cpus
+        self.in_flight = 2 * self.workers  # a queued task per CPU: no gap between tasks
         self.pending: dict[Any, Case] = {}
         self._remote = ray.remote(num_cpus=1, max_retries=0)(_call)
 
