@@ -1,4 +1,6 @@
-"""The per-cycle scaling QP (2)-(5), solved with piqp's dense solver.
+"""The per-cycle scaling QP (2)-(5), solved exactly: on the previous cycle's active set where
+that is still optimal, else with piqp's dense solver (set up once, updated afterwards) and
+the active set its interior point points at (see :func:`solve_on_active_set`).
 
 Decision variables x = [qdot (n); v] with v = gamma_dot. The cost is the sum of the terms
 in :mod:`drfctl.scaling.terms` (pink's ``solve_ik`` shape): path tracking one cycle ahead
@@ -153,18 +155,6 @@ def identify_active_set(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4
     at_lo = (x - lo <= gap) & (g >= 0.0)
     at_up = (hi - x <= gap) & (g <= 0.0) & ~at_lo
     return ActiveSet.of(at_lo, at_up)
-
-
-def polish(problem: QPProblem, x_ipm: np.ndarray, gap: float = 1e-4) -> np.ndarray:
-    """Exact solution on the active set that the interior-point solution points at.
-
-    An interior-point solution approaches its active bounds only to within the solver
-    tolerance (seen: gamma_dot = 0.99995 for a bound u = 1). Where the exact solution on
-    the set of :func:`identify_active_set` fails its KKT check, the interior-point
-    solution, projected onto the box, is returned.
-    """
-    found = solve_on_active_set(problem, identify_active_set(problem, x_ipm, gap))
-    return np.clip(x_ipm, problem.x_l, problem.x_u) if found is None else found[0]
 
 
 def default_caps(
