@@ -47,8 +47,8 @@ def test_the_profile_takes_joints_and_limits_from_the_urdf(made, capsys):
 
 @pytest.mark.parametrize("name", list(URDFS))
 def test_starter_tasks_run_settled_within_the_limits_at_every_demand(made, name):
-    """The acceptance of issue 14 on a short task: DRF and FB at lambda 1, 0.5 and 0.3 of
-    t_plan (T = 8 ms to keep it fast; README has the 2 ms table)."""
+    """The acceptance of issue 14 on a short task: the three methods at lambda 1, 0.5 and
+    0.3 of t_plan (T = 8 ms to keep it fast; README has the 2 ms table)."""
     for kind in ("circle", "pentagon"):
         task = load_task(made[name] / f"{name}-{kind}.toml")
         robot = load_robot(task_robot(task))
@@ -57,7 +57,7 @@ def test_starter_tasks_run_settled_within_the_limits_at_every_demand(made, name)
         assert robot.name == name  # the task's robot key names the profile beside it
         t_plan = SimulatedStream(robot, task, params, 1.0).plan_check.t_plan
         for lam in (1.0, 0.5, 0.3) if kind == "circle" else (0.3,):
-            for method in ("drf", "fb"):
+            for method in ("drf", "fb", "envelope"):
                 res = run_case(robot, task, params, method, lam * t_plan)
                 m, tr = res.metrics, res.trace
                 assert m.peak_vel_ratio <= 1 + 1e-9 and m.peak_acc_ratio <= 1 + 1e-9

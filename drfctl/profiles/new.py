@@ -285,7 +285,8 @@ def new_robot(urdf: Path, tool: str | None, out: Path, name: str | None = None) 
     )
     comments["scaling"] = (
         "this arm's own tracking braking and planner speeds, from its limits at the seed (see\n"
-        "drfctl/profiles/new.py, own_scaling); over the scaling profile's, under --set"
+        "drfctl/profiles/new.py, own_scaling); over the scaling profile's, under --set; derived\n"
+        "from the limits above: after changing them, delete this table or recompute it"
     )
     text = "# robot profile written by drfctl profiles new\n" + dumps(doc, comments)
     robot = load_robot_text(text, str(out), base_dir=out.parent)
