@@ -71,3 +71,20 @@ def run_rerun_mcap_check(path) -> subprocess.CompletedProcess[str]:  # noqa: F82
     return subprocess.run(
         [cli, "mcap", "check", str(path)], capture_output=True, text=True, env=env, timeout=120
     )
+
+
+def rewrite_cycles(contents, out, change):
+    """A copy at ``out`` of a read run log (``read_mcap`` contents): the same metadata and
+    attachments, each cycle message m of index i written as ``change(i, m)``."""
+    from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC
+    from drfctl.mcapio.framing import McapWriter
+
+    with McapWriter(out) as w:
+        w.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
+        for name, values in contents.metadata.items():
+            w.metadata(name, values)
+        for name, data in contents.attachments.items():
+            w.attachment(name, "application/octet-stream", data)
+        for i, (t, m) in enumerate(contents.messages[CYCLE_TOPIC]):
+            w.write(CYCLE_TOPIC, t, change(i, m))
+    return out

@@ -3,10 +3,10 @@
 from pathlib import Path
 
 import pytest
+from conftest import rewrite_cycles
 
 from drfctl.cli import main
-from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC
-from drfctl.mcapio.framing import McapWriter, read_mcap
+from drfctl.mcapio.framing import read_mcap
 from drfctl.replay import REPRODUCED_REL, rerun_log
 
 SMALL = ["--task", "pentagon", "--t-end", "3", "--set", "T=0.008", "--method", "fb"]
@@ -20,20 +20,14 @@ def log(tmp_path_factory) -> Path:
 
 
 def tampered(log: Path, out: Path, cycle: int, field: str, factor: float) -> Path:
-    """``log`` with one number of one cycle scaled by (1 + factor)."""
-    c = read_mcap(log)
-    with McapWriter(out) as w:
-        w.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
-        for name, values in c.metadata.items():
-            w.metadata(name, values)
-        for name, data in c.attachments.items():
-            w.attachment(name, "application/octet-stream", data)
-        for i, (t, m) in enumerate(c.messages[CYCLE_TOPIC]):
-            if i == cycle:
-                value = m[field]
-                m = m | {field: [value[0] * (1 + factor), *value[1:]]}
-            w.write(CYCLE_TOPIC, t, m)
-    return out
+    """``log`` with the first number of one field of one cycle scaled by (1 + factor)."""
+
+    def change(i: int, m: dict) -> dict:
+        if i != cycle:
+            return m
+        return m | {field: [m[field][0] * (1 + factor), *m[field][1:]]}
+
+    return rewrite_cycles(read_mcap(log), out, change)
 
 
 def test_an_unchanged_log_is_reproduced_exactly(log):

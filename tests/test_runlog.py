@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import run_rerun_mcap_check
+from conftest import rewrite_cycles, run_rerun_mcap_check
 from mcap.records import Message, Metadata
 from mcap.stream_reader import StreamReader
 
@@ -113,17 +113,9 @@ def test_metadata_is_enough_to_rerun_and_the_rerun_is_exact(logged):
 def test_a_changed_log_is_not_reproduced(logged, tmp_path):
     _, _, c = logged
     # same metadata, one cycle tampered with: the re-execution must see the difference
-    tampered = tmp_path / "t.mcap"
-    with McapWriter(tampered) as w:
-        w.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
-        for name, values in c.metadata.items():
-            w.metadata(name, values)
-        for name, data in c.attachments.items():
-            w.attachment(name, "application/octet-stream", data)
-        for i, (t, m) in enumerate(c.messages[CYCLE_TOPIC]):
-            if i == 200:
-                m = m | {"gamma": m["gamma"] + 1e-12}
-            w.write(CYCLE_TOPIC, t, m)
+    tampered = rewrite_cycles(
+        c, tmp_path / "t.mcap", lambda i, m: m | {"gamma": m["gamma"] + 1e-12} if i == 200 else m
+    )
     rep = rerun_log(tampered)
     assert not rep.identical
     assert rep.first_mismatch["cycle"] == 200 and rep.first_mismatch["field"] == "gamma"
