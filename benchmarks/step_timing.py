@@ -146,15 +146,11 @@ def floor_times(robot, capture: Capture) -> np.ndarray:
         t0 = perf()
         solver.update(P=problem.P, c=problem.c, x_l=problem.x_l, x_u=problem.x_u)
         solver.solve()
-        t1 = perf()
         pin.computeFrameJacobian(model, data, q, fid, lwa)
         pin.updateFramePlacement(model, data, fid)
-        t2 = perf()
         pin.log3(R)
         pin.log3(R)
-        t3 = perf()
-        out[i] = (t3 - t0) * 1e6
-        del t1, t2
+        out[i] = (perf() - t0) * 1e6
     return out
 
 

@@ -282,9 +282,14 @@ class Robot:
         pin.framesForwardKinematics(self.model, self.data, q)
         return self.data.oMf[self.frame_id].copy()
 
-    def tool_poses(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Tool positions (N, 3) [m] and rotation matrices (N, 3, 3) for configurations (N, n)."""
-        model, data, fid = self.model, self.data, self.frame_id
+    def tool_poses(
+        self, qs: np.ndarray, data: pin.Data | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Tool positions (N, 3) [m] and rotation matrices (N, 3, 3) for configurations (N, n)
+        [rad]; ``data``: pinocchio data of this model to compute in (default: the robot's
+        own; another thread passes its own)."""
+        model, fid = self.model, self.frame_id
+        data = self.data if data is None else data
         positions = np.empty((len(qs), 3))
         rotations = np.empty((len(qs), 3, 3))
         for i, q in enumerate(qs):

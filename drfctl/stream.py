@@ -269,9 +269,9 @@ class RecordedStream(_Override):
         i, s, h = self._interval(g)
         # scalar arithmetic in the order of the vector form w0 p_i + w1 m_i + w2 p_i+1 + ...
         p0, m0, p1, m1 = self._knots[i]
-        (a0, a1, a2, a3), (b0, b1, b2, b3), (c0, c1, c2, c3) = self._hermite(s, h)
+        weights, (b0, b1, b2, b3), (c0, c1, c2, c3) = self._hermite(s, h)
         h2 = h**2
-        position = np.array([a0 * p0[j] + a1 * m0[j] + a2 * p1[j] + a3 * m1[j] for j in _XYZ])
+        position = self._position(i, weights)
         dpos = np.array([(b0 * p0[j] + b1 * m0[j] + b2 * p1[j] + b3 * m1[j]) / h for j in _XYZ])
         ddpos = np.array([(c0 * p0[j] + c1 * m0[j] + c2 * p1[j] + c3 * m1[j]) / h2 for j in _XYZ])
         return Setpoint(
@@ -287,10 +287,14 @@ class RecordedStream(_Override):
     def _pose(self, gamma: float) -> Pose:
         g = min(max(gamma, 0.0), self.t_end)
         i, s, h = self._interval(g)
-        p0, m0, p1, m1 = self._knots[i]
-        a0, a1, a2, a3 = self._hermite(s, h)[0]
-        position = np.array([a0 * p0[j] + a1 * m0[j] + a2 * p1[j] + a3 * m1[j] for j in _XYZ])
+        position = self._position(i, self._hermite(s, h)[0])
         return Pose(position, self.samples.rotation[i].dot(pin.exp3(s * self._log_rot[i])))
+
+    def _position(self, i: int, weights: tuple[float, ...]) -> np.ndarray:
+        """The spline's position [m] in interval i from its position weights."""
+        p0, m0, p1, m1 = self._knots[i]
+        a0, a1, a2, a3 = weights
+        return np.array([a0 * p0[j] + a1 * m0[j] + a2 * p1[j] + a3 * m1[j] for j in _XYZ])
 
     def _polyline_path(self) -> CartesianPath:
         g = self.samples.gamma

@@ -71,15 +71,7 @@ class FrameTree:
     def tool_poses(self, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Tool positions (N, 3) [m] and rotations (N, 3, 3) in the root frame for (N, n)
         configurations [rad] (as :meth:`drfctl.robot.Robot.tool_poses`, on this tree's data)."""
-        model, data, fid = self.robot.model, self._data, self.robot.frame_id
-        positions = np.empty((len(qs), 3))
-        rotations = np.empty((len(qs), 3, 3))
-        for i, q in enumerate(qs):
-            pin.forwardKinematics(model, data, q)
-            placement = pin.updateFramePlacement(model, data, fid)
-            positions[i] = placement.translation
-            rotations[i] = placement.rotation
-        return positions, rotations
+        return self.robot.tool_poses(qs, self._data)
 
     def transforms(self, qs: np.ndarray) -> list[list[tuple[FrameEdge, np.ndarray, np.ndarray]]]:
         """Every edge's child placement in its parent at each of the configurations ``qs``
