@@ -8,6 +8,11 @@ import time
 from pathlib import Path
 from typing import Annotated
 
+# The per-cycle matrices are at most 8 x 8, too small for BLAS threads: OpenBLAS's pool only
+# costs CPU (about 0.1 s of its start alone) and competes with a sweep's workers, which
+# inherit this. Set before anything imports numpy; a user's own setting is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import typer
 
 from drfctl.cli_io import register as register_io
