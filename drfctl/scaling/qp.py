@@ -52,6 +52,11 @@ from drfctl.scaling.terms import (
 )
 from drfctl.stream import ControllerStream
 
+try:  # the compiled iterations (hatch_build.py builds them at install); numpy without
+    from drfctl.scaling import _active_set as _kernel
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _kernel = None
+
 
 class QPProblem(NamedTuple):
     """The assembled QP: minimise 1/2 x^T P x + c^T x subject to x_l <= x <= x_u.
@@ -110,13 +115,26 @@ def solve_on_active_set(
     primal-dual active-set updates follow (Hintermueller, Ito and Kunisch 2002: fix the
     bounds the solution crosses, free those whose multiplier has the wrong sign).
     """
-    with np.errstate(invalid="ignore"):  # a singular reduced system: NaN, rejected below
-        return _active_set_iterations(problem, active, max_iter)
+    if _kernel is None:
+        with np.errstate(invalid="ignore"):  # a singular reduced system: NaN, rejected below
+            return _active_set_iterations(problem, active, max_iter)
+    m = len(problem.c)
+    x = np.empty(m)
+    at_lo, at_up = np.empty(m, dtype=bool), np.empty(m, dtype=bool)
+    found = _kernel.iterate(
+        problem.P, problem.c, problem.x_l, problem.x_u, active.at_lo, active.at_up, max_iter,
+        x, at_lo, at_up,
+    )  # fmt: skip
+    if found == 0:
+        return None
+    return x, (active if found == 1 else ActiveSet.of(at_lo, at_up))
 
 
 def _active_set_iterations(
     problem: QPProblem, active: ActiveSet, max_iter: int
 ) -> tuple[np.ndarray, ActiveSet] | None:
+    """The iterations of :func:`solve_on_active_set` in numpy: the reference of the
+    compiled kernel (``_active_set.c``, the same steps) and what serves without it."""
     P, c, lo, hi = problem.P, problem.c, problem.x_l, problem.x_u
     n_all = len(c)
     lo_tol, hi_tol = lo - 1e-12, hi + 1e-12

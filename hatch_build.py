@@ -1,0 +1,50 @@
+"""Build hook: compiles the per-cycle QP's active-set kernel (drfctl/scaling/_active_set.c).
+
+The C file uses only Python's C API (no numpy headers). It is built in place, so an
+editable install finds it beside its Python module, and shipped in a wheel as an artifact.
+Where it cannot be compiled (no C compiler), the build goes on without it: drfctl then uses
+the numpy implementation of the same iterations (``drfctl.scaling.qp``), slower, with
+results equal to round-off.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from typing import Any
+
+from hatchling.builders.hooks.plugin.interface import BuildHookInterface
+
+KERNEL = "drfctl.scaling._active_set"
+SOURCE = "drfctl/scaling/_active_set.c"
+
+
+class KernelBuildHook(BuildHookInterface):
+    PLUGIN_NAME = "custom"
+
+    def initialize(self, version: str, build_data: dict[str, Any]) -> None:
+        if self.target_name != "wheel":
+            return
+        try:
+            built = self._compile()
+        except Exception as exc:  # no compiler, no headers: the numpy fallback serves
+            print(f"drfctl: {SOURCE} not compiled ({exc}); using numpy", file=sys.stderr)
+            return
+        build_data["pure_python"] = False
+        build_data["infer_tag"] = True
+        build_data["artifacts"].append("/" + built)
+
+    def _compile(self) -> str:
+        """Compile the kernel in place; its path relative to the project root."""
+        from setuptools import Distribution, Extension
+        from setuptools.command.build_ext import build_ext
+
+        ext = Extension(KERNEL, [SOURCE], extra_compile_args=["-O2"])
+        with contextlib.chdir(self.root):
+            cmd = build_ext(Distribution({"name": "drfctl", "ext_modules": [ext]}))
+            cmd.inplace = True
+            cmd.ensure_finalized()
+            cmd.run()
+            path = os.path.relpath(cmd.get_ext_fullpath(KERNEL), self.root)
+        return path.replace(os.sep, "/")
