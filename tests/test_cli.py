@@ -192,10 +192,15 @@ def test_method_help_is_the_registry(capsys):
     assert list(METHOD_DESCRIPTIONS) == list(method_descriptions())
 
 
-def test_shell_completion_is_offered(capsys):
+def test_shell_completion_is_offered(capsys, monkeypatch):
+    import typer.completion
+
     assert "--install-completion" in _help(capsys, [])
+    # typer takes the shell from the parent process, whatever follows the flag: a suite run
+    # from no shell (a detached job) would find none
+    monkeypatch.setattr(typer.completion, "_get_shell_name", lambda: "bash")
     with pytest.raises(SystemExit) as exit_:  # typer's completion exits by itself
-        main(["--show-completion", "bash"])
+        main(["--show-completion"])
     assert exit_.value.code == 0
     assert "_DRFCTL_COMPLETE=complete_bash" in capsys.readouterr().out
 
