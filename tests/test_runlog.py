@@ -289,7 +289,7 @@ def test_the_foxglove_messages_build_with_the_foxglove_sdk(logged):
         fm.Vector3(x=1.0, y=2.0, z=3.0, w=4.0)
 
 
-def _logged_bytes(robot, task, params, threaded: bool) -> bytes:
+def _logged_bytes(robot, task, params, threaded: bool, defer_cycles: int = 30_000) -> bytes:
     buffer = io.BytesIO()
     stream = SimulatedStream(robot, task, params, 0.85)
     writer = McapWriter(buffer)
@@ -303,6 +303,7 @@ def _logged_bytes(robot, task, params, threaded: bool) -> bytes:
         ["x"],
         origin_ns=1_700_000_000_000_000_000,
         threaded=threaded,
+        defer_cycles=defer_cycles,
     )
     result = run_stream(robot, stream, params, "drf", task.name, logger)
     logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
@@ -325,12 +326,41 @@ def _records(data: bytes) -> list:
     return out
 
 
-def test_the_writer_thread_writes_the_same_log_as_writing_inline(robot, circle):
+def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(robot, circle):
+    """After the loop (the default), on the writer thread past ``defer_cycles`` (here 200
+    of the run's ~320 cycles: both in one run) and inline at every batch: the same log."""
     params = load_scaling("paper", ["T=0.008"])
-    threaded = _records(_logged_bytes(robot, circle, params, True))
     inline = _records(_logged_bytes(robot, circle, params, False))
-    assert len(threaded) > 200
-    assert threaded == inline
+    after_loop = _records(_logged_bytes(robot, circle, params, True))
+    both = _records(_logged_bytes(robot, circle, params, True, defer_cycles=200))
+    assert len(inline) > 200
+    assert after_loop == inline
+    assert both == inline
+
+
+def test_the_log_goes_to_the_writer_thread_only_past_the_kept_cycles(robot, circle):
+    from drfctl.mcapio import runlog
+
+    params = load_scaling("paper", ["T=0.008"])
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    writer = McapWriter(io.BytesIO())
+    logger = RunLogger(
+        writer, robot, stream, params, "drf", RunSource.of(robot, circle), ["x"],
+        defer_cycles=200,
+    )  # fmt: skip
+    seen = []
+
+    def hook(state, cmd):
+        logger(state, cmd)
+        seen.append((state.k, logger._thread is not None))
+
+    run_stream(robot, stream, params, "drf", circle.name, hook)
+    assert logger._thread is not None
+    first_threaded = next(k for k, threaded in seen if threaded)
+    assert first_threaded == 300 - 1  # the batch that crossed 200 kept cycles
+    assert runlog.BATCH == 100
+    logger.finish(STATUS_COMPLETED)
+    writer.close()
 
 
 def test_a_writer_thread_error_is_raised_in_the_callers_thread_once():

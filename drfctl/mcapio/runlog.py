@@ -1,12 +1,16 @@
-"""The run log: every control cycle of a run written to MCAP as it happens, and read back.
+"""The run log: every control cycle of a run written to MCAP, and read back.
 
 Writing: :class:`RunLogger` is the cycle hook of a logged run; it writes the metadata and
 embedded profiles first (:class:`~drfctl.mcapio.source.RunSource`), then the cycles in
 batches, each batch's tool poses and path errors computed once (and kept for the run's
-:class:`~drfctl.record.RunRecord`). The batches are encoded and written on a writer thread
-(:class:`~drfctl.mcapio.logwriter.WriterThread`): the control loop only appends its cycle
-to a list. Log times are wall-clock: the run's start (``log_time_origin_ns`` in the
-``drfctl`` metadata) plus the run time t of the cycle; every message keeps t itself.
+:class:`~drfctl.record.RunRecord`). The control loop only appends its cycle to a list: the
+first :data:`DEFER_CYCLES` cycles are encoded and written when the loop ends (no work
+shares the loop's time, and a failed or interrupted run's cycles are written all the same
+by :meth:`RunLogger.finish`); a longer run hands those and every later batch to a writer
+thread (:class:`~drfctl.mcapio.logwriter.WriterThread`), which bounds the memory held but
+shares the interpreter with the loop. Log times are wall-clock: the run's start
+(``log_time_origin_ns`` in the ``drfctl`` metadata) plus the run time t of the cycle; every
+message keeps t itself.
 
 Reading: :func:`open_run_log` rebuilds a run's inputs
 (robot, scaling, stream, method, t_end, override) from what the log embeds and its record
@@ -76,6 +80,9 @@ JOINT_STATES_TOPIC = "/joint_states"
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
 POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
 QUEUE_BATCHES = 64  # batches the loop may run ahead of the writer thread (12.8 s at 2 ms)
+#: cycles kept and written after the loop (60 s of run at T = 2 ms, ~50 MB); past them the
+#: writer thread takes over
+DEFER_CYCLES = 30_000
 SLICE = 5  # cycles the writer thread writes between handing the GIL back to the loop
 
 STATUS_COMPLETED = "completed"
@@ -110,10 +117,12 @@ class RunLogger:
         *,
         origin_ns: int | None = None,
         threaded: bool = True,
+        defer_cycles: int = DEFER_CYCLES,
     ) -> None:
         """``origin_ns``: the wall-clock time [ns since the epoch] of the first cycle's log
-        time (now if None); ``threaded``: encode and write on a writer thread (False: on
-        the caller's thread at every batch, as drfctl did before; same file)."""
+        time (now if None); ``threaded``: keep the first ``defer_cycles`` cycles for after
+        the loop and hand the rest to a writer thread (False: encode and write on the
+        caller's thread at every batch, as drfctl did before; the same file either way)."""
         self.writer = writer
         self.robot = robot
         self.stream = stream
@@ -166,9 +175,11 @@ class RunLogger:
         urdf = robot.urdf_bytes.decode("utf-8", errors="replace")
         writer.write(ROBOT_DESCRIPTION_TOPIC, t0, {"data": urdf})
         writer.flush()
+        self.threaded = threaded
+        self.defer_cycles = defer_cycles
+        self._deferred: list[list[tuple[CycleState, Command, Pose]]] = []
+        self._deferred_cycles = 0
         self._thread: WriterThread | None = None
-        if threaded:
-            self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         # the desired pose now, while the stream has it at hand from the controller's query
@@ -182,14 +193,25 @@ class RunLogger:
         rows, self._rows = self._rows, []
         if not rows:
             return
-        if self._thread is None:
+        if not self.threaded:
             self._write_batch(rows)
-        else:
+        elif self._thread is not None:
             self._thread.submit(rows)
+        elif self._deferred_cycles + len(rows) <= self.defer_cycles:
+            self._deferred.append(rows)
+            self._deferred_cycles += len(rows)
+        else:  # a long run: the writer thread from here on, the kept cycles first
+            self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
+            for batch in [*self._deferred, rows]:
+                self._thread.submit(batch)
+            self._deferred = []
 
     def _drain(self) -> None:
         """Write what is buffered and wait until it is written (errors raised here)."""
         self._hand_over()
+        deferred, self._deferred = self._deferred, []
+        for batch in deferred:
+            self._write_batch(batch)
         if self._thread is not None:
             self._thread.wait()
 
@@ -265,7 +287,7 @@ class RunLogger:
     ) -> None:
         """Write what is buffered, end the writer thread, and write the summary record
         (status, metrics, error)."""
-        self._hand_over()
+        self._drain()
         if self._thread is not None:
             self._thread.close()
         summary: dict[str, Any] = {"status": status, "error": error}
