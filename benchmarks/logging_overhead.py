@@ -1,15 +1,16 @@
 """Logging overhead: the control loop with and without the run log, in the same process.
 
-Each case runs REPEAT times, alternating: no log, the log written on its writer thread
-(drfctl's way), and the log encoded and written inline on the loop every 100 cycles (how
-drfctl did it before). A timing hook around the logger measures, per run, the loop time
-(from the first cycle's hook call to the last one's) and the stall of every cycle on the
-loop thread (the time spent inside the logger's hook); the table prints the medians over the
-runs of the loop time, its ratio to the unlogged loop, the median cycle (hook call to hook
-call: less disturbed by other load than the total), and the median and the largest
-per-cycle stall. What the log does after the loop (writing what is still buffered or
-queued, waiting for its thread, the summary, closing the file) is shown apart ("after
-loop"): loop + after loop is the logged run's whole cost.
+Each case runs REPEAT times, alternating: no log; the log kept and written after the loop
+(drfctl's way for runs up to 30,000 cycles); the log on its writer thread from the first
+batch (drfctl's way past them); and the log encoded and written inline on the loop every 100
+cycles (how drfctl did it first). A timing hook around the logger measures, per run, the
+loop time (from the first cycle's hook call to the last one's) and the stall of every cycle
+on the loop thread (the time spent inside the logger's hook); the table prints the medians
+over the runs of the loop time, of its ratio to the unlogged loop of the same repeat, the
+median cycle (hook call to hook call: less disturbed by other load than the total), and the
+median and the largest per-cycle stall. What the log does after the loop (writing what is
+still buffered or queued, waiting for its thread, the summary, closing the file) is shown
+apart ("after loop"): loop + after loop is the logged run's whole cost.
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
@@ -25,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from drfctl.mcapio.framing import McapWriter
-from drfctl.mcapio.runlog import STATUS_COMPLETED, RunLogger
+from drfctl.mcapio.runlog import DEFER_CYCLES, STATUS_COMPLETED, RunLogger
 from drfctl.mcapio.source import RunSource
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.record import ToolPoses
@@ -62,7 +63,7 @@ class TimedHook:
         return self.entries[-1] - self.entries[0]
 
 
-def one_run(robot, task, params, method, t_end, log: Path | None, threaded: bool):
+def one_run(robot, task, params, method, t_end, log: Path | None, threaded: bool, defer: int):
     stream = SimulatedStream(robot, task, params, t_end)
     if log is None:
         hook = TimedHook(None)
@@ -70,7 +71,9 @@ def one_run(robot, task, params, method, t_end, log: Path | None, threaded: bool
         return hook, 0.0
     writer = McapWriter(log, force=True)
     source = RunSource.of(robot, task)
-    logger = RunLogger(writer, robot, stream, params, method, source, [], threaded=threaded)
+    logger = RunLogger(
+        writer, robot, stream, params, method, source, [], threaded=threaded, defer_cycles=defer
+    )
     hook = TimedHook(logger)
     result = run_stream(robot, stream, params, method, task.name, hook)
     t0 = time.perf_counter()
@@ -92,7 +95,12 @@ def main() -> None:
     )
     for task_name, method, t_end in [("circle", "drf", 0.85), ("pentagon", "drf", 1.0)]:
         task = load_task(task_name)
-        modes = {"none": (False, False), "thread": (True, True), "inline": (True, False)}
+        modes = {  # logged, threaded, cycles kept for after the loop
+            "none": (False, False, 0),
+            "after": (True, True, DEFER_CYCLES),
+            "thread": (True, True, 0),
+            "inline": (True, False, 0),
+        }
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
         maxima: dict[str, list[float]] = {m: [] for m in modes}
@@ -101,21 +109,23 @@ def main() -> None:
         cycles = 0
         with tempfile.TemporaryDirectory() as tmp:
             for i in range(args.repeat):
-                for mode, (logged, threaded) in modes.items():
+                for mode, (logged, threaded, defer) in modes.items():
                     log = Path(tmp) / f"{mode}{i}.mcap" if logged else None
-                    hook, finish = one_run(robot, task, params, method, t_end, log, threaded)
+                    hook, finish = one_run(robot, task, params, method, t_end, log, threaded, defer)
                     cycles = len(hook.entries)
                     loops[mode].append(hook.loop_s)
                     medians[mode].append(statistics.median(hook.stalls))
                     maxima[mode].append(max(hook.stalls))
                     cycle_medians[mode].append(statistics.median(np.diff(hook.entries)))
                     finishes[mode].append(finish)
-        plain = statistics.median(loops["none"])
+        plain = loops["none"]  # the ratio taken run by run (same repeat), then its median
         for mode in modes:
             loop = statistics.median(loops[mode])
+            ratio = statistics.median(a / b for a, b in zip(loops[mode], plain, strict=True))
             print(
                 f"{task_name + ' ' + method + ' ' + str(t_end):<20} {mode:<7} {cycles:>6} "
-                f"{loop:9.3f} {loop / plain:10.3f} "
+                f"{loop:9.3f} "
+                f"{ratio:10.3f} "
                 f"{statistics.median(cycle_medians[mode]) * 1e6:18.1f} "
                 f"{statistics.median(medians[mode]) * 1e6:18.1f} "
                 f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(finishes[mode]) * 1e3:16.1f}"
