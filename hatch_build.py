@@ -1,10 +1,11 @@
-"""Build hook: compiles the per-cycle QP's active-set kernel (drfctl/scaling/_active_set.c).
+"""Build hook: compiles the scaling step's numeric kernels (drfctl/_kernels.c).
 
 The C file uses only Python's C API (no numpy headers). It is built in place, so an
 editable install finds it beside its Python module, and shipped in a wheel as an artifact.
 Where it cannot be compiled (no C compiler), the build goes on without it: drfctl then uses
-the numpy implementation of the same iterations (``drfctl.scaling.qp``), slower, with
-results equal to round-off.
+the numpy implementations of the same steps (named in the C file), slower, with results
+equal to round-off. No fused multiply-add (-ffp-contract=off): the element-wise kernels
+give numpy's bits.
 """
 
 from __future__ import annotations
@@ -16,8 +17,8 @@ from typing import Any
 
 from hatchling.builders.hooks.plugin.interface import BuildHookInterface
 
-KERNEL = "drfctl.scaling._active_set"
-SOURCE = "drfctl/scaling/_active_set.c"
+KERNEL = "drfctl._kernels"
+SOURCE = "drfctl/_kernels.c"
 
 
 class KernelBuildHook(BuildHookInterface):
@@ -40,7 +41,7 @@ class KernelBuildHook(BuildHookInterface):
         from setuptools import Distribution, Extension
         from setuptools.command.build_ext import build_ext
 
-        ext = Extension(KERNEL, [SOURCE], extra_compile_args=["-O2"])
+        ext = Extension(KERNEL, [SOURCE], extra_compile_args=["-O2", "-ffp-contract=off"])
         with contextlib.chdir(self.root):
             cmd = build_ext(Distribution({"name": "drfctl", "ext_modules": [ext]}))
             cmd.inplace = True

@@ -88,3 +88,15 @@ def rewrite_cycles(contents, out, change):
         for i, (t, m) in enumerate(contents.messages[CYCLE_TOPIC]):
             w.write(CYCLE_TOPIC, t, change(i, m))
     return out
+
+
+def random_box_qp(rng, n=7):
+    """A random strictly convex box QP like the cycle's: some bounds active, some not."""
+    from drfctl.scaling.qp import QPProblem
+
+    M = rng.normal(size=(n, n))
+    P = M @ M.T + 0.1 * np.eye(n)
+    c = rng.normal(size=n) * 3.0
+    x_l = -rng.uniform(0.1, 1.0, n)
+    x_u = rng.uniform(0.1, 1.0, n)
+    return QPProblem(P, c, x_l, x_u, np.zeros((6, n)), np.zeros(6), {}, {}, 1.0, x_u[-1])

@@ -1,5 +1,6 @@
 import numpy as np
 import pytest
+from conftest import random_box_qp
 
 from drfctl.scaling import DelayRecovery, Feedforward, FlyWheel, QPScaler, ScalerStep
 from drfctl.scaling.base import CycleState
@@ -197,18 +198,6 @@ def test_speed_override_caps_gamma_dot_in_the_qp(setup):
 # ------------------------------------------------------------------ exact QP solution
 
 
-def random_box_qp(rng, n=7):
-    """A random strictly convex box QP like the cycle's: some bounds active, some not."""
-    from drfctl.scaling.qp import QPProblem
-
-    M = rng.normal(size=(n, n))
-    P = M @ M.T + 0.1 * np.eye(n)
-    c = rng.normal(size=n) * 3.0
-    x_l = -rng.uniform(0.1, 1.0, n)
-    x_u = rng.uniform(0.1, 1.0, n)
-    return QPProblem(P, c, x_l, x_u, np.zeros((6, n)), np.zeros(6), {}, {}, 1.0, x_u[-1])
-
-
 def piqp_solution(problem):
     import piqp
 
@@ -266,69 +255,6 @@ def test_a_singular_reduced_system_is_never_accepted():
     )
     none = np.zeros(3, dtype=bool)
     assert solve_on_active_set(problem, ActiveSet.of(none, none), max_iter=1) is None
-
-
-def test_the_compiled_active_set_kernel_is_built():
-    """hatch_build.py compiles it at install; without it every cycle pays numpy's ~50 us."""
-    from drfctl.scaling import qp
-
-    assert qp._kernel is not None, "drfctl/scaling/_active_set.c was not compiled"
-
-
-@pytest.mark.parametrize("n", [2, 7, 8, 16])
-def test_the_compiled_kernel_takes_the_reference_steps(n):
-    """The C iterations against the numpy ones (the same algorithm, another summation
-    order): the same outcome from the same start set, and x equal to round-off, on random
-    QPs from random start sets, of 1 to 6 iterations, degenerate ones included."""
-    from drfctl.scaling import qp
-
-    rng = np.random.default_rng(n)
-    outcomes = set()
-    for trial in range(300):
-        problem = random_box_qp(rng, n)
-        if trial % 10 == 0:  # a singular P: NaN solves, rejected by both
-            P = problem.P.copy()
-            P[:, 0] = P[0, :] = 0.0
-            problem = problem._replace(P=P)
-        at_lo = rng.random(n) < 0.2
-        at_up = (rng.random(n) < 0.2) & ~at_lo
-        if trial % 7 == 0:
-            at_up[0] = at_lo[0] = True  # both ends at once: fixed at the lower one
-        active = qp.ActiveSet.of(at_lo, at_up)
-        if trial % 3 == 1:  # the optimal set, as the warm start mostly has it
-            with np.errstate(invalid="ignore"):
-                optimal = qp._active_set_iterations(problem, active, 20)
-            active = active if optimal is None else optimal[1]
-        max_iter = int(rng.integers(1, 7))
-        with np.errstate(invalid="ignore"):
-            ref = qp._active_set_iterations(problem, active, max_iter)
-        got = qp.solve_on_active_set(problem, active, max_iter)
-        assert (got is None) == (ref is None)
-        if ref is not None:
-            np.testing.assert_allclose(got[0], ref[0], rtol=1e-11, atol=1e-12)
-            assert np.array_equal(got[1].at_lo, ref[1].at_lo)
-            assert np.array_equal(got[1].at_up, ref[1].at_up)
-            outcomes.add("same set" if got[1] is active else "another set")
-        else:
-            outcomes.add("none")
-    assert outcomes == {"same set", "another set", "none"}
-
-
-def test_the_compiled_kernel_refuses_wrong_buffers():
-    from drfctl.scaling import qp
-
-    m = 3
-    args = [np.eye(m), np.ones(m), -np.ones(m), np.ones(m), np.zeros(m, bool), np.zeros(m, bool)]
-    out = [np.empty(m), np.empty(m, bool), np.empty(m, bool)]
-    assert qp._kernel.iterate(*args, 1, *out) == 1
-    with pytest.raises(ValueError, match="P"):
-        qp._kernel.iterate(np.eye(m + 1), *args[1:], 1, *out)
-    with pytest.raises(ValueError, match="at_lo"):
-        qp._kernel.iterate(*args[:4], np.zeros(m), args[5], 1, *out)
-    with pytest.raises(ValueError, match="c"):
-        qp._kernel.iterate(args[0], np.ones(17), *args[2:], 1, *out)
-    with pytest.raises(TypeError):
-        qp._kernel.iterate(*args)
 
 
 @pytest.mark.parametrize("method", ["fb", "drf"])

@@ -11,6 +11,11 @@ from drfctl.limits.position import PositionLimit
 from drfctl.limits.velocity import VelocityLimit
 from drfctl.robot import JointLimits
 
+try:  # the intersection compiled (drfctl/_kernels.c: numpy's bits); numpy without
+    from drfctl._kernels import intersect as _intersect
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _intersect = None
+
 __all__ = [
     "AccelerationLimit",
     "JerkLimit",
@@ -67,12 +72,18 @@ class JointBox:
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
         boxes = self.boxes(q, qdot_prev, T, qddot_prev)
-        lower, upper = boxes[0]
-        for box in boxes[1:]:
-            lower = np.maximum(lower, box.lower)
-            upper = np.minimum(upper, box.upper)
-        if not (lower > upper).any():
-            return VelocityBox(lower, upper)
+        if _intersect is not None and q.ndim == 1:  # one cycle's (batches: numpy)
+            lower, upper = np.empty(len(q)), np.empty(len(q))
+            lowers, uppers = zip(*boxes, strict=True)
+            if _intersect(lowers, uppers, lower, upper):
+                return VelocityBox(lower, upper)
+        else:
+            lower, upper = boxes[0]
+            for box in boxes[1:]:
+                lower = np.maximum(lower, box.lower)
+                upper = np.minimum(upper, box.upper)
+            if not (lower > upper).any():
+                return VelocityBox(lower, upper)
         # Non-empty by construction (see PositionLimit and limits.jerk); where round-off
         # leaves it empty, the hard limits' box (acceleration, jerk) is kept, in favour of
         # the upper bound. (Where the box is not empty, this clipping changes nothing.)

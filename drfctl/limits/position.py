@@ -6,6 +6,11 @@ import numpy as np
 
 from drfctl.limits.base import VelocityBox
 
+try:  # the same arithmetic compiled (drfctl/_kernels.c: numpy's bits); numpy without
+    from drfctl._kernels import braking_box as _braking_box
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _braking_box = None
+
 
 class PositionLimit:
     """q_min <= q <= q_max, kept for every future cycle.
@@ -41,6 +46,10 @@ class PositionLimit:
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
         aT, aT2, two_a = self._constants(T)
+        if _braking_box is not None and q.ndim == 1:  # one cycle's (batches: numpy)
+            lower, upper = np.empty(len(q)), np.empty(len(q))
+            _braking_box(q, self.q_min, self.q_max, aT, aT2, two_a, lower, upper)
+            return VelocityBox(lower, upper)
         room_up = np.maximum(self.q_max - q, 0.0)
         room_down = np.maximum(q - self.q_min, 0.0)
         upper = np.sqrt(aT2 + two_a * room_up) - aT

@@ -41,6 +41,11 @@ from drfctl.scaling.base import CycleState
 from drfctl.scaling.caps import SpeedBounds
 from drfctl.stream import ControllerStream, SimulatedStream
 
+try:  # the same scalar arithmetic compiled (drfctl/_kernels.c: the same bits)
+    from drfctl._kernels import path_accel_range as _path_accel_range
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _path_accel_range = None
+
 SAMPLES_PER_MOVE = 400  # nominal joint path samples strictly inside each move
 JERK_FACTOR = 0.8  # with a jerk limit: the envelope plans with 80 % of qddot_max
 _FLAT = 1e-9  # [rad] |q'| below which a joint does not move with gamma (at the stops)
@@ -129,6 +134,18 @@ class SpeedEnvelope:
     def _accel(self) -> list[float]:
         return self.qddot_max.tolist()
 
+    @cached_property
+    def _dq(self) -> np.ndarray:
+        return np.ascontiguousarray(self.dq, dtype=float)
+
+    @cached_property
+    def _ddq(self) -> np.ndarray:
+        return np.ascontiguousarray(self.ddq, dtype=float)
+
+    @cached_property
+    def _qddot_max(self) -> np.ndarray:
+        return np.ascontiguousarray(self.qddot_max, dtype=float)
+
     def _index(self, gamma: float) -> tuple[int, float]:
         grid = self._grid
         i = min(max(bisect.bisect_right(grid, gamma) - 1, 0), len(grid) - 2)
@@ -159,6 +176,8 @@ class SpeedEnvelope:
         |q' gdd + q'' v0^2| <= qddot_max allow at ``gamma`` and speed ``v0``; lo > hi when
         none does (a joint with q' = 0 whose q'' v0^2 exceeds its limit)."""
         i, tau = self._index(gamma)
+        if _path_accel_range is not None:
+            return _path_accel_range(self._dq, self._ddq, self._qddot_max, i, tau, v0, _FLAT)
         dq0, dq1, ddq0, ddq1 = self._rows[i], self._rows[i + 1], self._rows2[i], self._rows2[i + 1]
         v2 = v0 * v0
         lo, hi = -math.inf, math.inf

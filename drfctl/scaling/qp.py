@@ -53,7 +53,7 @@ from drfctl.scaling.terms import (
 from drfctl.stream import ControllerStream
 
 try:  # the compiled iterations (hatch_build.py builds them at install); numpy without
-    from drfctl.scaling import _active_set as _kernel
+    from drfctl import _kernels as _kernel
 except ImportError:  # pragma: no cover - a source tree without the build step
     _kernel = None
 
@@ -121,7 +121,7 @@ def solve_on_active_set(
     m = len(problem.c)
     x = np.empty(m)
     at_lo, at_up = np.empty(m, dtype=bool), np.empty(m, dtype=bool)
-    found = _kernel.iterate(
+    found = _kernel.active_set(
         problem.P, problem.c, problem.x_l, problem.x_u, active.at_lo, active.at_up, max_iter,
         x, at_lo, at_up,
     )  # fmt: skip
@@ -134,7 +134,7 @@ def _active_set_iterations(
     problem: QPProblem, active: ActiveSet, max_iter: int
 ) -> tuple[np.ndarray, ActiveSet] | None:
     """The iterations of :func:`solve_on_active_set` in numpy: the reference of the
-    compiled kernel (``_active_set.c``, the same steps) and what serves without it."""
+    compiled kernel (``drfctl/_kernels.c``, the same steps) and what serves without it."""
     P, c, lo, hi = problem.P, problem.c, problem.x_l, problem.x_u
     n_all = len(c)
     lo_tol, hi_tol = lo - 1e-12, hi + 1e-12

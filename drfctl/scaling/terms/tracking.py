@@ -10,6 +10,12 @@ import pinocchio as pin
 
 from drfctl.scaling.terms.base import CycleContext, Objective
 
+try:  # the same arithmetic compiled (drfctl/_kernels.c); numpy without
+    from drfctl._kernels import tracking_residual as _residual
+    from drfctl._kernels import weighted_gram as _gram
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _residual = _gram = None
+
 
 class Residual(NamedTuple):
     """The linearised one-cycle-ahead pose error A x + b [m; rad] over x = [qdot; v]."""
@@ -57,6 +63,15 @@ class Tracking:
         n, T = ctx.n, ctx.T
         p, ahead, now = ctx.tool_position, ctx.ahead, ctx.now
         RT = ctx.tool_rotation.T.copy()  # contiguous: two products with it below
+        if _residual is not None:
+            A, b = np.empty((6, n + 1)), np.empty(6)
+            _residual(
+                ctx.J, T, ctx.v_lin, ahead.position, ahead.dpos, ahead.omega, now.position, p,
+                pin.log3(ahead.rotation.dot(RT)), pin.log3(now.rotation.dot(RT)),
+                ctx.jdot_qdot, self.kappa, self.track_accel, self.track_alpha,
+                0.5 * self.t_ramp, A, b,
+            )  # fmt: skip
+            return Residual(A, b)
         A = np.empty((6, n + 1))
         np.multiply(ctx.J, -T, out=A[:, :n])
         Td = A[:, n]
@@ -86,6 +101,11 @@ class Tracking:
         return Residual(A, b)
 
     def objective_of(self, res: Residual) -> Objective:
+        if _gram is not None:
+            m = res.A.shape[1]
+            P, c = np.empty((m, m)), np.empty(m)
+            _gram(res.A, self.w, res.b, P, c)
+            return Objective(P, c)
         WA = self.w[:, None] * res.A
         return Objective(res.A.T @ WA, WA.T @ res.b)
 

@@ -1,0 +1,531 @@
+/* drfctl._kernels: the per-cycle numerics of the scaling step, compiled.
+ *
+ * Each function here is the compiled form of a numpy implementation that stays in the
+ * Python module named beside it: that one is the reference (tested against this) and what
+ * runs where this module is not built (hatch_build.py compiles it at install). They exist
+ * because the per-cycle arrays are tiny (3 to 16 values), where each numpy call costs more
+ * than its arithmetic: the step made ~120 such calls a cycle.
+ *
+ *   active_set       drfctl.scaling.qp._active_set_iterations (the QP's exact solution)
+ *   braking_box      drfctl.limits.position.PositionLimit.velocity_box
+ *   intersect        drfctl.limits.JointBox.velocity_box (the limits' boxes intersected)
+ *   tracking_residual  drfctl.scaling.terms.tracking.Tracking.residual (after the log3s)
+ *   weighted_gram    drfctl.scaling.terms.tracking.Tracking.objective_of
+ *   path_accel_range drfctl.scaling.envelope.SpeedEnvelope.path_accel_range
+ *
+ * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
+ * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
+ * the sums of products (solves, matrix products) agree to round-off, LAPACK and BLAS
+ * summing in another order.
+ *
+ * Only Python's C API and the buffer protocol are used (no numpy headers): callers pass
+ * C-contiguous float64 (or bool) arrays and writable output arrays of the right sizes,
+ * which are checked (ValueError naming the argument).
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+#define MAX_M 16 /* QP variables: n joints + 1 (n <= 15) */
+#define MAX_N 15 /* joints */
+
+/* Solve a x = b in place (a: k x k row-major, overwritten by its LU; b -> x).
+ * Returns 0, or -1 for a zero pivot (x then NaN, as numpy's solve gives). */
+static int lu_solve(double *a, double *b, int k) {
+    for (int j = 0; j < k; ++j) {
+        int p = j;
+        double best = fabs(a[j * k + j]);
+        for (int i = j + 1; i < k; ++i) {
+            double v = fabs(a[i * k + j]);
+            if (v > best) {
+                best = v;
+                p = i;
+            }
+        }
+        if (!(best > 0.0)) { /* zero or NaN pivot */
+            for (int i = 0; i < k; ++i) b[i] = NAN;
+            return -1;
+        }
+        if (p != j) {
+            for (int l = 0; l < k; ++l) {
+                double t = a[j * k + l];
+                a[j * k + l] = a[p * k + l];
+                a[p * k + l] = t;
+            }
+            double t = b[j];
+            b[j] = b[p];
+            b[p] = t;
+        }
+        double pivot = a[j * k + j];
+        for (int i = j + 1; i < k; ++i) {
+            double f = a[i * k + j] / pivot;
+            a[i * k + j] = f;
+            for (int l = j + 1; l < k; ++l) a[i * k + l] -= f * a[j * k + l];
+            b[i] -= f * b[j];
+        }
+    }
+    for (int i = k - 1; i >= 0; --i) {
+        double s = b[i];
+        for (int l = i + 1; l < k; ++l) s -= a[i * k + l] * b[l];
+        b[i] = s / a[i * k + i];
+    }
+    return 0;
+}
+
+/* active_set: the box QP  min 1/2 x^T P x + c^T x  s.t.  lo <= x <= hi  from a start set
+ * of fixed bounds: solve the reduced KKT system exactly (LU with partial pivoting), accept
+ * if x is within the bounds (1e-12) and every fixed bound's multiplier has the right sign,
+ * else fix the bounds x crosses and free those whose multiplier has the wrong sign
+ * (Hintermueller, Ito and Kunisch 2002), up to max_iter solves. A singular reduced system
+ * gives NaN, which every comparison rejects, as in the reference. Returns 0 (no solution),
+ * 1 (solved on the start set) or 2 (on another set, written to lo_out/up_out). */
+static int iterate(const double *P, const double *c, const double *lo, const double *hi,
+                   const char *at_lo0, const char *at_up0, int m, int max_iter, double *x,
+                   char *lo_out, char *up_out) {
+    char at_lo[MAX_M], at_up[MAX_M];
+    int free_idx[MAX_M], fixed_idx[MAX_M];
+    double a[MAX_M * MAX_M], rhs[MAX_M], g[MAX_M];
+    memcpy(at_lo, at_lo0, (size_t)m);
+    memcpy(at_up, at_up0, (size_t)m);
+    double cmax = 0.0;
+    for (int i = 0; i < m; ++i) {
+        double v = fabs(c[i]);
+        if (v > cmax) cmax = v; /* NaN never wins, as max(1.0, NaN) in the reference */
+    }
+    const double tol = 1e-12 * (cmax > 1.0 ? cmax : 1.0);
+    int changed = 0;
+    for (int it = 0; it < max_iter; ++it) {
+        int nf = 0, nF = 0;
+        for (int i = 0; i < m; ++i) {
+            if (at_lo[i] || at_up[i]) {
+                fixed_idx[nF++] = i;
+                x[i] = at_lo[i] ? lo[i] : hi[i];
+            } else {
+                free_idx[nf++] = i;
+            }
+        }
+        if (nf > 0) {
+            for (int r = 0; r < nf; ++r) {
+                const double *row = P + (size_t)free_idx[r] * m;
+                double s = c[free_idx[r]];
+                for (int l = 0; l < nF; ++l) s += row[fixed_idx[l]] * x[fixed_idx[l]];
+                rhs[r] = -s;
+                for (int l = 0; l < nf; ++l) a[r * nf + l] = row[free_idx[l]];
+            }
+            lu_solve(a, rhs, nf);
+            for (int r = 0; r < nf; ++r) x[free_idx[r]] = rhs[r];
+        }
+        int ok = 1;
+        for (int i = 0; i < m; ++i) {
+            const double *row = P + (size_t)i * m;
+            double s = 0.0;
+            for (int l = 0; l < m; ++l) s += row[l] * x[l];
+            g[i] = s + c[i];
+        }
+        char new_lo[MAX_M], new_up[MAX_M];
+        for (int i = 0; i < m; ++i) {
+            /* NaN fails every comparison: never accepted, as in the reference */
+            int in_lo = x[i] >= lo[i] - 1e-12, in_hi = x[i] <= hi[i] + 1e-12;
+            double sign = (double)(at_lo[i] != 0) - (double)(at_up[i] != 0);
+            if (!in_lo || !in_hi || (nF > 0 && !(sign * g[i] >= -tol))) ok = 0;
+            new_lo[i] = (char)((at_lo[i] && g[i] >= -tol) || !in_lo);
+            new_up[i] = (char)((at_up[i] && g[i] <= tol) || !in_hi);
+        }
+        if (ok) {
+            for (int i = 0; i < m; ++i) {
+                double v = x[i] > lo[i] ? x[i] : lo[i];
+                x[i] = v < hi[i] ? v : hi[i];
+            }
+            memcpy(lo_out, at_lo, (size_t)m);
+            memcpy(up_out, at_up, (size_t)m);
+            return changed ? 2 : 1;
+        }
+        memcpy(at_lo, new_lo, (size_t)m);
+        memcpy(at_up, new_up, (size_t)m);
+        changed = 1;
+    }
+    return 0;
+}
+
+static int take(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t itemsize,
+                Py_ssize_t count, const char *name) {
+    if (PyObject_GetBuffer(obj, view, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS
+                                               : PyBUF_C_CONTIGUOUS) < 0)
+        return -1;
+    if (view->itemsize != itemsize || view->len != itemsize * count) {
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd items of %zd bytes", name, count,
+                     itemsize);
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *py_iterate(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError,
+                        "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out)");
+        return NULL;
+    }
+    long max_iter = PyLong_AsLong(args[6]);
+    if (max_iter == -1 && PyErr_Occurred()) return NULL;
+    Py_buffer v[9];
+    const int order[9] = {1, 2, 3, 4, 5, 7, 8, 9, 0}; /* P last: its size needs m */
+    int got = 0;
+    PyObject *result = NULL;
+    /* c first, to learn m */
+    if (PyObject_GetBuffer(args[1], &v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    got = 1;
+    Py_ssize_t m = v[0].len / 8;
+    if (v[0].itemsize != 8 || m < 1 || m > MAX_M) {
+        PyErr_Format(PyExc_ValueError, "c: expected 1 to %d float64 values", MAX_M);
+        goto done;
+    }
+    static const char *names[9] = {"c", "lo", "hi", "at_lo", "at_up", "x", "lo_out", "up_out",
+                                   "P"};
+    for (; got < 9; ++got) {
+        int a = order[got];
+        int writable = a >= 7;
+        Py_ssize_t itemsize = (a == 4 || a == 5 || a == 8 || a == 9) ? 1 : 8;
+        Py_ssize_t count = a == 0 ? m * m : m;
+        if (take(args[a], &v[got], writable, itemsize, count, names[got]) < 0) goto done;
+    }
+    int status = iterate((const double *)v[8].buf, (const double *)v[0].buf,
+                         (const double *)v[1].buf, (const double *)v[2].buf,
+                         (const char *)v[3].buf, (const char *)v[4].buf, (int)m, (int)max_iter,
+                         (double *)v[5].buf, (char *)v[6].buf, (char *)v[7].buf);
+    result = PyLong_FromLong(status);
+done:
+    for (int i = 0; i < got; ++i) PyBuffer_Release(&v[i]);
+    return result;
+}
+
+/* numpy's np.maximum / np.minimum: NaN if either is NaN, the first of two equal values */
+static inline double np_max(double a, double b) {
+    return isnan(a) ? a : (isnan(b) ? b : (a >= b ? a : b));
+}
+static inline double np_min(double a, double b) {
+    return isnan(a) ? a : (isnan(b) ? b : (a <= b ? a : b));
+}
+
+/* Buffers of the arguments args[first .. first + count): float64 (itemsize 8) or bool
+ * (itemsize 1) of `sizes[i]` items, writable where `writable[i]`. */
+typedef struct {
+    Py_buffer v[24];
+    int got;
+} Views;
+
+static void release(Views *vs) {
+    for (int i = 0; i < vs->got; ++i) PyBuffer_Release(&vs->v[i]);
+    vs->got = 0;
+}
+
+static int view(Views *vs, PyObject *obj, Py_ssize_t itemsize, Py_ssize_t count, int writable,
+                const char *name) {
+    Py_buffer *b = &vs->v[vs->got];
+    if (take(obj, b, writable, itemsize, count, name) < 0) return -1;
+    vs->got++;
+    return 0;
+}
+
+static double *f64(Views *vs, int i) { return (double *)vs->v[i].buf; }
+
+/* braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper): the position limit's box
+ *   upper = sqrt(aT2 + two_a max(q_max - q, 0)) - aT,
+ *   lower = aT - sqrt(aT2 + two_a max(q - q_min, 0)). */
+static PyObject *py_braking_box(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper)");
+        return NULL;
+    }
+    Views vs = {.got = 0};
+    static const char *names[8] = {"q", "q_min", "q_max", "aT", "aT2", "two_a", "lower",
+                                   "upper"};
+    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    vs.got = 1;
+    Py_ssize_t n = vs.v[0].len / 8;
+    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
+        PyErr_Format(PyExc_ValueError, "q: expected 1 to %d float64 values", MAX_N);
+        release(&vs);
+        return NULL;
+    }
+    for (int i = 1; i < 8; ++i)
+        if (view(&vs, args[i], 8, n, i >= 6, names[i]) < 0) {
+            release(&vs);
+            return NULL;
+        }
+    const double *q = f64(&vs, 0), *q_min = f64(&vs, 1), *q_max = f64(&vs, 2);
+    const double *aT = f64(&vs, 3), *aT2 = f64(&vs, 4), *two_a = f64(&vs, 5);
+    double *lower = f64(&vs, 6), *upper = f64(&vs, 7);
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        double room_up = np_max(q_max[i] - q[i], 0.0);
+        double room_down = np_max(q[i] - q_min[i], 0.0);
+        upper[i] = sqrt(aT2[i] + two_a[i] * room_up) - aT[i];
+        lower[i] = aT[i] - sqrt(aT2[i] + two_a[i] * room_down);
+    }
+    release(&vs);
+    Py_RETURN_NONE;
+}
+
+/* intersect(lowers, uppers, lower, upper) -> bool: the element-wise largest of the tuple
+ * `lowers` and smallest of `uppers` (in order, as np.maximum / np.minimum chained), and
+ * whether the box is non-empty (no lower > upper). */
+static PyObject *py_intersect(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4 || !PyTuple_Check(args[0]) || !PyTuple_Check(args[1]) ||
+        PyTuple_GET_SIZE(args[0]) != PyTuple_GET_SIZE(args[1]) ||
+        PyTuple_GET_SIZE(args[0]) < 1 || PyTuple_GET_SIZE(args[0]) > 10) {
+        PyErr_SetString(PyExc_TypeError,
+                        "intersect(lowers, uppers, lower, upper): two tuples of 1 to 10 arrays");
+        return NULL;
+    }
+    Views vs = {.got = 0};
+    Py_ssize_t k = PyTuple_GET_SIZE(args[0]);
+    if (PyObject_GetBuffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+        return NULL;
+    vs.got = 1;
+    Py_ssize_t n = vs.v[0].len / 8;
+    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
+        PyErr_Format(PyExc_ValueError, "lower: expected 1 to %d float64 values", MAX_N);
+        release(&vs);
+        return NULL;
+    }
+    if (view(&vs, args[3], 8, n, 1, "upper") < 0) goto fail;
+    for (Py_ssize_t j = 0; j < k; ++j)
+        if (view(&vs, PyTuple_GET_ITEM(args[0], j), 8, n, 0, "lowers") < 0 ||
+            view(&vs, PyTuple_GET_ITEM(args[1], j), 8, n, 0, "uppers") < 0)
+            goto fail;
+    double *lower = f64(&vs, 0), *upper = f64(&vs, 1);
+    int empty = 0;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        double lo = f64(&vs, 2)[i], hi = f64(&vs, 3)[i];
+        for (Py_ssize_t j = 1; j < k; ++j) {
+            lo = np_max(lo, f64(&vs, 2 + 2 * (int)j)[i]);
+            hi = np_min(hi, f64(&vs, 3 + 2 * (int)j)[i]);
+        }
+        lower[i] = lo;
+        upper[i] = hi;
+        if (lo > hi) empty = 1;
+    }
+    release(&vs);
+    return PyBool_FromLong(!empty);
+fail:
+    release(&vs);
+    return NULL;
+}
+
+static int as_double(PyObject *obj, double *out) {
+    *out = PyFloat_AsDouble(obj);
+    return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
+}
+
+/* tracking_residual(J, T, v_lin, ahead_position, ahead_dpos, ahead_omega, now_position,
+ *                   tool_position, rot_ahead, rot_now, jdot_qdot, kappa, track_accel,
+ *                   track_alpha, half_ramp, A, b):
+ * the linearised one-cycle-ahead pose error A x + b of Tracking.residual, given the two
+ * rotation errors (the log3s, 3 each) it takes from pinocchio; jdot_qdot may be None. */
+static PyObject *py_tracking_residual(PyObject *self, PyObject *const *args,
+                                      Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 17) {
+        PyErr_SetString(PyExc_TypeError, "tracking_residual takes 17 arguments");
+        return NULL;
+    }
+    double T, v_lin, kappa0, accel[2], half_ramp;
+    if (as_double(args[1], &T) < 0 || as_double(args[2], &v_lin) < 0 ||
+        as_double(args[11], &kappa0) < 0 || as_double(args[12], &accel[0]) < 0 ||
+        as_double(args[13], &accel[1]) < 0 || as_double(args[14], &half_ramp) < 0)
+        return NULL;
+    Views vs = {.got = 0};
+    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    vs.got = 1;
+    Py_ssize_t n = vs.v[0].len / (6 * 8);
+    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N || vs.v[0].len != 6 * 8 * n) {
+        PyErr_Format(PyExc_ValueError, "J: expected a 6 x n float64 array, n <= %d", MAX_N);
+        release(&vs);
+        return NULL;
+    }
+    static const char *names[7] = {"ahead_position", "ahead_dpos", "ahead_omega",
+                                   "now_position",   "tool_position", "rot_ahead", "rot_now"};
+    for (int i = 0; i < 7; ++i)
+        if (view(&vs, args[3 + i], 8, 3, 0, names[i]) < 0) goto fail;
+    int has_jdq = args[10] != Py_None;
+    if (has_jdq && view(&vs, args[10], 8, 6, 0, "jdot_qdot") < 0) goto fail;
+    int a_at = vs.got;
+    if (view(&vs, args[15], 8, 6 * (n + 1), 1, "A") < 0 ||
+        view(&vs, args[16], 8, 6, 1, "b") < 0)
+        goto fail;
+    const double *J = f64(&vs, 0), *pa = f64(&vs, 1), *dpos = f64(&vs, 2);
+    const double *omega = f64(&vs, 3), *pn = f64(&vs, 4), *p = f64(&vs, 5);
+    const double *ra = f64(&vs, 6), *rn = f64(&vs, 7);
+    double *A = f64(&vs, a_at), *b = f64(&vs, a_at + 1);
+    const Py_ssize_t m = n + 1;
+    double Td[6], e_now[6];
+    for (int r = 0; r < 6; ++r)
+        for (Py_ssize_t j = 0; j < n; ++j) A[r * m + j] = J[r * n + j] * -T;
+    for (int r = 0; r < 3; ++r) {
+        Td[r] = dpos[r] * T;
+        Td[r + 3] = omega[r] * T;
+        b[r] = pa[r] - p[r];
+        b[r + 3] = ra[r];
+        e_now[r] = pn[r] - p[r];
+        e_now[r + 3] = rn[r];
+    }
+    for (int r = 0; r < 6; ++r) {
+        A[r * m + n] = Td[r];
+        b[r] -= Td[r] * v_lin;
+    }
+    if (has_jdq) {
+        const double *jdq = f64(&vs, 8);
+        const double half_T2 = 0.5 * T * T;
+        for (int r = 0; r < 6; ++r) b[r] -= half_T2 * jdq[r];
+    }
+    for (int part = 0; part < 2; ++part) {
+        const double *e = e_now + 3 * part;
+        double kappa = kappa0;
+        double size = sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2]);
+        if (size > 0.0) {
+            double a = accel[part];
+            double v = a * (sqrt(half_ramp * half_ramp + 2.0 * size / a) - half_ramp);
+            double cap = T * v / size;
+            if (cap < kappa) kappa = cap;
+        }
+        double keep = 1.0 - kappa;
+        for (int r = 0; r < 3; ++r) b[3 * part + r] -= keep * e[r];
+    }
+    release(&vs);
+    Py_RETURN_NONE;
+fail:
+    release(&vs);
+    return NULL;
+}
+
+/* weighted_gram(A, w, b, P, c): P = A^T diag(w) A, c = A^T diag(w) b for A (6 x m). */
+static PyObject *py_weighted_gram(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "weighted_gram(A, w, b, P, c)");
+        return NULL;
+    }
+    Views vs = {.got = 0};
+    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    vs.got = 1;
+    Py_ssize_t m = vs.v[0].len / (6 * 8);
+    if (vs.v[0].itemsize != 8 || m < 1 || m > MAX_M || vs.v[0].len != 6 * 8 * m) {
+        PyErr_Format(PyExc_ValueError, "A: expected a 6 x m float64 array, m <= %d", MAX_M);
+        release(&vs);
+        return NULL;
+    }
+    if (view(&vs, args[1], 8, 6, 0, "w") < 0 || view(&vs, args[2], 8, 6, 0, "b") < 0 ||
+        view(&vs, args[3], 8, m * m, 1, "P") < 0 || view(&vs, args[4], 8, m, 1, "c") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    const double *A = f64(&vs, 0), *w = f64(&vs, 1), *b = f64(&vs, 2);
+    double *P = f64(&vs, 3), *c = f64(&vs, 4);
+    double WA[6 * MAX_M];
+    for (int k = 0; k < 6; ++k)
+        for (Py_ssize_t j = 0; j < m; ++j) WA[k * m + j] = w[k] * A[k * m + j];
+    for (Py_ssize_t i = 0; i < m; ++i) {
+        for (Py_ssize_t j = 0; j < m; ++j) {
+            double s = 0.0;
+            for (int k = 0; k < 6; ++k) s += A[k * m + i] * WA[k * m + j];
+            P[i * m + j] = s;
+        }
+        double s = 0.0;
+        for (int k = 0; k < 6; ++k) s += WA[k * m + i] * b[k];
+        c[i] = s;
+    }
+    release(&vs);
+    Py_RETURN_NONE;
+}
+
+/* path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat) -> (lo, hi): the gamma_ddot range
+ * of SpeedEnvelope.path_accel_range, rows i and i + 1 of dq and ddq (N x n) interpolated at
+ * tau; the same scalar operations, so the same bits. */
+static PyObject *py_path_accel_range(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat)");
+        return NULL;
+    }
+    double tau, v0, flat;
+    Py_ssize_t i = PyLong_AsSsize_t(args[3]);
+    if ((i == -1 && PyErr_Occurred()) || as_double(args[4], &tau) < 0 ||
+        as_double(args[5], &v0) < 0 || as_double(args[6], &flat) < 0)
+        return NULL;
+    Views vs = {.got = 0};
+    if (PyObject_GetBuffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    vs.got = 1;
+    Py_ssize_t n = vs.v[0].len / 8;
+    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
+        PyErr_Format(PyExc_ValueError, "qddot_max: expected 1 to %d float64 values", MAX_N);
+        release(&vs);
+        return NULL;
+    }
+    if (PyObject_GetBuffer(args[0], &vs.v[1], PyBUF_C_CONTIGUOUS) < 0) goto fail;
+    vs.got = 2;
+    Py_ssize_t rows = vs.v[1].len / (8 * n);
+    if (vs.v[1].itemsize != 8 || vs.v[1].len != 8 * n * rows || i < 0 || i + 1 >= rows) {
+        PyErr_SetString(PyExc_ValueError, "dq: expected N x n float64 rows, 0 <= i < N - 1");
+        goto fail;
+    }
+    if (view(&vs, args[1], 8, rows * n, 0, "ddq") < 0) goto fail;
+    const double *A = f64(&vs, 0), *dq0 = f64(&vs, 1) + i * n, *ddq0 = f64(&vs, 2) + i * n;
+    const double *dq1 = dq0 + n, *ddq1 = ddq0 + n;
+    double v2 = v0 * v0, lo = -INFINITY, hi = INFINITY;
+    for (Py_ssize_t j = 0; j < n; ++j) {
+        double a = dq0[j] + tau * (dq1[j] - dq0[j]);
+        double b = (ddq0[j] + tau * (ddq1[j] - ddq0[j])) * v2;
+        if (fabs(a) > flat) {
+            double r1 = (-A[j] - b) / a, r2 = (A[j] - b) / a;
+            if (r1 > r2) {
+                double t = r1;
+                r1 = r2;
+                r2 = t;
+            }
+            if (r1 > lo) lo = r1; /* Python's max(lo, r1) */
+            if (r2 < hi) hi = r2; /* min(hi, r2) */
+        } else if (fabs(b) > A[j]) {
+            lo = INFINITY;
+            hi = -INFINITY;
+            break;
+        }
+    }
+    release(&vs);
+    return Py_BuildValue("(dd)", lo, hi);
+fail:
+    release(&vs);
+    return NULL;
+}
+
+static PyMethodDef methods[] = {
+    {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
+     "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
+    {"braking_box", (PyCFunction)(void (*)(void))py_braking_box, METH_FASTCALL,
+     "braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper)"},
+    {"intersect", (PyCFunction)(void (*)(void))py_intersect, METH_FASTCALL,
+     "intersect(lowers, uppers, lower, upper) -> non-empty"},
+    {"tracking_residual", (PyCFunction)(void (*)(void))py_tracking_residual, METH_FASTCALL,
+     "tracking_residual(J, T, v_lin, ahead_position, ahead_dpos, ahead_omega, now_position, "
+     "tool_position, rot_ahead, rot_now, jdot_qdot, kappa, track_accel, track_alpha, "
+     "half_ramp, A, b)"},
+    {"weighted_gram", (PyCFunction)(void (*)(void))py_weighted_gram, METH_FASTCALL,
+     "weighted_gram(A, w, b, P, c)"},
+    {"path_accel_range", (PyCFunction)(void (*)(void))py_path_accel_range, METH_FASTCALL,
+     "path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat) -> (lo, hi)"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_kernels",
+    "The per-cycle numerics of the scaling step, compiled (see drfctl/_kernels.c).", -1,
+    methods,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }

@@ -1,0 +1,217 @@
+"""drfctl/_kernels.c against the numpy implementations it compiles (the references)."""
+
+import math
+
+import numpy as np
+import pytest
+from conftest import random_box_qp
+
+
+def test_the_kernels_are_built():
+    """hatch_build.py compiles them at install; without them the step pays numpy's per-call
+    cost (about 40 % more time a cycle)."""
+    from drfctl import limits, scaling
+    from drfctl.limits import position
+    from drfctl.scaling.terms import tracking
+
+    assert scaling.qp._kernel is not None, "drfctl/_kernels.c was not compiled"
+    assert limits._intersect is not None and position._braking_box is not None
+    assert tracking._residual is not None and tracking._gram is not None
+
+
+@pytest.mark.parametrize("n", [2, 7, 8, 16])
+def test_active_set_takes_the_reference_steps(n):
+    """The C iterations against the numpy ones (the same algorithm, another summation
+    order): the same outcome from the same start set, and x equal to round-off, on random
+    QPs from random start sets, of 1 to 6 iterations, degenerate ones included."""
+    from drfctl.scaling import qp
+
+    rng = np.random.default_rng(n)
+    outcomes = set()
+    for trial in range(300):
+        problem = random_box_qp(rng, n)
+        if trial % 10 == 0:  # a singular P: NaN solves, rejected by both
+            P = problem.P.copy()
+            P[:, 0] = P[0, :] = 0.0
+            problem = problem._replace(P=P)
+        at_lo = rng.random(n) < 0.2
+        at_up = (rng.random(n) < 0.2) & ~at_lo
+        if trial % 7 == 0:
+            at_up[0] = at_lo[0] = True  # both ends at once: fixed at the lower one
+        active = qp.ActiveSet.of(at_lo, at_up)
+        if trial % 3 == 1:  # the optimal set, as the warm start mostly has it
+            with np.errstate(invalid="ignore"):
+                optimal = qp._active_set_iterations(problem, active, 20)
+            active = active if optimal is None else optimal[1]
+        max_iter = int(rng.integers(1, 7))
+        with np.errstate(invalid="ignore"):
+            ref = qp._active_set_iterations(problem, active, max_iter)
+        got = qp.solve_on_active_set(problem, active, max_iter)
+        assert (got is None) == (ref is None)
+        if ref is not None:
+            np.testing.assert_allclose(got[0], ref[0], rtol=1e-11, atol=1e-12)
+            assert np.array_equal(got[1].at_lo, ref[1].at_lo)
+            assert np.array_equal(got[1].at_up, ref[1].at_up)
+            outcomes.add("same set" if got[1] is active else "another set")
+        else:
+            outcomes.add("none")
+    assert outcomes == {"same set", "another set", "none"}
+
+
+def test_active_set_refuses_wrong_buffers():
+    from drfctl.scaling import qp
+
+    m = 3
+    args = [np.eye(m), np.ones(m), -np.ones(m), np.ones(m), np.zeros(m, bool), np.zeros(m, bool)]
+    out = [np.empty(m), np.empty(m, bool), np.empty(m, bool)]
+    assert qp._kernel.active_set(*args, 1, *out) == 1
+    with pytest.raises(ValueError, match="P"):
+        qp._kernel.active_set(np.eye(m + 1), *args[1:], 1, *out)
+    with pytest.raises(ValueError, match="at_lo"):
+        qp._kernel.active_set(*args[:4], np.zeros(m), args[5], 1, *out)
+    with pytest.raises(ValueError, match="c"):
+        qp._kernel.active_set(args[0], np.ones(17), *args[2:], 1, *out)
+    with pytest.raises(TypeError):
+        qp._kernel.active_set(*args)
+
+
+def _numpy_box(box, *args):
+    from drfctl import limits
+    from drfctl.limits import position
+
+    saved = limits._intersect, position._braking_box
+    limits._intersect = position._braking_box = None
+    try:
+        return box.velocity_box(*args)
+    finally:
+        limits._intersect, position._braking_box = saved
+
+
+def test_the_joint_box_gives_numpys_bits_inside_beyond_and_at_the_limits(robot):
+    """Element-wise IEEE arithmetic: the compiled box is numpy's to the bit, NaN included,
+    and so is the fallback where the boxes do not meet (a joint beyond its limit)."""
+    from drfctl.limits import JointBox, default_limits
+
+    box = JointBox(default_limits(robot.limits))
+    lim = robot.limits
+    rng = np.random.default_rng(5)
+    span = lim.q_max - lim.q_min
+    for trial in range(400):
+        q = lim.q_min + rng.uniform(-0.05, 1.05, 6) * span  # some beyond a limit
+        if trial % 5 == 0:
+            q[trial % 6] = (lim.q_min if trial % 2 else lim.q_max)[trial % 6]  # at one
+        qdot_prev = rng.uniform(-1.2, 1.2, 6) * lim.qdot_max  # some above qdot_max
+        if trial % 17 == 0:
+            qdot_prev[0] = np.nan
+        T = float(rng.choice([0.001, 0.002, 0.008]))
+        got = box.velocity_box(q, qdot_prev, T, np.zeros(6))
+        ref = _numpy_box(box, q, qdot_prev, T, np.zeros(6))
+        np.testing.assert_array_equal(got.lower, ref.lower)
+        np.testing.assert_array_equal(got.upper, ref.upper)
+
+
+def _contexts(robot, circle, params, second_order: bool):
+    """Cycle contexts of a real run: far from and on the path, small and large errors."""
+    from dataclasses import replace
+
+    from drfctl.scaling import QPScaler
+    from drfctl.scaling.base import CycleState
+    from drfctl.stream import SimulatedStream
+
+    p = replace(params, second_order=int(second_order))
+    stream = SimulatedStream(robot, circle, p, 0.85)
+    scaler = QPScaler(robot, stream, p)
+    rng = np.random.default_rng(11)
+    for k in range(60):
+        gamma = 0.85 * k / 59
+        q = stream.q_start + (0.0 if k % 10 == 0 else rng.normal(0.0, 0.05, 6))
+        qdot_prev = rng.normal(0.0, 0.3, 6)
+        state = CycleState(k, 0.002 * k, q, qdot_prev, gamma, float(rng.uniform(0, 1)))
+        yield scaler, scaler.context(state, 1.0, float(rng.uniform(0.0, 1.2)))
+
+
+@pytest.mark.parametrize("second_order", [False, True])
+def test_the_tracking_residual_and_its_gram_match_numpy(robot, circle, params, second_order):
+    from drfctl.scaling.terms import tracking
+
+    for scaler, ctx in _contexts(robot, circle, params, second_order):
+        term = scaler.tracking
+        res = term.residual(ctx)
+        obj = term.objective_of(res)
+        saved = tracking._residual, tracking._gram
+        tracking._residual = tracking._gram = None
+        try:
+            ref = term.residual(ctx)
+            ref_obj = term.objective_of(ref)
+        finally:
+            tracking._residual, tracking._gram = saved
+        # element-wise (and a 3-term dot): numpy's bits; the gram's sums to round-off
+        np.testing.assert_array_equal(res.A, ref.A)
+        np.testing.assert_array_equal(res.b, ref.b)
+        scale = float(np.abs(ref_obj.P).max())
+        np.testing.assert_allclose(obj.P, ref_obj.P, rtol=1e-13, atol=1e-15 * scale)
+        np.testing.assert_allclose(obj.c, ref_obj.c, rtol=1e-13, atol=1e-15 * scale)
+        assert math.isfinite(float(obj.c.sum()))
+
+
+def test_the_kernels_refuse_wrong_sizes():
+    from drfctl import _kernels as k
+
+    v3, out = np.zeros(3), np.empty(6)
+    with pytest.raises(ValueError, match="q"):
+        k.braking_box(np.zeros(16), *([np.zeros(16)] * 5), np.empty(16), np.empty(16))
+    with pytest.raises(ValueError, match="upper"):
+        k.braking_box(*([np.zeros(6)] * 6), np.empty(6), np.empty(5))
+    with pytest.raises(TypeError):
+        k.intersect((np.zeros(6),), (), np.empty(6), np.empty(6))
+    with pytest.raises(ValueError, match="J"):
+        k.tracking_residual(np.zeros(7), 0.002, 0.0, *([v3] * 7), None, 0.1, 1, 1, 0, out, out)
+    with pytest.raises(ValueError, match="A"):
+        k.tracking_residual(
+            np.zeros((6, 6)), 0.002, 0.0, *([v3] * 7), None, 0.1, 1, 1, 0, np.empty(6), out
+        )
+    with pytest.raises(ValueError, match="P"):
+        k.weighted_gram(np.zeros((6, 7)), np.ones(6), np.zeros(6), np.empty(7), np.empty(7))
+
+
+def test_the_envelopes_acceleration_range_gives_pythons_bits(robot, circle, params):
+    """Scalar IEEE arithmetic in both: the same (lo, hi) to the bit, at and between grid
+    points, at rest and fast, flat joints (the stops) included."""
+    from drfctl.scaling import envelope as env_module
+    from drfctl.scaling.envelope import stream_envelope
+    from drfctl.stream import SimulatedStream
+
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    env = stream_envelope(robot, stream, params.envelope_margin)
+    rng = np.random.default_rng(2)
+    gammas = np.concatenate([env._grid[:50], rng.uniform(-0.1, 0.95, 300)])
+    saved = env_module._path_accel_range
+    checked = 0
+    for g in gammas:
+        for v0 in (0.0, float(rng.uniform(0.0, 1.5)), 3.0):
+            got = env.path_accel_range(float(g), v0)
+            env_module._path_accel_range = None
+            try:
+                ref = env.path_accel_range(float(g), v0)
+            finally:
+                env_module._path_accel_range = saved
+            assert got == ref
+            checked += 1
+    assert checked == 3 * len(gammas)
+
+
+def test_a_batch_of_configurations_takes_numpys_broadcasting(robot):
+    """The log writer asks for the boxes of a whole batch (N, n) at once: numpy serves it,
+    row by row equal to the one-cycle boxes the kernels give."""
+    from drfctl.limits import JointBox, default_limits
+
+    box = JointBox(default_limits(robot.limits))
+    rng = np.random.default_rng(9)
+    q = robot.q_seed + rng.normal(0.0, 0.3, (20, 6))
+    qdot_prev = rng.normal(0.0, 0.5, (20, 6))
+    batch = box.boxes(q, qdot_prev, 0.002, np.zeros((20, 6)))
+    for k in range(20):
+        one = box.boxes(q[k], qdot_prev[k], 0.002, np.zeros(6))
+        for b, o in zip(batch, one, strict=True):
+            np.testing.assert_array_equal(b.lower[k] if b.lower.ndim == 2 else b.lower, o.lower)
+            np.testing.assert_array_equal(b.upper[k] if b.upper.ndim == 2 else b.upper, o.upper)
