@@ -171,9 +171,11 @@ def run_logged(
     command_line: list[str],
     force: bool = False,
     progress: ProgressHook | None = None,
+    keep_cycles: int = 0,
 ) -> RunResult:
     """:func:`run_stream` with every cycle written to the MCAP run log ``log`` (a path,
-    or an open binary file).
+    or an open binary file), as the run goes, or, for up to ``keep_cycles`` cycles, after
+    the loop (see :class:`~drfctl.mcapio.runlog.RunLogger`).
 
     Whatever happens the log is finished and readable: its summary says completed,
     interrupted (Ctrl-C, SIGTERM) or failed, with the error. A path ``log`` is written to
@@ -184,7 +186,9 @@ def run_logged(
     """
     writer = McapWriter(log, force)
     try:
-        logger = RunLogger(writer, robot, stream, params, method, source, command_line)
+        logger = RunLogger(
+            writer, robot, stream, params, method, source, command_line, defer_cycles=keep_cycles
+        )
         try:
             with _sigterm_as_interrupt():
                 result = run_stream(robot, stream, params, method, task_name, logger, progress)

@@ -1,5 +1,6 @@
 """drfctl sweep: specs (checked, keys named), cases (self-contained), results, report."""
 
+import io
 import shutil
 from pathlib import Path
 
@@ -220,3 +221,27 @@ def test_engine_options_are_checked_before_the_results_folder_is_made(tmp_path, 
     assert main(["sweep", str(spec), "-o", str(out), "--resume", "--force"]) == 2
     assert main(["sweep", str(spec), "-o", str(out), "--limit", "0"]) == 2
     assert not out.exists()
+
+
+def test_a_sweep_cases_log_is_written_after_its_loop_without_a_writer_thread(monkeypatch):
+    """A case's log is a memory buffer until the case ends: the worker keeps its cycles for
+    after the loop (no writer thread sharing the loop's time), and the log is whole."""
+    from drfctl.mcapio import logwriter
+    from drfctl.mcapio.cycles import CYCLE_TOPIC
+    from drfctl.mcapio.framing import read_mcap
+
+    started = []
+    real = logwriter.WriterThread.__init__
+
+    def spy(self, *args, **kwargs):
+        started.append(args)
+        real(self, *args, **kwargs)
+
+    monkeypatch.setattr(logwriter.WriterThread, "__init__", spy)
+    text = 'name = "s"\n[[grid]]\ntask = "circle"\nt_end = 0.85\nmethod = "fb"\nT = 0.008\n'
+    (case,) = expand(spec_of(text, REPO))
+    outcome = run_case(case, log=True)
+    assert outcome.row["status"] == "ok" and started == []
+    contents = read_mcap(io.BytesIO(outcome.log))
+    assert contents.metadata["summary"]["status"] == "completed"
+    assert len(contents.messages[CYCLE_TOPIC]) == outcome.row["cycles"]

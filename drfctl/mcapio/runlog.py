@@ -3,12 +3,13 @@
 Writing: :class:`RunLogger` is the cycle hook of a logged run; it writes the metadata and
 embedded profiles first (:class:`~drfctl.mcapio.source.RunSource`), then the cycles in
 batches, each batch's tool poses and path errors computed once (and kept for the run's
-:class:`~drfctl.record.RunRecord`). The control loop only appends its cycle to a list: the
-first :data:`DEFER_CYCLES` cycles are encoded and written when the loop ends (no work
-shares the loop's time, and a failed or interrupted run's cycles are written all the same
-by :meth:`RunLogger.finish`); a longer run hands those and every later batch to a writer
-thread (:class:`~drfctl.mcapio.logwriter.WriterThread`), which bounds the memory held but
-shares the interpreter with the loop. Log times are wall-clock: the run's start
+:class:`~drfctl.record.RunRecord`). The control loop only appends its cycle to a list; the
+batches are encoded and written on a writer thread
+(:class:`~drfctl.mcapio.logwriter.WriterThread`) as the run goes, so a killed run's log
+keeps all but its last batches. A logger told to keep cycles (``defer_cycles``: a sweep's
+worker, whose log is a memory buffer until its case ends) holds up to that many and writes
+them after the loop, where no work shares the loop's time; past them the thread takes
+over. Log times are wall-clock: the run's start
 (``log_time_origin_ns`` in the ``drfctl`` metadata) plus the run time t of the cycle; every
 message keeps t itself.
 
@@ -80,8 +81,8 @@ JOINT_STATES_TOPIC = "/joint_states"
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
 POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
 QUEUE_BATCHES = 64  # batches the loop may run ahead of the writer thread (12.8 s at 2 ms)
-#: cycles kept and written after the loop (60 s of run at T = 2 ms, ~50 MB); past them the
-#: writer thread takes over
+#: cycles a sweep's worker keeps and writes after the loop (60 s of run at T = 2 ms, ~50 MB);
+#: past them the writer thread takes over
 DEFER_CYCLES = 30_000
 SLICE = 5  # cycles the writer thread writes between handing the GIL back to the loop
 
@@ -117,12 +118,13 @@ class RunLogger:
         *,
         origin_ns: int | None = None,
         threaded: bool = True,
-        defer_cycles: int = DEFER_CYCLES,
+        defer_cycles: int = 0,
     ) -> None:
         """``origin_ns``: the wall-clock time [ns since the epoch] of the first cycle's log
         time (now if None); ``threaded``: keep the first ``defer_cycles`` cycles for after
-        the loop and hand the rest to a writer thread (False: encode and write on the
-        caller's thread at every batch, as drfctl did before; the same file either way)."""
+        the loop (0: none, the log streams) and hand the rest to a writer thread (False:
+        encode and write on the caller's thread at every batch, as drfctl did first; the
+        same file every way)."""
         self.writer = writer
         self.robot = robot
         self.stream = stream
