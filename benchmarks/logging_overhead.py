@@ -1,9 +1,9 @@
 """Logging overhead: the control loop with and without the run log, in the same process.
 
 Each case runs REPEAT times, alternating: no log; the log kept and written after the loop
-(drfctl's way for runs up to 30,000 cycles); the log on its writer thread from the first
-batch (drfctl's way past them); and the log encoded and written inline on the loop every 100
-cycles (how drfctl did it first). A timing hook around the logger measures, per run, the
+(a sweep case's way); the log on its writer thread from the first batch (a run log file's
+way: a killed run keeps its cycles); and the log encoded and written inline on the loop
+every 100 cycles (how drfctl did it first). A timing hook around the logger measures, per run, the
 loop time (from the first cycle's hook call to the last one's) and the stall of every cycle
 on the loop thread (the time spent inside the logger's hook); the table prints the medians
 over the runs of the loop time, of its ratio to the unlogged loop of the same repeat, the
