@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -149,6 +150,12 @@ def _sigterm_as_interrupt() -> Iterator[None]:
     def handler(signum: int, frame: object) -> None:
         raise KeyboardInterrupt
 
+    mp = sys.modules.get("multiprocessing")  # a process that never imported it is no worker
+    if mp is not None and mp.parent_process() is not None:
+        # a sweep's pool worker: SIGTERM is its parent's terminate(), which must end it (an
+        # interrupted case would let it wait for the next one, and the pool's join hang)
+        yield
+        return
     try:
         previous = signal.signal(signal.SIGTERM, handler)
     except ValueError:  # not in the main thread: leave signals alone
