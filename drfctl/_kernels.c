@@ -12,6 +12,7 @@
  *   tracking_residual  drfctl.scaling.terms.tracking.Tracking.residual (after the log3s)
  *   weighted_gram    drfctl.scaling.terms.tracking.Tracking.objective_of
  *   path_accel_range drfctl.scaling.envelope.SpeedEnvelope.path_accel_range
+ *   smallest_singular_value  drfctl.scaling.linalg.smallest_singular_value
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -504,6 +505,77 @@ fail:
     return NULL;
 }
 
+/* smallest_singular_value(J) -> float: of a float64 rows x cols matrix (rows, cols <= 16),
+ * by one-sided Jacobi (Hestenes) on the columns of J or of J^T, whichever has the fewer:
+ * the min(rows, cols) singular values are the final column norms. Relative accuracy as
+ * LAPACK's (the reference, drfctl.scaling.linalg), not its bits; NaN in J gives NaN. */
+static PyObject *py_smallest_singular_value(PyObject *self, PyObject *const *args,
+                                            Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 1) {
+        PyErr_SetString(PyExc_TypeError, "smallest_singular_value(J)");
+        return NULL;
+    }
+    Py_buffer b;
+    if (PyObject_GetBuffer(args[0], &b, PyBUF_C_CONTIGUOUS | PyBUF_ND) < 0) return NULL;
+    if (b.itemsize != 8 || b.ndim != 2 || b.shape[0] < 1 || b.shape[1] < 1 ||
+        b.shape[0] > MAX_M || b.shape[1] > MAX_M) {
+        PyErr_Format(PyExc_ValueError, "J: expected a 2-D float64 array of at most %d x %d",
+                     MAX_M, MAX_M);
+        PyBuffer_Release(&b);
+        return NULL;
+    }
+    const Py_ssize_t rows = b.shape[0], cols = b.shape[1];
+    const double *J = (const double *)b.buf;
+    /* W: k columns of length l (column c at W + c * l) */
+    const int use_t = cols > rows;
+    const int k = (int)(use_t ? rows : cols), l = (int)(use_t ? cols : rows);
+    double W[MAX_M * MAX_M];
+    for (int c = 0; c < k; ++c)
+        for (int i = 0; i < l; ++i) {
+            double v = use_t ? J[c * cols + i] : J[i * cols + c];
+            if (isnan(v)) {
+                PyBuffer_Release(&b);
+                return PyFloat_FromDouble(NAN);
+            }
+            W[c * l + i] = v;
+        }
+    PyBuffer_Release(&b);
+    const double eps = 1e-15;
+    for (int sweep = 0; sweep < 60; ++sweep) {
+        int rotated = 0;
+        for (int p = 0; p < k - 1; ++p)
+            for (int q = p + 1; q < k; ++q) {
+                double *wp = W + p * l, *wq = W + q * l;
+                double alpha = 0.0, beta = 0.0, gamma = 0.0;
+                for (int i = 0; i < l; ++i) {
+                    alpha += wp[i] * wp[i];
+                    beta += wq[i] * wq[i];
+                    gamma += wp[i] * wq[i];
+                }
+                if (gamma == 0.0 || fabs(gamma) <= eps * sqrt(alpha * beta)) continue;
+                rotated = 1;
+                double zeta = (beta - alpha) / (2.0 * gamma);
+                double t = (zeta >= 0.0 ? 1.0 : -1.0) / (fabs(zeta) + sqrt(1.0 + zeta * zeta));
+                double cs = 1.0 / sqrt(1.0 + t * t), sn = cs * t;
+                for (int i = 0; i < l; ++i) {
+                    double a = wp[i], c2 = wq[i];
+                    wp[i] = cs * a - sn * c2;
+                    wq[i] = sn * a + cs * c2;
+                }
+            }
+        if (!rotated) break;
+    }
+    double smallest = INFINITY;
+    for (int c = 0; c < k; ++c) {
+        double s = 0.0;
+        for (int i = 0; i < l; ++i) s += W[c * l + i] * W[c * l + i];
+        s = sqrt(s);
+        if (s < smallest) smallest = s;
+    }
+    return PyFloat_FromDouble(smallest);
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -517,6 +589,8 @@ static PyMethodDef methods[] = {
      "half_ramp, A, b)"},
     {"weighted_gram", (PyCFunction)(void (*)(void))py_weighted_gram, METH_FASTCALL,
      "weighted_gram(A, w, b, P, c)"},
+    {"smallest_singular_value", (PyCFunction)(void (*)(void))py_smallest_singular_value,
+     METH_FASTCALL, "smallest_singular_value(J) -> float"},
     {"path_accel_range", (PyCFunction)(void (*)(void))py_path_accel_range, METH_FASTCALL,
      "path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat) -> (lo, hi)"},
     {NULL, NULL, 0, NULL},

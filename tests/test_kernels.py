@@ -12,11 +12,13 @@ def test_the_kernels_are_built():
     cost (about 40 % more time a cycle)."""
     from drfctl import limits, scaling
     from drfctl.limits import position
+    from drfctl.scaling import linalg  # noqa: F401 (scaling.linalg below)
     from drfctl.scaling.terms import tracking
 
     assert scaling.qp._kernel is not None, "drfctl/_kernels.c was not compiled"
     assert limits._intersect is not None and position._braking_box is not None
     assert tracking._residual is not None and tracking._gram is not None
+    assert scaling.linalg._sigma_min is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])
@@ -215,3 +217,25 @@ def test_a_batch_of_configurations_takes_numpys_broadcasting(robot):
         for b, o in zip(batch, one, strict=True):
             np.testing.assert_array_equal(b.lower[k] if b.lower.ndim == 2 else b.lower, o.lower)
             np.testing.assert_array_equal(b.upper[k] if b.upper.ndim == 2 else b.upper, o.upper)
+
+
+@pytest.mark.parametrize("shape", [(6, 6), (6, 7), (6, 3), (6, 8), (7, 6), (1, 1)])
+def test_the_smallest_singular_value_matches_lapack(shape):
+    """Jacobi against LAPACK's SVD: to 2e-15 of the largest singular value, on matrices
+    scaled over 12 decades, near rank-deficient ones and exactly singular ones included."""
+    from drfctl import _kernels
+
+    rng = np.random.default_rng(shape[0] * 10 + shape[1])
+    for trial in range(300):
+        a = rng.normal(size=shape) * 10.0 ** rng.uniform(-6, 6)
+        if trial % 5 == 0 and shape[1] > 1:
+            a[:, 0] = a[:, 1] * (1.0 + 1e-9 * rng.normal())
+        if trial % 7 == 0 and shape[1] > 1:
+            a[:, 0] = a[:, 1]
+        ref = np.linalg.svd(a, compute_uv=False)
+        got = _kernels.smallest_singular_value(a)
+        assert abs(got - ref[-1]) <= 2e-15 * ref[0]
+    assert math.isnan(_kernels.smallest_singular_value(np.full(shape, np.nan)))
+    assert _kernels.smallest_singular_value(np.zeros(shape)) == 0.0
+    with pytest.raises(ValueError, match="J"):
+        _kernels.smallest_singular_value(np.zeros(6))
