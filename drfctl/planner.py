@@ -188,6 +188,13 @@ class JointTrajectory:
     qdot: np.ndarray
     qddot: np.ndarray
 
+    def scaled(self, t_end: float) -> JointTrajectory:
+        """This trajectory of a t_end = 1 s timing law at ``t_end`` [s] (eq. 9): the same
+        configurations at gamma t_end, velocities / t_end, accelerations / t_end^2."""
+        return JointTrajectory(
+            self.gamma * t_end, self.q, self.qdot / t_end, self.qddot / (t_end * t_end)
+        )
+
     def peak_ratios(self, robot: Robot) -> tuple[float, float]:
         """max |qdot|/qdot_max and max |qddot|/qddot_max over the trajectory."""
         lim = robot.limits
@@ -198,13 +205,14 @@ class JointTrajectory:
 
 
 def nominal_joint_trajectory(
-    robot: Robot, setpoint, gammas: np.ndarray, q_start: np.ndarray
+    robot: Robot, setpoint, gammas: np.ndarray, q_start: np.ndarray, gamma_scale: float = 1.0
 ) -> JointTrajectory:
     """IK of x_d(gamma) along ``gammas`` by continuation from ``q_start``.
 
     Velocities and accelerations are exact for the sampled gammas:
     qdot = J^-1 xdot_d, qddot = J^-1 (xddot_d - Jdot qdot).
-    ``setpoint`` is any callable gamma -> :class:`Setpoint`.
+    ``setpoint`` is any callable gamma -> :class:`Setpoint`; an unreachable pose is named
+    at gamma x ``gamma_scale`` (a unit-duration path's caller's t_end).
     """
     n = robot.dof
     q = np.zeros((len(gammas), n))
@@ -216,7 +224,10 @@ def nominal_joint_trajectory(
         res = robot.ik(sp.pose, q_prev)
         if not res.converged:
             raise UnreachablePoseError(
-                f"x_d(gamma = {g:.4f} s)", res.position_error_m, res.angle_error_rad, robot.name
+                f"x_d(gamma = {g * gamma_scale:.4f} s)",
+                res.position_error_m,
+                res.angle_error_rad,
+                robot.name,
             )
         J = robot.jacobian(res.q)
         qd[k] = np.linalg.solve(J, sp.velocity) if n == 6 else np.linalg.pinv(J) @ sp.velocity
@@ -268,20 +279,65 @@ class PlanCheck:
     peak_acc_ratio: float
 
 
-def check_plan(
-    robot: Robot, planner: Planner, q_start: np.ndarray, samples_per_move: int = 400
-) -> tuple[PlanCheck, JointTrajectory]:
-    """Sample the nominal joint trajectory densely, check position limits and find t_plan."""
+#: samples of the nominal joint path strictly inside each move (the plan check's and the
+#: look-ahead envelope's grid)
+SAMPLES_PER_MOVE = 400
+#: unit-duration joint paths kept per process (a paper worker needs 2)
+UNIT_CACHE_SIZE = 16
+_UNIT_PATHS: dict[tuple, tuple[tuple[object, ...], JointTrajectory]] = {}
+
+
+def plan_grid(planner: Planner, samples_per_move: int = SAMPLES_PER_MOVE) -> np.ndarray:
+    """Nominal times [s] strictly inside each move, where the trapezoid's derivatives are
+    defined (the exact move boundaries, where q'' jumps, are avoided)."""
     starts = planner.timing.starts
-    # samples strictly inside each move, where the trapezoid's derivatives are defined
-    gammas = np.concatenate(
+    return np.concatenate(
         [np.linspace(a, b, samples_per_move + 2)[1:-1] for a, b in itertools.pairwise(starts)]
     )
-    traj = nominal_joint_trajectory(robot, planner.setpoint, gammas, q_start)
+
+
+def unit_joint_path(
+    robot: Robot,
+    planner: Planner,
+    q_start: np.ndarray,
+    key: tuple | None = None,
+    owners: tuple[object, ...] = (),
+) -> JointTrajectory:
+    """The nominal joint trajectory of ``planner``'s path and planner limits at t_end = 1 s
+    on :func:`plan_grid`: the IK along the path, one for every t_end (eq. 9 scales it, see
+    :meth:`JointTrajectory.scaled`), so a sweep's cases of one task share it. Kept per
+    ``key`` (robot, task, planner limits, start; None: not kept); ``owners``: the objects
+    whose ids the key holds, kept alive with it so no id is reused. The same computation
+    whichever case asks first: results do not depend on the order of a sweep."""
+    hit = _UNIT_PATHS.get(key) if key is not None else None
+    if hit is not None:
+        return hit[1]
+    unit = Planner(planner.path, 1.0, planner.v_max, planner.a_max)
+    traj = nominal_joint_trajectory(
+        robot, unit.setpoint, plan_grid(unit), q_start, gamma_scale=planner.t_end
+    )
+    if key is not None:
+        if len(_UNIT_PATHS) >= UNIT_CACHE_SIZE:
+            del _UNIT_PATHS[next(iter(_UNIT_PATHS))]  # the oldest
+        _UNIT_PATHS[key] = (owners, traj)
+    return traj
+
+
+def check_plan(
+    robot: Robot,
+    planner: Planner,
+    q_start: np.ndarray,
+    key: tuple | None = None,
+    owners: tuple[object, ...] = (),
+) -> tuple[PlanCheck, JointTrajectory]:
+    """The nominal joint trajectory at the planner's t_end (from :func:`unit_joint_path`,
+    kept per ``key``), its position limits checked, and t_plan."""
+    t_end = planner.t_end
+    traj = unit_joint_path(robot, planner, q_start, key, owners).scaled(t_end)
     for k in np.flatnonzero([not robot.within_limits(q) for q in traj.q])[:1]:
-        robot.check_within_limits(traj.q[k], f"nominal trajectory at gamma = {gammas[k]:.4f} s")
+        robot.check_within_limits(traj.q[k], f"nominal trajectory at gamma = {traj.gamma[k]:.4f} s")
     vr, ar = traj.peak_ratios(robot)
-    t_plan = planner.t_end * max(vr, float(np.sqrt(ar)))
+    t_plan = t_end * max(vr, float(np.sqrt(ar)))
     if not np.isfinite(t_plan):
         raise DrfctlError("nominal joint trajectory is not finite (singular configuration?)")
     return PlanCheck(t_plan, vr, ar), traj

@@ -162,10 +162,28 @@ class SimulatedStream(_Override):
         traj = self.joint_trajectory
         return interp_rows(traj.gamma, traj.q, gamma)
 
+    @property
+    def plan_key(self) -> tuple:
+        """What the unit-duration joint path depends on (robot, task, planner limits, start):
+        the key under which the plan check and the envelope share it."""
+        p = self.planner
+        return (id(self.robot), id(self.task), p.v_max, p.a_max, self.q_start.tobytes())
+
     @cached_property
+    def _plan(self) -> tuple[PlanCheck, JointTrajectory]:
+        owners = (self.robot, self.task)
+        return check_plan(self.robot, self.planner, self.q_start, self.plan_key, owners)
+
+    @property
     def plan_check(self) -> PlanCheck:
         """Nominal peak limit ratios at this t_end and the planner time t_plan (eq. 9)."""
-        return check_plan(self.robot, self.planner, self.q_start)[0]
+        return self._plan[0]
+
+    @property
+    def plan_trajectory(self) -> JointTrajectory:
+        """The nominal joint trajectory at this t_end on the plan check's grid (inside each
+        move, 400 samples a move): what a view draws (no IK of its own)."""
+        return self._plan[1]
 
 
 _XYZ = (0, 1, 2)

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drfctl.planner import JointTrajectory, Planner, nominal_joint_trajectory
+from drfctl.planner import JointTrajectory, Planner, nominal_joint_trajectory, plan_grid
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_case
 from drfctl.scaling.base import CycleState
@@ -17,7 +17,6 @@ from drfctl.scaling.envelope import (
     compute_envelope,
     envelope_limits,
     planner_envelope,
-    planner_grid,
     stream_envelope,
 )
 from drfctl.stream import SimulatedStream
@@ -63,7 +62,7 @@ def test_one_computation_serves_every_t_end(robot, circle, params):
     TOPP-RA computation on the planner at t_end = 2 s."""
     stream = SimulatedStream(robot, circle, params, 2.0)
     scaled = planner_envelope(robot, stream.planner, stream.q_start, 0.02, ("test", 1))
-    grid = planner_grid(stream.planner)
+    grid = plan_grid(stream.planner)
     traj = nominal_joint_trajectory(robot, stream.planner.setpoint, grid, stream.q_start)
     direct = compute_envelope(traj, *envelope_limits(robot.limits, 0.02), 2.0)
     np.testing.assert_allclose(scaled.gamma, direct.gamma, rtol=1e-12)

@@ -94,3 +94,45 @@ def test_an_unreachable_path_sample_names_the_robot(robot, circle, params):
     far = sp._replace(position=sp.position + np.array([2.0, 0.0, 0.0]))  # 2 m out of reach
     with pytest.raises(UnreachablePoseError, match=r"of robot er3a-c60 \(best IK residual"):
         nominal_joint_trajectory(robot, lambda g: far, np.array([0.0]), stream.q_start)
+
+
+def test_the_plan_is_solved_once_per_task_and_scaled_whatever_the_order(robot, circle, params):
+    """eq. (9): one IK of the path at t_end = 1 s serves every t_end of the task; the same
+    numbers to the bit whichever t_end asks first; equal to the direct computation at the
+    t_end itself (IK of that timing law) to round-off."""
+    from drfctl import planner as planner_module
+    from drfctl.planner import nominal_joint_trajectory, plan_grid
+    from drfctl.stream import SimulatedStream
+
+    calls = []
+    real = planner_module.nominal_joint_trajectory
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return real(*args, **kwargs)
+
+    def checks(t_ends):
+        planner_module._UNIT_PATHS.clear()
+        return {t: SimulatedStream(robot, circle, params, t).plan_check for t in t_ends}
+
+    try:
+        planner_module.nominal_joint_trajectory = counting
+        forward = checks([0.65, 0.85, 1.5])
+        assert len(calls) == 1
+        backward = checks([1.5, 0.85, 0.65])
+    finally:
+        planner_module.nominal_joint_trajectory = real
+    assert forward == backward
+    assert len({c.t_plan for c in forward.values()}) == 1  # t_plan is the task's (eq. 9)
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    direct = nominal_joint_trajectory(
+        robot, stream.planner.setpoint, plan_grid(stream.planner), stream.q_start
+    )
+    scaled = stream.plan_trajectory
+    np.testing.assert_allclose(scaled.gamma, direct.gamma, rtol=1e-14)
+    np.testing.assert_allclose(scaled.q, direct.q, atol=1e-9)
+    np.testing.assert_allclose(scaled.qdot, direct.qdot, rtol=1e-7, atol=1e-9)
+    np.testing.assert_allclose(scaled.qddot, direct.qddot, rtol=1e-6, atol=1e-7)
+    vr, ar = direct.peak_ratios(robot)
+    assert forward[0.85].peak_vel_ratio == pytest.approx(vr, rel=1e-9)
+    assert forward[0.85].peak_acc_ratio == pytest.approx(ar, rel=1e-9)

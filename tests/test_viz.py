@@ -92,7 +92,8 @@ def test_limits_nominal_and_paths_are_there(two_runs):
         for key in ("q", "qdot", "qddot"):
             assert rows[f"/joints/joint_{j}/{key}/limit_max"] == 2
             assert rows[f"/joints/joint_{j}/{key}/limit_min"] == 2
-            assert rows[f"/joints/joint_{j}/{key}/nominal"] == 801  # 1.6 s every 2 ms
+            # the plan check's trajectory: 400 samples inside each of the pentagon's 5 moves
+            assert rows[f"/joints/joint_{j}/{key}/nominal"] == 5 * 400
     static = static_entities(rrd)
     assert {
         "/world/nominal_path",

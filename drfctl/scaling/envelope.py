@@ -26,7 +26,6 @@ from __future__ import annotations
 
 import bisect
 import dataclasses
-import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -35,7 +34,7 @@ from functools import cached_property
 import numpy as np
 
 from drfctl.errors import EnvelopeError
-from drfctl.planner import JointTrajectory, Planner, nominal_joint_trajectory
+from drfctl.planner import JointTrajectory, Planner, unit_joint_path
 from drfctl.robot import JointLimits, Robot
 from drfctl.scaling.base import CycleState
 from drfctl.scaling.caps import SpeedBounds
@@ -46,7 +45,6 @@ try:  # the same scalar arithmetic compiled (drfctl/_kernels.c: the same bits)
 except ImportError:  # pragma: no cover - a source tree without the build step
     _path_accel_range = None
 
-SAMPLES_PER_MOVE = 400  # nominal joint path samples strictly inside each move
 JERK_FACTOR = 0.8  # with a jerk limit: the envelope plans with 80 % of qddot_max
 _FLAT = 1e-9  # [rad] |q'| below which a joint does not move with gamma (at the stops)
 
@@ -247,15 +245,6 @@ def compute_envelope(
     )
 
 
-def planner_grid(planner: Planner, samples_per_move: int = SAMPLES_PER_MOVE) -> np.ndarray:
-    """Nominal times [s] strictly inside each move, where the trapezoid's derivatives are
-    defined (the exact move boundaries, where q'' jumps, are avoided)."""
-    starts = planner.timing.starts
-    return np.concatenate(
-        [np.linspace(a, b, samples_per_move + 2)[1:-1] for a, b in itertools.pairwise(starts)]
-    )
-
-
 _CACHE: dict[tuple, tuple[tuple[object, ...], SpeedEnvelope]] = {}
 CACHE_SIZE = 16  # envelopes kept per process (a paper worker needs 2)
 
@@ -278,10 +267,9 @@ def planner_envelope(
         import toppra  # noqa: F401  (its import, ~1 s once per process, is not the build)
 
         t0 = time.perf_counter()
-        unit = Planner(planner.path, 1.0, planner.v_max, planner.a_max)
-        traj = nominal_joint_trajectory(robot, unit.setpoint, planner_grid(unit), q_start)
+        traj = unit_joint_path(robot, planner, q_start, key, owners)  # the plan check's
         env = compute_envelope(traj, qdot_max, qddot_max, 1.0)
-        build_s = time.perf_counter() - t0  # IK along the path + TOPP-RA
+        build_s = time.perf_counter() - t0  # IK along the path (unless kept) + TOPP-RA
         if len(_CACHE) >= CACHE_SIZE:
             del _CACHE[next(iter(_CACHE))]  # the oldest
         _CACHE[full_key] = (owners, env)  # kept alive: their ids are in the key
@@ -299,9 +287,10 @@ def stream_envelope(robot: Robot, stream: ControllerStream, margin: float) -> Sp
     """The envelope of a stream's nominal joint path: a simulated RP-1 stream's from its
     planner (cached, scaled to its t_end), any other stream's from its joint trajectory."""
     if isinstance(stream, SimulatedStream):
-        p = stream.planner
-        key = (id(robot), id(stream.task), p.v_max, p.a_max, stream.q_start.tobytes())
-        return planner_envelope(robot, p, stream.q_start, margin, key, (robot, stream.task))
+        owners = (robot, stream.task)
+        return planner_envelope(
+            robot, stream.planner, stream.q_start, margin, stream.plan_key, owners
+        )
     # q' and q'' by differences of the joint samples, recorded or solved by IK: a recording's
     # interpolated poses have no usable second derivative (slerp's is zero), so the analytic
     # J^-1 (x'' - J' q') of its setpoints would misplace the braking

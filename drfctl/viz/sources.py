@@ -68,6 +68,14 @@ def _nominal_path(stream: ControllerStream) -> np.ndarray:
     return stream.path.sample_positions(400 if isinstance(stream, SimulatedStream) else 2)
 
 
+def _nominal_joints(stream: ControllerStream) -> JointTrajectory:
+    """The nominal joint trajectory drawn: a task's from its plan check (computed once per
+    task and process), a recording's on its samples."""
+    return (
+        stream.plan_trajectory if isinstance(stream, SimulatedStream) else stream.joint_trajectory
+    )
+
+
 def run_view(
     label: str, stream: ControllerStream, method: str, plane: str, record: RunRecord
 ) -> ViewSource:
@@ -86,7 +94,7 @@ def run_view(
         robot=robot,
         plane=plane,
         nominal_path=_nominal_path(stream),
-        nominal=stream.joint_trajectory,
+        nominal=_nominal_joints(stream),
         t_end=stream.t_end,
         method=method,
         t=tr.t,
@@ -116,7 +124,7 @@ def stream_view(label: str, loaded: LoadedStream) -> ViewSource:
         stream.robot,
         loaded.plane or "xy",
         _nominal_path(stream),
-        stream.joint_trajectory,
+        _nominal_joints(stream),
         stream.t_end,
         speed_override=stream.speed_override,
     )
