@@ -126,10 +126,10 @@ def test_the_run_budget_follows_the_feasible_duration(robot, circle, params):
     assert cycle_budget(params, feasible_duration(stream)) == 12256
     # t_plan (a dense IK of the path) is computed only when the budget of t_end runs out
     r = run_case(robot, circle, params, "drf", 0.85)
-    assert "plan_check" not in r.stream.__dict__
+    assert "_plan" not in r.stream.__dict__
     r = run_case(robot, circle, params, "drf", 0.05)
     # 1252 cycles since the QP's exact optimum every cycle (a6bd1f5; 1255 before)
-    assert "plan_check" in r.stream.__dict__ and r.metrics.cycles == 1252
+    assert "_plan" in r.stream.__dict__ and r.metrics.cycles == 1252
 
 
 def test_a_run_that_ends_without_traversing_its_path_is_not_done(robot, circle, params):

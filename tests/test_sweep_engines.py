@@ -109,14 +109,19 @@ def test_two_workers_and_ray_give_the_same_figures(spec, local_1, tmp_path, ray_
     assert run.method == "drf" and run.record.trace.cycles == on_ray[1]["cycles"]
 
 
-def test_resume_after_sigterm_runs_only_the_missing_cases(spec, local_1, tmp_path, capsys):
+def test_resume_after_sigterm_runs_only_the_missing_cases(spec, tmp_path, capsys):
+    # runs 10 x as long (about 3000 cycles, 0.3 s each): SIGTERM lands while cases remain
+    slow = spec.parent / "slow.toml"
+    slow.write_text(SPEC.replace("t_end = 2.4", "t_end = 24.0").replace("tiny", "slow"))
+    code, expected = sweep(slow, tmp_path / "reference", "--workers", "1")
+    assert code == 0
     out = tmp_path / "out"
     argv = [
         sys.executable,
         "-m",
         "drfctl.cli",
         "sweep",
-        str(spec),
+        str(slow),
         "-o",
         str(out),
         "--workers",
@@ -136,12 +141,12 @@ def test_resume_after_sigterm_runs_only_the_missing_cases(spec, local_1, tmp_pat
     first = read_rows(out / "results.parquet")
     assert 1 <= len(first) < 5 and f"{len(first)} of 5 cases done" in lines[0]
     assert not list(out.glob(".*partial*")) and not list((out / "logs").glob(".*partial*"))
-    code, rows = sweep(spec, out, "--resume", "--workers", "1", "--logs")
+    code, rows = sweep(slow, out, "--resume", "--workers", "1", "--logs")
     assert code == 0
     by_case = {r["case"]: r for r in rows}
     for r in first:  # kept as they were (the same wall time: not run again)
         assert by_case[r["case"]]["wall_s"] == r["wall_s"]
-    assert [{k: v for k, v in r.items() if k != "log"} for r in figures(rows)] == figures(local_1)
+    assert [{k: v for k, v in r.items() if k != "log"} for r in figures(rows)] == figures(expected)
     assert len(list((out / "logs").glob("*.mcap"))) == 2  # the two runs that ran
 
 
