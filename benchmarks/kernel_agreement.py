@@ -13,11 +13,11 @@ from __future__ import annotations
 import argparse
 from contextlib import contextmanager
 
-from drfctl import limits
+from drfctl import limits, linalg
 from drfctl.limits import position
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_stream
-from drfctl.scaling import envelope, linalg, qp
+from drfctl.scaling import envelope, qp
 from drfctl.scaling.terms import tracking
 from drfctl.stream import SimulatedStream
 

@@ -12,7 +12,7 @@
  *   tracking_residual  drfctl.scaling.terms.tracking.Tracking.residual (after the log3s)
  *   weighted_gram    drfctl.scaling.terms.tracking.Tracking.objective_of
  *   path_accel_range drfctl.scaling.envelope.SpeedEnvelope.path_accel_range
- *   smallest_singular_value  drfctl.scaling.linalg.smallest_singular_value
+ *   smallest_singular_value  drfctl.linalg.smallest_singular_value
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -508,7 +508,7 @@ fail:
 /* smallest_singular_value(J) -> float: of a float64 rows x cols matrix (rows, cols <= 16),
  * by one-sided Jacobi (Hestenes) on the columns of J or of J^T, whichever has the fewer:
  * the min(rows, cols) singular values are the final column norms. Relative accuracy as
- * LAPACK's (the reference, drfctl.scaling.linalg), not its bits; NaN in J gives NaN. */
+ * LAPACK's (the reference, drfctl.linalg), not its bits; NaN in J gives NaN. */
 static PyObject *py_smallest_singular_value(PyObject *self, PyObject *const *args,
                                             Py_ssize_t nargs) {
     (void)self;

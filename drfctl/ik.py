@@ -14,11 +14,14 @@ smallest residual found.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 import pinocchio as pin
+
+from drfctl import linalg
 
 if TYPE_CHECKING:
     from drfctl.robot import Robot
@@ -27,6 +30,7 @@ _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 RESTARTS = 24  # configurations drawn within the limits after the seed and the robot's seed
 LM_ITER = 150  # Levenberg-Marquardt iterations per start
 SEED = 20201  # of the generator that draws the restarts
+_EYE6 = np.eye(6)
 #: a joint with no position limit (continuous) is drawn in [-pi, pi] for a restart
 UNBOUNDED_SPAN = np.pi
 
@@ -56,10 +60,17 @@ def _jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
     return pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, _LWA)
 
 
+def _norms(err: np.ndarray) -> tuple[float, float]:
+    """|position error| [m], |angle error| [rad]: np.linalg.norm's sqrt(x . x), without its
+    per-call cost (a dense IK of a path calls this thousands of times)."""
+    p, a = err[:3], err[3:]
+    return math.sqrt(p.dot(p)), math.sqrt(a.dot(a))
+
+
 def _result(
     robot: Robot, q: np.ndarray, err: np.ndarray, tol_m: float, tol_rad: float, starts: int
 ) -> IKResult:
-    pos, ang = float(np.linalg.norm(err[:3])), float(np.linalg.norm(err[3:]))
+    pos, ang = _norms(err)
     ok = pos < max(tol_m, 1e-9) and ang < max(tol_rad, 1e-9) and robot.within_limits(q)
     return IKResult(q, pos, ang, ok, starts)
 
@@ -79,10 +90,12 @@ def gauss_newton(
     lo, hi = robot.limits.q_min, robot.limits.q_max
     err = _pose_error(robot, q, target)
     for _ in range(max_iter):
-        if np.linalg.norm(err[:3]) < tol_m and np.linalg.norm(err[3:]) < tol_rad:
+        pos, ang = _norms(err)
+        if pos < tol_m and ang < tol_rad:
             break
         J = _jacobian(robot, q)
-        dq = J.T @ np.linalg.solve(J @ J.T + damping * np.eye(6), err)
+        # numpy's LAPACK solve, called directly (NaN where singular: never converged)
+        dq = J.T @ linalg.solve(J @ J.T + damping * _EYE6, err)
         q = np.clip(q + dq, lo, hi)
         err = _pose_error(robot, q, target)
     return q, err

@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from drfctl import linalg
 from drfctl.errors import DrfctlError, UnreachablePoseError
 from drfctl.path import CartesianPath
 from drfctl.robot import Robot
@@ -230,10 +231,11 @@ def nominal_joint_trajectory(
                 robot.name,
             )
         J = robot.jacobian(res.q)
-        qd[k] = np.linalg.solve(J, sp.velocity) if n == 6 else np.linalg.pinv(J) @ sp.velocity
+        # numpy's LAPACK solve called directly: the same numbers, without its per-call cost
+        qd[k] = linalg.solve(J, sp.velocity) if n == 6 else np.linalg.pinv(J) @ sp.velocity
         Jd = robot.jacobian_dot(res.q, qd[k])
         rhs = sp.acceleration - Jd @ qd[k]
-        qdd[k] = np.linalg.solve(J, rhs) if n == 6 else np.linalg.pinv(J) @ rhs
+        qdd[k] = linalg.solve(J, rhs) if n == 6 else np.linalg.pinv(J) @ rhs
         q[k] = q_prev = res.q
     return JointTrajectory(np.asarray(gammas, dtype=float), q, qd, qdd)
 
@@ -334,7 +336,9 @@ def check_plan(
     kept per ``key``), its position limits checked, and t_plan."""
     t_end = planner.t_end
     traj = unit_joint_path(robot, planner, q_start, key, owners).scaled(t_end)
-    for k in np.flatnonzero([not robot.within_limits(q) for q in traj.q])[:1]:
+    lim = robot.limits  # Robot.within_limits, for every sample at once
+    inside = ((traj.q >= lim.q_min) & (traj.q <= lim.q_max)).all(axis=1)
+    for k in np.flatnonzero(~inside)[:1]:
         robot.check_within_limits(traj.q[k], f"nominal trajectory at gamma = {traj.gamma[k]:.4f} s")
     vr, ar = traj.peak_ratios(robot)
     t_plan = t_end * max(vr, float(np.sqrt(ar)))

@@ -10,15 +10,14 @@ from conftest import random_box_qp
 def test_the_kernels_are_built():
     """hatch_build.py compiles them at install; without them the step pays numpy's per-call
     cost (about 40 % more time a cycle)."""
-    from drfctl import limits, scaling
+    from drfctl import limits, linalg, scaling
     from drfctl.limits import position
-    from drfctl.scaling import linalg  # noqa: F401 (scaling.linalg below)
     from drfctl.scaling.terms import tracking
 
     assert scaling.qp._kernel is not None, "drfctl/_kernels.c was not compiled"
     assert limits._intersect is not None and position._braking_box is not None
     assert tracking._residual is not None and tracking._gram is not None
-    assert scaling.linalg._sigma_min is not None
+    assert linalg._sigma_min is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])

@@ -25,12 +25,12 @@ from typing import NamedTuple
 import numpy as np
 import piqp
 
+from drfctl import linalg
 from drfctl.errors import ProfileError, SolverError
 from drfctl.limits import JointBox, default_limits
 from drfctl.limits.jerk import anticipate
 from drfctl.params import ScalingParams
 from drfctl.robot import Robot
-from drfctl.scaling import linalg
 from drfctl.scaling.base import CycleState, ScalerStep
 from drfctl.scaling.caps import (
     BelowRequest,
