@@ -4,21 +4,25 @@ Every case runs twice in this process, with the kernels and with them switched o
 numpy implementations beside them), and prints the largest relative difference of the
 run's figures (t_real, path errors of Tables I-II, peak ratios, largest delay) and the cycle
 counts. The element-wise kernels give numpy's bits; the QP's active-set solve, the tracking
-term's gram and the Jacobi SVD sum in another order, so their last bits differ.
+term's gram and the Jacobi SVD sum in another order, so their last bits differ. Then the
+median controller step with and without them (circle, t_end 0.85 s, 5 alternations).
 Usage: python benchmarks/kernel_agreement.py [--quick]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
+import time
 from contextlib import contextmanager
 
 from drfctl import limits, linalg
 from drfctl.limits import position
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_stream
-from drfctl.scaling import envelope, qp
+from drfctl.scaling import envelope, make_controller, qp
 from drfctl.scaling.terms import tracking
+from drfctl.simulate import simulate
 from drfctl.stream import SimulatedStream
 
 #: (module, attribute) of every kernel a run uses
@@ -61,6 +65,23 @@ def figures(robot, task, params, method: str, t_end: float) -> dict:
     return run_stream(robot, stream, params, method, task.name).metrics.as_dict()
 
 
+def step_median_us(robot, task, params, method: str) -> float:
+    """The median controller step [us] of one run of the circle at t_end = 0.85 s."""
+    stream = SimulatedStream(robot, task, params, 0.85)
+    controller = make_controller(method, robot, stream, params)
+    step, times = controller.step, []
+
+    def timed(state):
+        t0 = time.perf_counter()
+        out = step(state)
+        times.append(time.perf_counter() - t0)
+        return out
+
+    controller.step = timed
+    simulate(robot, stream, controller, params)
+    return statistics.median(times) * 1e6
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="one t_end per task")
@@ -91,6 +112,17 @@ def main() -> None:
     print("largest relative difference by method: " + ", ".join(
         f"{m} {d:.1e}" for m, d in worst.items()
     ))  # fmt: skip
+    circle = load_task("circle")
+    print("median step [us], circle 0.85 s, 5 alternations: compiled, numpy, numpy / compiled")
+    for method in ("fb", "drf", "envelope"):
+        pairs = []
+        for _ in range(5):
+            compiled = step_median_us(robot, circle, params, method)
+            with numpy_only():
+                pairs.append((compiled, step_median_us(robot, circle, params, method)))
+        ratio = statistics.median(b / a for a, b in pairs)
+        a, b = (statistics.median(x) for x in zip(*pairs, strict=True))
+        print(f"{method:<9} {a:8.1f} {b:8.1f} {ratio:6.2f}")
 
 
 if __name__ == "__main__":
