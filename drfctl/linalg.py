@@ -20,6 +20,10 @@ try:  # numpy's LAPACK gufuncs, behind np.linalg since numpy 1.8
 except (ImportError, AttributeError):  # pragma: no cover - a numpy without them
     _solve1 = _svd = None
 
+#: what a compiled kernel raises for arguments it does not take (not float64, not contiguous,
+#: a list): the caller's numpy implementation serves them instead
+KERNEL_ARGUMENT_ERRORS = (BufferError, TypeError, ValueError)
+
 try:  # one-sided Jacobi, compiled (drfctl/_kernels.c): a third of LAPACK's call here
     from drfctl._kernels import smallest_singular_value as _sigma_min
 except ImportError:  # pragma: no cover - a source tree without the build step
@@ -42,7 +46,10 @@ def smallest_singular_value(a: np.ndarray) -> float:
     by the compiled Jacobi SVD for a C-contiguous matrix of at most 16 x 16 (to within
     ~1e-15 of the largest singular value of LAPACK's), else by LAPACK's."""
     if _sigma_min is not None and a.flags.c_contiguous and max(a.shape) <= 16:
-        return _sigma_min(a)
+        try:
+            return _sigma_min(a)
+        except KERNEL_ARGUMENT_ERRORS:
+            pass
     if _svd is None:  # pragma: no cover
         return float(np.linalg.svd(a, compute_uv=False)[-1])
     return float(_svd(a, signature="d->d")[-1])

@@ -238,3 +238,50 @@ def test_the_smallest_singular_value_matches_lapack(shape):
     assert _kernels.smallest_singular_value(np.zeros(shape)) == 0.0
     with pytest.raises(ValueError, match="J"):
         _kernels.smallest_singular_value(np.zeros(6))
+
+
+def test_arguments_a_kernel_does_not_take_go_to_numpy(robot, circle, params):
+    """A stream or limit of someone else's may hand lists or float32 arrays, a term a
+    Fortran-ordered P: the kernels refuse them and the numpy references serve, with the
+    same results as for float64 arrays."""
+    from drfctl import linalg
+    from drfctl.limits import JointBox, VelocityBox, default_limits
+    from drfctl.planner import Setpoint
+    from drfctl.scaling import qp
+
+    scaler, ctx = next(_contexts(robot, circle, params, False))
+    term = scaler.tracking
+    ahead = ctx.ahead
+    as_lists = ahead._replace(position=ahead.position.tolist(), dpos=ahead.dpos.tolist())
+    assert isinstance(as_lists, Setpoint)
+    listed = term.residual(ctx._replace(ahead=as_lists))
+    np.testing.assert_array_equal(listed.b, term.residual(ctx).b)
+
+    class ListLimit:  # a limit whose box is lists
+        name, hard = "lists", True
+
+        def velocity_box(self, q, qdot_prev, T, qddot_prev=None):
+            return VelocityBox([-10.0] * len(q), [10.0] * len(q))
+
+    limits = default_limits(robot.limits)
+    q = robot.q_seed.astype(np.float32)  # float32: the braking box falls back too
+    with_lists = JointBox([*limits, ListLimit()]).velocity_box(q, np.zeros(6), 0.002)
+    plain = JointBox(limits).velocity_box(q.astype(float), np.zeros(6), 0.002)
+    np.testing.assert_allclose(with_lists.lower, plain.lower, rtol=1e-6)
+    np.testing.assert_allclose(with_lists.upper, plain.upper, rtol=1e-6)
+
+    rng = np.random.default_rng(4)
+    problem = random_box_qp(rng)
+    none = np.zeros(7, dtype=bool)
+    start = qp.ActiveSet.of(none, none)
+    fortran = problem._replace(P=np.asfortranarray(problem.P))  # not C-contiguous
+    assert not fortran.P.flags.c_contiguous
+    got = qp.solve_on_active_set(fortran, start, 20)
+    ref = qp.solve_on_active_set(problem, start, 20)
+    assert (got is None) == (ref is None)
+    if ref is not None:
+        np.testing.assert_allclose(got[0], ref[0], rtol=1e-11, atol=1e-12)
+    J32 = rng.normal(size=(6, 6)).astype(np.float32)
+    assert linalg.smallest_singular_value(J32) == pytest.approx(
+        float(np.linalg.svd(J32.astype(float), compute_uv=False)[-1]), rel=1e-6
+    )

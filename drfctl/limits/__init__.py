@@ -9,6 +9,7 @@ from drfctl.limits.base import Limit, VelocityBox
 from drfctl.limits.jerk import JerkLimit, JerkPositionLimit, JerkVelocityLimit
 from drfctl.limits.position import PositionLimit
 from drfctl.limits.velocity import VelocityLimit
+from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
 from drfctl.robot import JointLimits
 
 try:  # the intersection compiled (drfctl/_kernels.c: numpy's bits); numpy without
@@ -49,6 +50,23 @@ def default_limits(limits: JointLimits) -> list[Limit]:
     ]
 
 
+def _intersection(boxes: list[VelocityBox], n: int | None) -> tuple[np.ndarray, np.ndarray, bool]:
+    """The boxes' element-wise largest lower and smallest upper bound, and whether they meet:
+    compiled for one cycle's boxes of ``n`` joints (None: a batch), numpy otherwise."""
+    if _intersect is not None and n is not None:
+        lower, upper = np.empty(n), np.empty(n)
+        lowers, uppers = zip(*boxes, strict=True)
+        try:
+            return lower, upper, _intersect(lowers, uppers, lower, upper)
+        except KERNEL_ARGUMENT_ERRORS:  # a limit's box not in float64 arrays: numpy
+            pass
+    lower, upper = boxes[0]
+    for box in boxes[1:]:
+        lower = np.maximum(lower, box.lower)
+        upper = np.minimum(upper, box.upper)
+    return lower, upper, not (lower > upper).any()
+
+
 class JointBox:
     """Intersection of several limits' velocity boxes."""
 
@@ -72,18 +90,9 @@ class JointBox:
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
         boxes = self.boxes(q, qdot_prev, T, qddot_prev)
-        if _intersect is not None and q.ndim == 1:  # one cycle's (batches: numpy)
-            lower, upper = np.empty(len(q)), np.empty(len(q))
-            lowers, uppers = zip(*boxes, strict=True)
-            if _intersect(lowers, uppers, lower, upper):
-                return VelocityBox(lower, upper)
-        else:
-            lower, upper = boxes[0]
-            for box in boxes[1:]:
-                lower = np.maximum(lower, box.lower)
-                upper = np.minimum(upper, box.upper)
-            if not (lower > upper).any():
-                return VelocityBox(lower, upper)
+        lower, upper, meet = _intersection(boxes, len(q) if q.ndim == 1 else None)
+        if meet:
+            return VelocityBox(lower, upper)
         # Non-empty by construction (see PositionLimit and limits.jerk); where round-off
         # leaves it empty, the hard limits' box (acceleration, jerk) is kept, in favour of
         # the upper bound. (Where the box is not empty, this clipping changes nothing.)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from drfctl.limits.base import VelocityBox
+from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
 
 try:  # the same arithmetic compiled (drfctl/_kernels.c: numpy's bits); numpy without
     from drfctl._kernels import braking_box as _braking_box
@@ -48,8 +49,11 @@ class PositionLimit:
         aT, aT2, two_a = self._constants(T)
         if _braking_box is not None and q.ndim == 1:  # one cycle's (batches: numpy)
             lower, upper = np.empty(len(q)), np.empty(len(q))
-            _braking_box(q, self.q_min, self.q_max, aT, aT2, two_a, lower, upper)
-            return VelocityBox(lower, upper)
+            try:
+                _braking_box(q, self.q_min, self.q_max, aT, aT2, two_a, lower, upper)
+                return VelocityBox(lower, upper)
+            except KERNEL_ARGUMENT_ERRORS:  # not float64 (a stream's start, say): numpy
+                pass
         room_up = np.maximum(self.q_max - q, 0.0)
         room_down = np.maximum(q - self.q_min, 0.0)
         upper = np.sqrt(aT2 + two_a * room_up) - aT

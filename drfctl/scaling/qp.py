@@ -29,6 +29,7 @@ from drfctl import linalg
 from drfctl.errors import ProfileError, SolverError
 from drfctl.limits import JointBox, default_limits
 from drfctl.limits.jerk import anticipate
+from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
 from drfctl.params import ScalingParams
 from drfctl.robot import Robot
 from drfctl.scaling.base import CycleState, ScalerStep
@@ -121,10 +122,14 @@ def solve_on_active_set(
     m = len(problem.c)
     x = np.empty(m)
     at_lo, at_up = np.empty(m, dtype=bool), np.empty(m, dtype=bool)
-    found = _kernel.active_set(
-        problem.P, problem.c, problem.x_l, problem.x_u, active.at_lo, active.at_up, max_iter,
-        x, at_lo, at_up,
-    )  # fmt: skip
+    try:
+        found = _kernel.active_set(
+            problem.P, problem.c, problem.x_l, problem.x_u, active.at_lo, active.at_up,
+            max_iter, x, at_lo, at_up,
+        )  # fmt: skip
+    except KERNEL_ARGUMENT_ERRORS:  # a term's P or c not float64 C-contiguous: numpy
+        with np.errstate(invalid="ignore"):
+            return _active_set_iterations(problem, active, max_iter)
     if found == 0:
         return None
     return x, (active if found == 1 else ActiveSet.of(at_lo, at_up))

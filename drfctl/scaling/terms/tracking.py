@@ -8,6 +8,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
+from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
 from drfctl.scaling.terms.base import CycleContext, Objective
 
 try:  # the same arithmetic compiled (drfctl/_kernels.c); numpy without
@@ -65,13 +66,16 @@ class Tracking:
         RT = ctx.tool_rotation.T.copy()  # contiguous: two products with it below
         if _residual is not None:
             A, b = np.empty((6, n + 1)), np.empty(6)
-            _residual(
-                ctx.J, T, ctx.v_lin, ahead.position, ahead.dpos, ahead.omega, now.position, p,
-                pin.log3(ahead.rotation.dot(RT)), pin.log3(now.rotation.dot(RT)),
-                ctx.jdot_qdot, self.kappa, self.track_accel, self.track_alpha,
-                0.5 * self.t_ramp, A, b,
-            )  # fmt: skip
-            return Residual(A, b)
+            try:
+                _residual(
+                    ctx.J, T, ctx.v_lin, ahead.position, ahead.dpos, ahead.omega,
+                    now.position, p, pin.log3(ahead.rotation.dot(RT)),
+                    pin.log3(now.rotation.dot(RT)), ctx.jdot_qdot, self.kappa,
+                    self.track_accel, self.track_alpha, 0.5 * self.t_ramp, A, b,
+                )  # fmt: skip
+                return Residual(A, b)
+            except KERNEL_ARGUMENT_ERRORS:  # a stream's setpoint as lists, float32: numpy
+                pass
         A = np.empty((6, n + 1))
         np.multiply(ctx.J, -T, out=A[:, :n])
         Td = A[:, n]
