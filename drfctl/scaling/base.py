@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -32,8 +32,7 @@ class CycleState:
             object.__setattr__(self, "qddot_prev", np.zeros_like(self.qdot_prev))
 
 
-@dataclass(frozen=True)
-class ScalerStep:
+class ScalerStep(NamedTuple):
     """What a scaler commands for one cycle.
 
     qdot [rad/s]: joint velocity for the cycle; gamma_dot [-]: the scaling variable v of (2);
@@ -62,8 +61,7 @@ class Scaler(Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(NamedTuple):
     """One cycle's command with the outer loop's signals (6)-(7).
 
     u: input given to the scaler; u_f: fly-wheel term; e_gamma [s]: gamma_ref - gamma;
