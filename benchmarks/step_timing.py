@@ -171,6 +171,10 @@ def instrumented_run(robot, task, params, method: str, t_end: float) -> np.ndarr
     return np.array(timed.rows[1:]) * 1e6  # [us]; cycle 0 includes the solver setup
 
 
+def _spread(values) -> str:
+    return f"{np.median(values):.2f} ({np.min(values):.2f} - {np.max(values):.2f})"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=5)
@@ -219,6 +223,17 @@ def main() -> None:
             f"{method.upper()} / {ref.upper()}: median {stats[method][0] / stats[ref][0]:.3f}, "
             f"p99 {stats[method][1] / stats[ref][1]:.3f}"
         )
+    # the same ratios run by run (a run's step against the floor measured right after it,
+    # a method's run against FB's of the same round): robust to the machine's drift
+    print("run by run, median (min - max) over the runs:")
+    for method in methods:
+        steps = [np.median(t) for t in plain[method]]
+        per_floor = [a / np.median(f) for a, f in zip(steps, floors[method], strict=True)]
+        line = f"  {method.upper():<8} step/floor {_spread(per_floor)}"
+        if method != ref:
+            refs = [np.median(t) for t in plain[ref]]
+            line += f"   {method.upper()} / {ref.upper()} {_spread(np.divide(steps, refs))}"
+        print(line)
     print("columns: step = one controller step [us] (kinematics, QP, outer loop); floor =")
     print("piqp update + solve on the same run's QPs + pinocchio kinematics + 2 log3 [us],")
     print("median; warm = cycles solved on the previous active set (no piqp call)")
