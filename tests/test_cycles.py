@@ -38,7 +38,7 @@ def enveloped(robot, pentagon, params):
         def step(self, state):
             cmd = self.inner.step(state)
             cap = 0.5 + 1e-3 * state.k if state.k % 2 == 0 else math.nan
-            return dataclasses.replace(cmd, step=dataclasses.replace(cmd.step, envelope_cap=cap))
+            return cmd._replace(step=cmd.step._replace(envelope_cap=cap))
 
     def make(*args):
         return Enveloped(real(*args))
