@@ -20,7 +20,7 @@ from drfctl import limits, linalg
 from drfctl.limits import position
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_stream
-from drfctl.scaling import envelope, make_controller, qp
+from drfctl.scaling import drf, envelope, make_controller, qp
 from drfctl.scaling.terms import tracking
 from drfctl.simulate import simulate
 from drfctl.stream import SimulatedStream
@@ -34,6 +34,7 @@ KERNELS = [
     (tracking, "_gram"),
     (envelope, "_path_accel_range"),
     (linalg, "_sigma_min"),
+    (drf, "_window_sum"),
 ]
 FIELDS = [
     "t_real",

@@ -13,6 +13,7 @@
  *   weighted_gram    drfctl.scaling.terms.tracking.Tracking.objective_of
  *   path_accel_range drfctl.scaling.envelope.SpeedEnvelope.path_accel_range
  *   smallest_singular_value  drfctl.linalg.smallest_singular_value
+ *   window_sum       numpy's sum, for drfctl.scaling.drf.FlyWheel.value
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -576,6 +577,49 @@ static PyObject *py_smallest_singular_value(PyObject *self, PyObject *const *arg
     return PyFloat_FromDouble(smallest);
 }
 
+/* numpy's pairwise summation of n contiguous doubles (its DOUBLE_pairwise_sum: 8
+ * accumulators in blocks of up to 128 values, halves split at a multiple of 8 above). */
+static double pairwise(const double *a, Py_ssize_t n) {
+    if (n < 8) {
+        double res = 0.0;
+        for (Py_ssize_t i = 0; i < n; ++i) res += a[i];
+        return res;
+    }
+    if (n <= 128) {
+        double r[8];
+        for (int j = 0; j < 8; ++j) r[j] = a[j];
+        Py_ssize_t i = 8;
+        for (; i < n - (n % 8); i += 8)
+            for (int j = 0; j < 8; ++j) r[j] += a[i + j];
+        double res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; ++i) res += a[i];
+        return res;
+    }
+    Py_ssize_t n2 = n / 2;
+    n2 -= n2 % 8;
+    return pairwise(a, n2) + pairwise(a + n2, n - n2);
+}
+
+/* window_sum(a) -> float: a.sum() of a contiguous float64 vector, the same bits as numpy's
+ * (its add.reduce: the identity 0.0 plus the pairwise sum), for the DRF fly-wheel (7). */
+static PyObject *py_window_sum(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 1) {
+        PyErr_SetString(PyExc_TypeError, "window_sum(a)");
+        return NULL;
+    }
+    Py_buffer b;
+    if (PyObject_GetBuffer(args[0], &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return NULL;
+    if (b.itemsize != 8 || b.format == NULL || strcmp(b.format, "d") != 0) {
+        PyErr_SetString(PyExc_ValueError, "a: expected float64 values");
+        PyBuffer_Release(&b);
+        return NULL;
+    }
+    double total = 0.0 + pairwise((const double *)b.buf, b.len / 8);
+    PyBuffer_Release(&b);
+    return PyFloat_FromDouble(total);
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -591,6 +635,8 @@ static PyMethodDef methods[] = {
      "weighted_gram(A, w, b, P, c)"},
     {"smallest_singular_value", (PyCFunction)(void (*)(void))py_smallest_singular_value,
      METH_FASTCALL, "smallest_singular_value(J) -> float"},
+    {"window_sum", (PyCFunction)(void (*)(void))py_window_sum, METH_FASTCALL,
+     "window_sum(a) -> float (numpy's a.sum())"},
     {"path_accel_range", (PyCFunction)(void (*)(void))py_path_accel_range, METH_FASTCALL,
      "path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat) -> (lo, hi)"},
     {NULL, NULL, 0, NULL},

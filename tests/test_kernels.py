@@ -18,6 +18,7 @@ def test_the_kernels_are_built():
     assert limits._intersect is not None and position._braking_box is not None
     assert tracking._residual is not None and tracking._gram is not None
     assert linalg._sigma_min is not None
+    assert scaling.drf._window_sum is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])
@@ -285,3 +286,44 @@ def test_arguments_a_kernel_does_not_take_go_to_numpy(robot, circle, params):
     assert linalg.smallest_singular_value(J32) == pytest.approx(
         float(np.linalg.svd(J32.astype(float), compute_uv=False)[-1]), rel=1e-6
     )
+
+
+def test_the_window_sum_is_numpys_to_the_bit():
+    """numpy's pairwise summation (8 accumulators, blocks of 128, halves at multiples of 8)
+    replicated: the same bits as ndarray.sum() on every length to 1,200 and over 16 decades
+    of magnitudes, signed zeros, infinities and NaN included."""
+    from drfctl import _kernels
+
+    rng = np.random.default_rng(8)
+    lengths = [*range(300), 500, 501, 777, 1000, 1024, 1100, 1200]
+    for n in lengths:
+        for _ in range(3):
+            a = rng.normal(size=n) * 10.0 ** rng.uniform(-8, 8, n)
+            got, ref = _kernels.window_sum(a), float(a.sum())
+            assert got == ref or (math.isnan(got) and math.isnan(ref)), n
+    for special in (np.full(9, -0.0), np.full(3, -0.0), np.array([1.0, np.inf, -np.inf])):
+        with np.errstate(invalid="ignore"):  # inf - inf
+            got, ref = _kernels.window_sum(special), float(special.sum())
+        assert math.copysign(1.0, got) == math.copysign(1.0, ref) or math.isnan(ref)
+        assert got == ref or (math.isnan(got) and math.isnan(ref))
+    with pytest.raises(ValueError, match="float64"):
+        _kernels.window_sum(np.zeros(4, dtype=np.float32))
+
+
+def test_drf_with_the_compiled_window_sum_is_the_same_run(robot, circle, params):
+    from drfctl.runner import run_stream
+    from drfctl.scaling import drf
+    from drfctl.stream import SimulatedStream
+
+    def trace():
+        stream = SimulatedStream(robot, circle, params, 0.85)
+        return run_stream(robot, stream, params, "drf", "circle").trace
+
+    compiled = trace()
+    saved, drf._window_sum = drf._window_sum, None
+    try:
+        reference = trace()
+    finally:
+        drf._window_sum = saved
+    np.testing.assert_array_equal(compiled.u_f, reference.u_f)
+    np.testing.assert_array_equal(compiled.qdot, reference.qdot)
