@@ -164,10 +164,19 @@ class SimulatedStream(_Override):
 
     @property
     def plan_key(self) -> tuple:
-        """What the unit-duration joint path depends on (robot, task, planner limits, start):
-        the key under which the plan check and the envelope share it."""
-        p = self.planner
-        return (id(self.robot), id(self.task), p.v_max, p.a_max, self.q_start.tobytes())
+        """What the unit-duration joint path depends on (robot and its position limits, task,
+        planner limits, start): the key under which the plan check and the envelope share
+        it."""
+        p, lim = self.planner, self.robot.limits
+        return (
+            id(self.robot),
+            lim.q_min.tobytes(),
+            lim.q_max.tobytes(),
+            id(self.task),
+            p.v_max,
+            p.a_max,
+            self.q_start.tobytes(),
+        )
 
     @cached_property
     def _plan(self) -> tuple[PlanCheck, JointTrajectory]:
