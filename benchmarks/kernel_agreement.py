@@ -33,6 +33,7 @@ KERNELS = [
     (tracking, "_residual"),
     (tracking, "_gram"),
     (envelope, "_path_accel_range"),
+    (envelope, "_min_cap"),
     (linalg, "_sigma_min"),
     (drf, "_window_sum"),
 ]

@@ -12,6 +12,7 @@
  *   tracking_residual  drfctl.scaling.terms.tracking.Tracking.residual (after the log3s)
  *   weighted_gram    drfctl.scaling.terms.tracking.Tracking.objective_of
  *   path_accel_range drfctl.scaling.envelope.SpeedEnvelope.path_accel_range
+ *   min_cap          drfctl.scaling.envelope.SpeedEnvelope.min_cap
  *   smallest_singular_value  drfctl.linalg.smallest_singular_value
  *   window_sum       numpy's sum, for drfctl.scaling.drf.FlyWheel.value
  *
@@ -620,6 +621,68 @@ static PyObject *py_window_sum(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyFloat_FromDouble(total);
 }
 
+/* Python's bisect.bisect_right on n sorted doubles. */
+static Py_ssize_t bisect_right(const double *a, Py_ssize_t n, double x) {
+    Py_ssize_t lo = 0, hi = n;
+    while (lo < hi) {
+        Py_ssize_t mid = (lo + hi) / 2;
+        if (x < a[mid])
+            hi = mid;
+        else
+            lo = mid + 1;
+    }
+    return lo;
+}
+
+/* SpeedEnvelope.cap_at: caps linear between grid points, held at the ends (its _index's
+ * clamps as Python's min/max take them). */
+static double cap_at(const double *grid, const double *caps, Py_ssize_t n, double x) {
+    Py_ssize_t i = bisect_right(grid, n, x) - 1;
+    if (0 > i) i = 0;
+    if (n - 2 < i) i = n - 2;
+    double tau = (x - grid[i]) / (grid[i + 1] - grid[i]);
+    tau = (0.0 > tau) ? 0.0 : tau;
+    tau = (1.0 < tau) ? 1.0 : tau;
+    return caps[i] + tau * (caps[i + 1] - caps[i]);
+}
+
+/* min_cap(grid, caps, g0, g1) -> float: SpeedEnvelope.min_cap, the smallest cap over
+ * [g0, g1], with the same scalar operations and comparisons (the same bits). */
+static PyObject *py_min_cap(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "min_cap(grid, caps, g0, g1)");
+        return NULL;
+    }
+    double g0, g1;
+    if (as_double(args[2], &g0) < 0 || as_double(args[3], &g1) < 0) return NULL;
+    Views vs = {.got = 0};
+    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    vs.got = 1;
+    Py_ssize_t n = vs.v[0].len / 8;
+    if (vs.v[0].itemsize != 8 || n < 2) {
+        PyErr_SetString(PyExc_ValueError, "grid: expected 2 or more float64 values");
+        release(&vs);
+        return NULL;
+    }
+    if (view(&vs, args[1], 8, n, 0, "caps") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    const double *grid = f64(&vs, 0), *caps = f64(&vs, 1);
+    Py_ssize_t i0 = bisect_right(grid, n, g0), i1 = bisect_right(grid, n, g1);
+    double c0 = cap_at(grid, caps, n, g0), c1 = cap_at(grid, caps, n, g1);
+    double result = (c1 < c0) ? c1 : c0; /* min(c0, c1) */
+    if (i1 > i0) {
+        double m = caps[i0];
+        for (Py_ssize_t k = i0 + 1; k < i1; ++k)
+            if (caps[k] < m) m = caps[k];
+        result = (m < result) ? m : result; /* min(ends, m) */
+    }
+    release(&vs);
+    return PyFloat_FromDouble(result);
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -637,6 +700,8 @@ static PyMethodDef methods[] = {
      METH_FASTCALL, "smallest_singular_value(J) -> float"},
     {"window_sum", (PyCFunction)(void (*)(void))py_window_sum, METH_FASTCALL,
      "window_sum(a) -> float (numpy's a.sum())"},
+    {"min_cap", (PyCFunction)(void (*)(void))py_min_cap, METH_FASTCALL,
+     "min_cap(grid, caps, g0, g1) -> float"},
     {"path_accel_range", (PyCFunction)(void (*)(void))py_path_accel_range, METH_FASTCALL,
      "path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat) -> (lo, hi)"},
     {NULL, NULL, 0, NULL},

@@ -19,6 +19,7 @@ def test_the_kernels_are_built():
     assert tracking._residual is not None and tracking._gram is not None
     assert linalg._sigma_min is not None
     assert scaling.drf._window_sum is not None
+    assert scaling.envelope._min_cap is not None and scaling.envelope._path_accel_range
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])
@@ -327,3 +328,28 @@ def test_drf_with_the_compiled_window_sum_is_the_same_run(robot, circle, params)
         drf._window_sum = saved
     np.testing.assert_array_equal(compiled.u_f, reference.u_f)
     np.testing.assert_array_equal(compiled.qdot, reference.qdot)
+
+
+def test_the_envelopes_smallest_cap_gives_pythons_bits(robot, circle, params):
+    """min_cap's bisection, clamps and comparisons as Python's: the same float, over windows
+    inside, across and outside the grid, empty and reversed ones and NaN included."""
+    from drfctl.scaling import envelope as env_module
+    from drfctl.scaling.envelope import stream_envelope
+    from drfctl.stream import SimulatedStream
+
+    env = stream_envelope(robot, SimulatedStream(robot, circle, params, 0.85), 0.02)
+    rng = np.random.default_rng(6)
+    grid = env._grid
+    windows = [(g, g) for g in grid[:20]] + [(grid[5], grid[60]), (-1.0, 2.0), (0.9, 0.1)]
+    windows += [tuple(rng.uniform(-0.05, 0.9, 2)) for _ in range(400)]
+    windows += [(g, g + 0.002 * rng.uniform(0.0, 1.5)) for g in rng.uniform(0.0, 0.85, 400)]
+    windows += [(math.nan, 0.3), (0.3, math.nan)]
+    saved = env_module._min_cap
+    for g0, g1 in windows:
+        got = env.min_cap(float(g0), float(g1))
+        env_module._min_cap = None
+        try:
+            ref = env.min_cap(float(g0), float(g1))
+        finally:
+            env_module._min_cap = saved
+        assert got == ref or (math.isnan(got) and math.isnan(ref)), (g0, g1)

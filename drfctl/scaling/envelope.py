@@ -41,9 +41,10 @@ from drfctl.scaling.caps import SpeedBounds
 from drfctl.stream import ControllerStream, SimulatedStream
 
 try:  # the same scalar arithmetic compiled (drfctl/_kernels.c: the same bits)
+    from drfctl._kernels import min_cap as _min_cap
     from drfctl._kernels import path_accel_range as _path_accel_range
 except ImportError:  # pragma: no cover - a source tree without the build step
-    _path_accel_range = None
+    _path_accel_range = _min_cap = None
 
 JERK_FACTOR = 0.8  # with a jerk limit: the envelope plans with 80 % of qddot_max
 _FLAT = 1e-9  # [rad] |q'| below which a joint does not move with gamma (at the stops)
@@ -156,8 +157,18 @@ class SpeedEnvelope:
         caps = self._caps
         return caps[i] + tau * (caps[i + 1] - caps[i])
 
+    @cached_property
+    def _grid_array(self) -> np.ndarray:
+        return np.ascontiguousarray(self.gamma, dtype=float)
+
+    @cached_property
+    def _caps_array(self) -> np.ndarray:
+        return np.ascontiguousarray(self.v_max, dtype=float)
+
     def min_cap(self, g0: float, g1: float) -> float:
         """The smallest sqrt(K_hi) [-] over [g0, g1] [s]."""
+        if _min_cap is not None:  # the same scalar steps compiled (the same bits)
+            return _min_cap(self._grid_array, self._caps_array, g0, g1)
         grid = self._grid
         i0, i1 = bisect.bisect_right(grid, g0), bisect.bisect_right(grid, g1)
         ends = min(self.cap_at(g0), self.cap_at(g1))
