@@ -30,6 +30,24 @@
 #include <math.h>
 #include <string.h>
 
+/* PyObject_GetBuffer with the format checked: float64 ("d") for 8-byte items, bool ("?")
+ * for 1-byte ones, so that an int64 or uint8 array of the right size is refused (ValueError)
+ * rather than read as doubles or flags. */
+static int get_buffer(PyObject *obj, Py_buffer *view, int flags) {
+    if (PyObject_GetBuffer(obj, view, flags | PyBUF_FORMAT) < 0) return -1;
+    const char *f = view->format ? view->format : "B";
+    if (*f == '<' || *f == '=' || *f == '@') ++f;
+    int ok = (view->itemsize == 8 && strcmp(f, "d") == 0) ||
+             (view->itemsize == 1 && strcmp(f, "?") == 0);
+    if (!ok) {
+        PyErr_Format(PyExc_ValueError, "expected float64 or bool values, not format '%s'",
+                     view->format ? view->format : "B");
+        PyBuffer_Release(view);
+        return -1;
+    }
+    return 0;
+}
+
 #define MAX_M 16 /* QP variables: n joints + 1 (n <= 15) */
 #define MAX_N 15 /* joints */
 
@@ -153,7 +171,7 @@ static int iterate(const double *P, const double *c, const double *lo, const dou
 
 static int take(PyObject *obj, Py_buffer *view, int writable, Py_ssize_t itemsize,
                 Py_ssize_t count, const char *name) {
-    if (PyObject_GetBuffer(obj, view, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS
+    if (get_buffer(obj, view, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS
                                                : PyBUF_C_CONTIGUOUS) < 0)
         return -1;
     if (view->itemsize != itemsize || view->len != itemsize * count) {
@@ -179,7 +197,7 @@ static PyObject *py_iterate(PyObject *self, PyObject *const *args, Py_ssize_t na
     int got = 0;
     PyObject *result = NULL;
     /* c first, to learn m */
-    if (PyObject_GetBuffer(args[1], &v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (get_buffer(args[1], &v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
     got = 1;
     Py_ssize_t m = v[0].len / 8;
     if (v[0].itemsize != 8 || m < 1 || m > MAX_M) {
@@ -248,7 +266,7 @@ static PyObject *py_braking_box(PyObject *self, PyObject *const *args, Py_ssize_
     Views vs = {.got = 0};
     static const char *names[8] = {"q", "q_min", "q_max", "aT", "aT2", "two_a", "lower",
                                    "upper"};
-    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
     vs.got = 1;
     Py_ssize_t n = vs.v[0].len / 8;
     if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
@@ -288,7 +306,7 @@ static PyObject *py_intersect(PyObject *self, PyObject *const *args, Py_ssize_t 
     }
     Views vs = {.got = 0};
     Py_ssize_t k = PyTuple_GET_SIZE(args[0]);
-    if (PyObject_GetBuffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
+    if (get_buffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
         return NULL;
     vs.got = 1;
     Py_ssize_t n = vs.v[0].len / 8;
@@ -344,7 +362,7 @@ static PyObject *py_tracking_residual(PyObject *self, PyObject *const *args,
         as_double(args[13], &accel[1]) < 0 || as_double(args[14], &half_ramp) < 0)
         return NULL;
     Views vs = {.got = 0};
-    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
     vs.got = 1;
     Py_ssize_t n = vs.v[0].len / (6 * 8);
     if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N || vs.v[0].len != 6 * 8 * n) {
@@ -415,7 +433,7 @@ static PyObject *py_weighted_gram(PyObject *self, PyObject *const *args, Py_ssiz
         return NULL;
     }
     Views vs = {.got = 0};
-    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
     vs.got = 1;
     Py_ssize_t m = vs.v[0].len / (6 * 8);
     if (vs.v[0].itemsize != 8 || m < 1 || m > MAX_M || vs.v[0].len != 6 * 8 * m) {
@@ -463,7 +481,7 @@ static PyObject *py_path_accel_range(PyObject *self, PyObject *const *args, Py_s
         as_double(args[5], &v0) < 0 || as_double(args[6], &flat) < 0)
         return NULL;
     Views vs = {.got = 0};
-    if (PyObject_GetBuffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (get_buffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
     vs.got = 1;
     Py_ssize_t n = vs.v[0].len / 8;
     if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
@@ -471,7 +489,7 @@ static PyObject *py_path_accel_range(PyObject *self, PyObject *const *args, Py_s
         release(&vs);
         return NULL;
     }
-    if (PyObject_GetBuffer(args[0], &vs.v[1], PyBUF_C_CONTIGUOUS) < 0) goto fail;
+    if (get_buffer(args[0], &vs.v[1], PyBUF_C_CONTIGUOUS) < 0) goto fail;
     vs.got = 2;
     Py_ssize_t rows = vs.v[1].len / (8 * n);
     if (vs.v[1].itemsize != 8 || vs.v[1].len != 8 * n * rows || i < 0 || i + 1 >= rows) {
@@ -519,7 +537,7 @@ static PyObject *py_smallest_singular_value(PyObject *self, PyObject *const *arg
         return NULL;
     }
     Py_buffer b;
-    if (PyObject_GetBuffer(args[0], &b, PyBUF_C_CONTIGUOUS | PyBUF_ND) < 0) return NULL;
+    if (get_buffer(args[0], &b, PyBUF_C_CONTIGUOUS | PyBUF_ND) < 0) return NULL;
     if (b.itemsize != 8 || b.ndim != 2 || b.shape[0] < 1 || b.shape[1] < 1 ||
         b.shape[0] > MAX_M || b.shape[1] > MAX_M) {
         PyErr_Format(PyExc_ValueError, "J: expected a 2-D float64 array of at most %d x %d",
@@ -610,7 +628,7 @@ static PyObject *py_window_sum(PyObject *self, PyObject *const *args, Py_ssize_t
         return NULL;
     }
     Py_buffer b;
-    if (PyObject_GetBuffer(args[0], &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return NULL;
+    if (get_buffer(args[0], &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) return NULL;
     if (b.itemsize != 8 || b.format == NULL || strcmp(b.format, "d") != 0) {
         PyErr_SetString(PyExc_ValueError, "a: expected float64 values");
         PyBuffer_Release(&b);
@@ -657,7 +675,7 @@ static PyObject *py_min_cap(PyObject *self, PyObject *const *args, Py_ssize_t na
     double g0, g1;
     if (as_double(args[2], &g0) < 0 || as_double(args[3], &g1) < 0) return NULL;
     Views vs = {.got = 0};
-    if (PyObject_GetBuffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
     vs.got = 1;
     Py_ssize_t n = vs.v[0].len / 8;
     if (vs.v[0].itemsize != 8 || n < 2) {

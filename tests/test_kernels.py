@@ -8,18 +8,18 @@ from conftest import random_box_qp
 
 
 def test_the_kernels_are_built():
-    """hatch_build.py compiles them at install; without them the step pays numpy's per-call
-    cost (about 40 % more time a cycle)."""
-    from drfctl import limits, linalg, scaling
+    """hatch_build.py compiles them at install; without them the step takes 1.7-2.2 x as
+    long (benchmarks/kernel_agreement.py)."""
+    from drfctl import limits, linalg
     from drfctl.limits import position
+    from drfctl.scaling import drf, envelope, qp
     from drfctl.scaling.terms import tracking
 
-    assert scaling.qp._kernel is not None, "drfctl/_kernels.c was not compiled"
+    assert qp._kernel is not None, "drfctl/_kernels.c was not compiled"
     assert limits._intersect is not None and position._braking_box is not None
     assert tracking._residual is not None and tracking._gram is not None
-    assert linalg._sigma_min is not None
-    assert scaling.drf._window_sum is not None
-    assert scaling.envelope._min_cap is not None and scaling.envelope._path_accel_range
+    assert linalg._sigma_min is not None and drf._window_sum is not None
+    assert envelope._min_cap is not None and envelope._path_accel_range is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])
@@ -353,3 +353,18 @@ def test_the_envelopes_smallest_cap_gives_pythons_bits(robot, circle, params):
         finally:
             env_module._min_cap = saved
         assert got == ref or (math.isnan(got) and math.isnan(ref)), (g0, g1)
+
+
+def test_an_integer_array_of_the_right_size_is_refused_not_read_as_doubles():
+    from drfctl import _kernels
+
+    q = np.arange(6, dtype=np.int64)  # 8-byte items, as float64's
+    out = [np.empty(6), np.empty(6)]
+    with pytest.raises(ValueError, match="format 'l'"):
+        _kernels.braking_box(q, *([np.zeros(6)] * 5), *out)
+    with pytest.raises(ValueError, match="format"):
+        _kernels.window_sum(np.zeros(4, dtype=np.int64))
+    flags = np.zeros(3, dtype=np.uint8)  # 1-byte items, as bool's
+    args = [np.eye(3), np.ones(3), -np.ones(3), np.ones(3), flags, np.zeros(3, bool)]
+    with pytest.raises(ValueError, match="format"):
+        _kernels.active_set(*args, 1, np.empty(3), np.empty(3, bool), np.empty(3, bool))
