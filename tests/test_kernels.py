@@ -368,3 +368,36 @@ def test_an_integer_array_of_the_right_size_is_refused_not_read_as_doubles():
     args = [np.eye(3), np.ones(3), -np.ones(3), np.ones(3), flags, np.zeros(3, bool)]
     with pytest.raises(ValueError, match="format"):
         _kernels.active_set(*args, 1, np.empty(3), np.empty(3, bool), np.empty(3, bool))
+
+
+def test_more_joints_than_the_kernels_take_go_to_numpy(robot, circle, params):
+    """The kernels take up to 15 joints (16 QP variables): a bigger problem's pieces are
+    refused and the numpy references serve them, the same numbers."""
+    from drfctl.limits import JointBox, PositionLimit, VelocityLimit
+    from drfctl.scaling import qp
+    from drfctl.scaling.terms import Tracking
+    from drfctl.scaling.terms.tracking import Residual
+
+    n = 20
+    rng = np.random.default_rng(12)
+    box = JointBox([PositionLimit(-np.ones(n), np.ones(n), np.full(n, 5.0)),
+                    VelocityLimit(np.full(n, 2.0))])  # fmt: skip
+    q = rng.uniform(-0.9, 0.9, n)
+    got = box.velocity_box(q, np.zeros(n), 0.002)
+    ref_box = _numpy_box(box, q, np.zeros(n), 0.002)
+    np.testing.assert_array_equal(got.lower, ref_box.lower)
+    np.testing.assert_array_equal(got.upper, ref_box.upper)
+    term = Tracking(1.0, 1.0, 10.0, 0.002, 1.0, 1.0)
+    res = Residual(rng.normal(size=(6, n + 1)), rng.normal(size=6))
+    obj = term.objective_of(res)
+    WA = term.w[:, None] * res.A
+    np.testing.assert_array_equal(obj.P, res.A.T @ WA)
+    problem = random_box_qp(rng, n + 1)
+    none = np.zeros(n + 1, dtype=bool)
+    start = qp.ActiveSet.of(none, none)
+    with np.errstate(invalid="ignore"):
+        ref = qp._active_set_iterations(problem, start, 20)
+    got_qp = qp.solve_on_active_set(problem, start, 20)
+    assert (got_qp is None) == (ref is None)
+    if ref is not None:
+        np.testing.assert_array_equal(got_qp[0], ref[0])

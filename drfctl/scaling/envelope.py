@@ -34,6 +34,7 @@ from functools import cached_property
 import numpy as np
 
 from drfctl.errors import EnvelopeError
+from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
 from drfctl.planner import JointTrajectory, Planner, unit_joint_path
 from drfctl.robot import JointLimits, Robot
 from drfctl.scaling.base import CycleState
@@ -186,7 +187,10 @@ class SpeedEnvelope:
         none does (a joint with q' = 0 whose q'' v0^2 exceeds its limit)."""
         i, tau = self._index(gamma)
         if _path_accel_range is not None:
-            return _path_accel_range(self._dq, self._ddq, self._qddot_max, i, tau, v0, _FLAT)
+            try:
+                return _path_accel_range(self._dq, self._ddq, self._qddot_max, i, tau, v0, _FLAT)
+            except KERNEL_ARGUMENT_ERRORS:  # more than 15 joints: Python
+                pass
         dq0, dq1, ddq0, ddq1 = self._rows[i], self._rows[i + 1], self._rows2[i], self._rows2[i + 1]
         v2 = v0 * v0
         lo, hi = -math.inf, math.inf

@@ -108,8 +108,11 @@ class Tracking:
         if _gram is not None:
             m = res.A.shape[1]
             P, c = np.empty((m, m)), np.empty(m)
-            _gram(res.A, self.w, res.b, P, c)
-            return Objective(P, c)
+            try:
+                _gram(res.A, self.w, res.b, P, c)
+                return Objective(P, c)
+            except KERNEL_ARGUMENT_ERRORS:  # more than 15 joints: numpy
+                pass
         WA = self.w[:, None] * res.A
         return Objective(res.A.T @ WA, WA.T @ res.b)
 
