@@ -135,16 +135,11 @@ class SpeedEnvelope:
         return self.qddot_max.tolist()
 
     @cached_property
-    def _dq(self) -> np.ndarray:
-        return np.ascontiguousarray(self.dq, dtype=float)
-
-    @cached_property
-    def _ddq(self) -> np.ndarray:
-        return np.ascontiguousarray(self.ddq, dtype=float)
-
-    @cached_property
-    def _qddot_max(self) -> np.ndarray:
-        return np.ascontiguousarray(self.qddot_max, dtype=float)
+    def _arrays(self) -> tuple[np.ndarray, ...]:
+        """gamma, v_max, dq, ddq, qddot_max as the compiled kernels take them (C-contiguous
+        float64)."""
+        fields = (self.gamma, self.v_max, self.dq, self.ddq, self.qddot_max)
+        return tuple(np.ascontiguousarray(a, dtype=float) for a in fields)
 
     def _index(self, gamma: float) -> tuple[int, float]:
         grid = self._grid
@@ -158,18 +153,11 @@ class SpeedEnvelope:
         caps = self._caps
         return caps[i] + tau * (caps[i + 1] - caps[i])
 
-    @cached_property
-    def _grid_array(self) -> np.ndarray:
-        return np.ascontiguousarray(self.gamma, dtype=float)
-
-    @cached_property
-    def _caps_array(self) -> np.ndarray:
-        return np.ascontiguousarray(self.v_max, dtype=float)
-
     def min_cap(self, g0: float, g1: float) -> float:
         """The smallest sqrt(K_hi) [-] over [g0, g1] [s]."""
         if _min_cap is not None:  # the same scalar steps compiled (the same bits)
-            return _min_cap(self._grid_array, self._caps_array, g0, g1)
+            grid, caps = self._arrays[:2]
+            return _min_cap(grid, caps, g0, g1)
         grid = self._grid
         i0, i1 = bisect.bisect_right(grid, g0), bisect.bisect_right(grid, g1)
         ends = min(self.cap_at(g0), self.cap_at(g1))
@@ -188,7 +176,8 @@ class SpeedEnvelope:
         i, tau = self._index(gamma)
         if _path_accel_range is not None:
             try:
-                return _path_accel_range(self._dq, self._ddq, self._qddot_max, i, tau, v0, _FLAT)
+                dq, ddq, qddot_max = self._arrays[2:]
+                return _path_accel_range(dq, ddq, qddot_max, i, tau, v0, _FLAT)
             except KERNEL_ARGUMENT_ERRORS:  # more than 15 joints: Python
                 pass
         dq0, dq1, ddq0, ddq1 = self._rows[i], self._rows[i + 1], self._rows2[i], self._rows2[i + 1]

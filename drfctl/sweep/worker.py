@@ -25,10 +25,6 @@ STATUS_FAILED = "failed"
 DEFAULT_T_REF = 0.85  # [s] the stream on which t_plan is measured when nothing else says
 CACHE_SIZE = 16  # robots, tasks and plan figures kept per process
 COMMAND_LINE = ["drfctl", "sweep"]
-#: cycles of a case's log kept for after its loop (drfctl.mcapio.runlog.DEFER_CYCLES): the
-#: log is a memory buffer until the case ends, so streaming it would save nothing on a kill,
-#: and writing it after the loop spares the loop the writer thread (about 1.3 x its time)
-KEEP = 30_000
 
 
 class Outcome(NamedTuple):
@@ -128,10 +124,13 @@ def _task_run(case: Case, params):
 
 def _execute(case: Case, log: bool) -> tuple[dict[str, Any], Any, bytes | None]:
     """Run the case: (figures, RunResult, log bytes)."""
+    from drfctl.mcapio.runlog import DEFER_CYCLES
     from drfctl.mcapio.source import RunSource
     from drfctl.runner import run_logged, run_stream
 
     params = _params(case)
+    # a case's log is a memory buffer until the case ends: streaming it would keep nothing
+    # of a killed worker, so its cycles are kept and written after the loop (keep_cycles)
     buffer = io.BytesIO() if log else None
     if case.stream is not None:
         from drfctl.mcapio.recording import load_stream
@@ -152,7 +151,7 @@ def _execute(case: Case, log: bool) -> tuple[dict[str, Any], Any, bytes | None]:
             source = RunSource.of_recording(
                 stream.robot, stream.name, loaded.task_toml, case.stream.name, case.stream.data
             )
-            result = run_logged(*args, buffer, source, COMMAND_LINE, True, keep_cycles=KEEP)
+            result = run_logged(*args, buffer, source, COMMAND_LINE, True, keep_cycles=DEFER_CYCLES)
         plan: dict[str, Any] = {}
         t_opt_key: tuple = (_digest(case.robot), _digest(case.urdf), _digest(case.stream))
         robot = stream.robot
@@ -162,7 +161,9 @@ def _execute(case: Case, log: bool) -> tuple[dict[str, Any], Any, bytes | None]:
             result = run.run(None, COMMAND_LINE, True)
         else:
             args = (run.robot, run.stream, run.params, run.method, run.task.name)
-            result = run_logged(*args, buffer, run.source, COMMAND_LINE, True, keep_cycles=KEEP)
+            result = run_logged(
+                *args, buffer, run.source, COMMAND_LINE, True, keep_cycles=DEFER_CYCLES
+            )
         robot, stream = run.robot, run.stream
     figures = result.metrics.as_dict() | plan
     try:
