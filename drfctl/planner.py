@@ -336,10 +336,10 @@ def check_plan(
     kept per ``key``), its position limits checked, and t_plan."""
     t_end = planner.t_end
     traj = unit_joint_path(robot, planner, q_start, key, owners).scaled(t_end)
-    lim = robot.limits  # Robot.within_limits, for every sample at once
-    inside = ((traj.q >= lim.q_min) & (traj.q <= lim.q_max)).all(axis=1)
-    for k in np.flatnonzero(~inside)[:1]:
-        robot.check_within_limits(traj.q[k], f"nominal trajectory at gamma = {traj.gamma[k]:.4f} s")
+    if not robot.within_limits(traj.q):  # every sample at once; then the first outside
+        for k in np.flatnonzero([not robot.within_limits(q) for q in traj.q])[:1]:
+            at = f"nominal trajectory at gamma = {traj.gamma[k]:.4f} s"
+            robot.check_within_limits(traj.q[k], at)
     vr, ar = traj.peak_ratios(robot)
     t_plan = t_end * max(vr, float(np.sqrt(ar)))
     if not np.isfinite(t_plan):

@@ -136,3 +136,25 @@ def test_the_plan_is_solved_once_per_task_and_scaled_whatever_the_order(robot, c
     vr, ar = direct.peak_ratios(robot)
     assert forward[0.85].peak_vel_ratio == pytest.approx(vr, rel=1e-9)
     assert forward[0.85].peak_acc_ratio == pytest.approx(ar, rel=1e-9)
+
+
+def test_a_nominal_sample_outside_the_limits_is_named_with_its_gamma(robot, circle_path):
+    """The plan check's position-limit check names the first sample outside, at its t_end."""
+    from drfctl import planner as planner_module
+    from drfctl.errors import JointLimitError
+
+    pl = Planner(circle_path, 2.0, 0.5, 2.5)
+    q0 = start_configuration(robot, pl, "X1")
+    unit = planner_module.unit_joint_path(robot, pl, q0)
+    q = unit.q.copy()
+    q[[100, 200], 2] = robot.limits.q_max[2] + 0.1  # samples 100 and 200 outside joint 3
+    outside = planner_module.JointTrajectory(unit.gamma, q, unit.qdot, unit.qddot)
+    real = planner_module.unit_joint_path
+    planner_module.unit_joint_path = lambda *args, **kwargs: outside
+    try:
+        with pytest.raises(JointLimitError) as info:
+            check_plan(robot, pl, q0)
+    finally:
+        planner_module.unit_joint_path = real
+    assert f"gamma = {unit.gamma[100] * 2.0:.4f} s" in str(info.value)
+    assert robot.joint_names[2] in str(info.value)
