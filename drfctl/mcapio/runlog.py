@@ -180,7 +180,6 @@ class RunLogger:
         self.threaded = threaded
         self.defer_cycles = defer_cycles
         self._deferred: list[list[tuple[CycleState, Command, Pose]]] = []
-        self._deferred_cycles = 0
         self._thread: WriterThread | None = None
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
@@ -199,9 +198,8 @@ class RunLogger:
             self._write_batch(rows)
         elif self._thread is not None:
             self._thread.submit(rows)
-        elif self._deferred_cycles + len(rows) <= self.defer_cycles:
+        elif sum(map(len, self._deferred)) + len(rows) <= self.defer_cycles:
             self._deferred.append(rows)
-            self._deferred_cycles += len(rows)
         else:  # a long run: the writer thread from here on, the kept cycles first
             self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
             for batch in [*self._deferred, rows]:
