@@ -40,9 +40,25 @@ class Curve(Protocol):
         """Position [m], tangent and curvature vector [1/m] at ``ell`` in one pass."""
         ...
 
+    def motion(
+        self, ell: float, ell_dot: float, ell_ddot: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A point at ``ell`` [m] moving along the curve at ``ell_dot`` [m/s] and
+        ``ell_ddot`` [m/s^2]: position [m], velocity [m/s] and acceleration [m/s^2]."""
+        ...
+
     def closest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """For points (N, 3): arc length of the closest curve point (N,) and distance (N,) [m]."""
         ...
+
+
+def motion_of(
+    evaluated: tuple[np.ndarray, np.ndarray, np.ndarray], ell_dot: float, ell_ddot: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`Curve.motion` from :meth:`Curve.evaluate`'s position, tangent t and
+    curvature k: (p, t ell_dot, k ell_dot^2 + t ell_ddot)."""
+    position, tangent, curvature = evaluated
+    return position, tangent * ell_dot, curvature * ell_dot**2 + tangent * ell_ddot
 
 
 @dataclass(frozen=True)
@@ -62,6 +78,11 @@ class Line:
 
     def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.p0 + ell * self._dir, self._dir, np.zeros(3)
+
+    def motion(
+        self, ell: float, ell_dot: float, ell_ddot: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return motion_of(self.evaluate(ell), ell_dot, ell_ddot)
 
     def position(self, ell: float) -> np.ndarray:
         return self.p0 + ell * self._dir
@@ -138,6 +159,30 @@ class Arc:
             np.array((-rx / r, -ry / r, -rz / r)),
         )
 
+    def motion(
+        self, ell: float, ell_dot: float, ell_ddot: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        # motion_of(evaluate(ell)) in scalars: the same operations, without six small arrays
+        r = self.radius
+        phi = ell / r
+        c, s = math.cos(phi), math.sin(phi)
+        (cx, cy, cz), (ux, uy, uz), (wx, wy, wz) = self._frame
+        rx, ry, rz = c * ux + s * wx, c * uy + s * wy, c * uz + s * wz
+        ns = -s
+        tx, ty, tz = ns * ux + c * wx, ns * uy + c * wy, ns * uz + c * wz
+        ed2 = ell_dot**2
+        return (
+            np.array((cx + r * rx, cy + r * ry, cz + r * rz)),
+            np.array((tx * ell_dot, ty * ell_dot, tz * ell_dot)),
+            np.array(
+                (
+                    -rx / r * ed2 + tx * ell_ddot,
+                    -ry / r * ed2 + ty * ell_ddot,
+                    -rz / r * ed2 + tz * ell_ddot,
+                )
+            ),
+        )
+
     def position(self, ell: float) -> np.ndarray:
         phi = ell / self.radius
         return self.center + self.radius * (np.cos(phi) * self.u + np.sin(phi) * self.w)
@@ -201,11 +246,6 @@ class OrientationSpline:
     def rotation(self, ell: float) -> np.ndarray:
         return self._rotation(self._piece(ell), ell)
 
-    def at(self, ell: float) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`rotation` and :meth:`angular_rate` at ``ell`` [m] in one lookup."""
-        i = self._piece(ell)
-        return self._rotation(i, ell), self._rates[i]
-
     def _rotation(self, i: int, ell: float) -> np.ndarray:
         if not self._turns[i]:
             return self.rotations[i]
@@ -216,6 +256,24 @@ class OrientationSpline:
     def angular_rate(self, ell: float) -> np.ndarray:
         """d(omega)/d(ell) in the base frame [rad/m]; constant on each geodesic piece."""
         return self._rates[self._piece(ell)]
+
+    @cached_property
+    def _rate_floats(self) -> list[tuple[float, float, float]]:
+        return [tuple(rate.tolist()) for rate in self._rates]
+
+    def motion(
+        self, ell: float, ell_dot: float, ell_ddot: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """At ``ell`` [m] moving at ``ell_dot`` [m/s], ``ell_ddot`` [m/s^2]: the rotation,
+        the angular velocity [rad/s] and acceleration [rad/s^2] (rate ell_dot, rate
+        ell_ddot, in scalars: the same numbers as on :meth:`angular_rate`'s array)."""
+        i = self._piece(ell)
+        x, y, z = self._rate_floats[i]
+        return (
+            self._rotation(i, ell),
+            np.array((x * ell_dot, y * ell_dot, z * ell_dot)),
+            np.array((x * ell_ddot, y * ell_ddot, z * ell_ddot)),
+        )
 
 
 @dataclass(frozen=True)
@@ -336,6 +394,11 @@ class Polyline:
 
     def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.position(ell), self.tangent(ell), np.zeros(3)
+
+    def motion(
+        self, ell: float, ell_dot: float, ell_ddot: float
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return motion_of(self.evaluate(ell), ell_dot, ell_ddot)
 
     @cached_property
     def _tree(self) -> SegmentTree:

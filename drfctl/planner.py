@@ -159,17 +159,9 @@ class Planner:
         g = min(max(gamma, 0.0), self.t_end)
         m, ell, ell_dot, ell_ddot = self.timing.at(g)
         move = self.path.moves[m]
-        position, tangent, curvature = move.curve.evaluate(ell)
-        rotation, rate = move.orientation.at(ell)
-        return Setpoint(
-            g,
-            position,
-            rotation,
-            tangent * ell_dot,
-            rate * ell_dot,
-            curvature * ell_dot**2 + tangent * ell_ddot,
-            rate * ell_ddot,
-        )
+        position, dpos, ddpos = move.curve.motion(ell, ell_dot, ell_ddot)
+        rotation, omega, domega = move.orientation.motion(ell, ell_dot, ell_ddot)
+        return Setpoint(g, position, rotation, dpos, omega, ddpos, domega)
 
     def pose(self, gamma: float) -> Pose:
         """The position and rotation of :meth:`setpoint` (the same numbers), alone."""

@@ -1,7 +1,9 @@
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from drfctl.path import Arc, Line, OrientationSpline
+from drfctl.path import Arc, Line, OrientationSpline, Polyline, motion_of
 from drfctl.rotations import rot_z
 
 P0 = np.array([0.5, 0.0, 0.5])
@@ -80,3 +82,36 @@ def test_orientation_spline_passes_its_knots_and_rate():
     np.testing.assert_allclose(spline.rotation(0.1), rot_z(0.5), atol=1e-14)
     np.testing.assert_allclose(spline.angular_rate(0.05), [0, 0, 5.0], atol=1e-12)
     np.testing.assert_allclose(spline.angular_rate(0.2), [0, 0, 1.0], atol=1e-12)
+
+
+_RATES = st.floats(-50.0, 50.0, allow_nan=False)
+_CURVES = [
+    Arc.through(P0, P1, P2),
+    Arc.through(np.array([0.3, -0.2, 0.9]), np.array([0.1, 0.4, 0.2]), np.array([-0.5, 0.1, 0.4])),
+    Line(P0, P1),
+    Polyline(np.array([P0, P1, P2, [0.3, 0.3, 0.1]])),
+]
+
+
+@pytest.mark.parametrize("curve", _CURVES, ids=["arc", "tilted-arc", "line", "polyline"])
+@given(fraction=st.floats(-0.1, 1.1), ell_dot=_RATES, ell_ddot=_RATES)
+def test_motion_is_the_tangent_and_curvature_formula_bit_for_bit(
+    curve, fraction, ell_dot, ell_ddot
+):
+    # what the setpoint computed on evaluate()'s arrays before the scalar form: same bits
+    ell = fraction * curve.length
+    for got, want in zip(
+        curve.motion(ell, ell_dot, ell_ddot),
+        motion_of(curve.evaluate(ell), ell_dot, ell_ddot),
+        strict=True,
+    ):
+        np.testing.assert_array_equal(got, want)
+
+
+@given(ell=st.floats(-0.05, 0.35), ell_dot=_RATES, ell_ddot=_RATES)
+def test_orientation_motion_is_the_rate_times_the_arc_speed_bit_for_bit(ell, ell_dot, ell_ddot):
+    spline = OrientationSpline((0.0, 0.1, 0.3), (rot_z(0.0), rot_z(0.5), rot_z(0.5) @ rot_z(0.2)))
+    rotation, omega, domega = spline.motion(ell, ell_dot, ell_ddot)
+    np.testing.assert_array_equal(rotation, spline.rotation(ell))
+    np.testing.assert_array_equal(omega, spline.angular_rate(ell) * ell_dot)
+    np.testing.assert_array_equal(domega, spline.angular_rate(ell) * ell_ddot)
