@@ -6,10 +6,16 @@ Where it cannot be compiled (no C compiler), the build goes on without it: drfct
 the numpy implementations of the same steps (named in the C file), slower, with results
 equal to round-off. No fused multiply-add (-ffp-contract=off): the element-wise kernels
 give numpy's bits.
+
+An editable install also compiles the package's bytecode in place, as pip does for a wheel's
+files: an editable tree is otherwise compiled on every start wherever Python may not write
+it (``PYTHONDONTWRITEBYTECODE``, common in containers), about 0.14 s of CPU per command. A
+file edited later is recompiled as usual (its timestamp no longer matches).
 """
 
 from __future__ import annotations
 
+import compileall
 import contextlib
 import os
 import sys
@@ -27,6 +33,8 @@ class KernelBuildHook(BuildHookInterface):
     def initialize(self, version: str, build_data: dict[str, Any]) -> None:
         if self.target_name != "wheel":
             return
+        if version == "editable":
+            compileall.compile_dir(os.path.join(self.root, "drfctl"), quiet=1)
         try:
             built = self._compile()
         except Exception as exc:  # no compiler, no headers: the numpy fallback serves
