@@ -16,12 +16,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 import pinocchio as pin
 
 from drfctl import linalg
+from drfctl.rotations import pose_error
 
 if TYPE_CHECKING:
     from drfctl.robot import Robot
@@ -52,12 +53,32 @@ class IKResult:
     starts: int = 1
 
 
-def _pose_error(robot: Robot, q: np.ndarray, target: pin.SE3) -> np.ndarray:
-    return robot.pose_error(q, target)
+class _Target(NamedTuple):
+    """A target pose's position (3,) [m] and rotation (3, 3), taken out of its SE3 once."""
+
+    position: np.ndarray
+    rotation: np.ndarray
+
+    @staticmethod
+    def of(pose: pin.SE3) -> _Target:
+        return _Target(pose.translation, pose.rotation)
+
+
+def _pose_error(robot: Robot, q: np.ndarray, target: _Target) -> np.ndarray:
+    """:meth:`Robot.pose_error`'s numbers: the tool frame's placement alone (the same
+    product framesForwardKinematics forms for it), not every frame of the model."""
+    pin.forwardKinematics(robot.model, robot.data, q)
+    tool = pin.updateFramePlacement(robot.model, robot.data, robot.frame_id)
+    return pose_error(tool.translation, tool.rotation, target.position, target.rotation)
 
 
 def _jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
     return pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, _LWA)
+
+
+def _clip(q: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """np.clip's numbers (NaN kept) at a third of its per-call cost."""
+    return np.minimum(np.maximum(q, lo), hi)
 
 
 def _norms(err: np.ndarray) -> tuple[float, float]:
@@ -77,7 +98,7 @@ def _result(
 
 def gauss_newton(
     robot: Robot,
-    target: pin.SE3,
+    target_pose: pin.SE3,
     q0: np.ndarray,
     tol_m: float,
     tol_rad: float,
@@ -88,6 +109,8 @@ def gauss_newton(
     limits: the configuration and its error [m, rad] after at most ``max_iter`` steps."""
     q = np.array(q0, dtype=float)
     lo, hi = robot.limits.q_min, robot.limits.q_max
+    damped = damping * _EYE6
+    target = _Target.of(target_pose)
     err = _pose_error(robot, q, target)
     for _ in range(max_iter):
         pos, ang = _norms(err)
@@ -95,19 +118,20 @@ def gauss_newton(
             break
         J = _jacobian(robot, q)
         # numpy's LAPACK solve, called directly (NaN where singular: never converged)
-        dq = J.T @ linalg.solve(J @ J.T + damping * _EYE6, err)
-        q = np.clip(q + dq, lo, hi)
+        dq = J.T @ linalg.solve(J @ J.T + damped, err)
+        q = _clip(q + dq, lo, hi)
         err = _pose_error(robot, q, target)
     return q, err
 
 
 def levenberg_marquardt(
-    robot: Robot, target: pin.SE3, q0: np.ndarray, tol_m: float, tol_rad: float
+    robot: Robot, target_pose: pin.SE3, q0: np.ndarray, tol_m: float, tol_rad: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """Levenberg-Marquardt from ``q0`` within the limits: a step is kept only if it lowers
     the squared error (then the damping falls), else the damping rises and it is retried."""
     lo, hi = robot.limits.q_min, robot.limits.q_max
-    q = np.clip(np.array(q0, dtype=float), lo, hi)
+    target = _Target.of(target_pose)
+    q = _clip(np.array(q0, dtype=float), lo, hi)
     err = _pose_error(robot, q, target)
     cost = float(err @ err)
     lam = 1e-2
@@ -120,7 +144,7 @@ def levenberg_marquardt(
         g = J.T @ err
         while lam < 1e8:
             dq = np.linalg.solve(H + lam * (np.diag(np.diag(H)) + 1e-6 * np.eye(n)), g)
-            q_new = np.clip(q + dq, lo, hi)
+            q_new = _clip(q + dq, lo, hi)
             err_new = _pose_error(robot, q_new, target)
             cost_new = float(err_new @ err_new)
             if cost_new < cost:
@@ -144,7 +168,7 @@ def restarts(robot: Robot, count: int = RESTARTS) -> np.ndarray:
 
 def solve(
     robot: Robot,
-    target: pin.SE3,
+    target_pose: pin.SE3,
     q_seed: np.ndarray | None = None,
     tol_m: float = 1e-10,
     tol_rad: float = 1e-10,
@@ -152,9 +176,10 @@ def solve(
     damping: float = 1e-10,
 ) -> IKResult:
     """A configuration within the limits that puts the tool at ``target`` (see the module
-    docstring); ``q_seed`` [rad] defaults to the robot's seed. Tolerances [m], [rad]."""
+    docstring): ``target_pose`` of the tool frame; ``q_seed`` [rad] defaults to the robot's
+    seed. Tolerances [m], [rad]."""
     seed = np.array(robot.q_seed if q_seed is None else q_seed, dtype=float)
-    q, err = gauss_newton(robot, target, seed, tol_m, tol_rad, max_iter, damping)
+    q, err = gauss_newton(robot, target_pose, seed, tol_m, tol_rad, max_iter, damping)
     first = _result(robot, q, err, tol_m, tol_rad, 1)
     if first.converged:
         return first
@@ -162,8 +187,8 @@ def solve(
     starts = [seed, np.asarray(robot.q_seed, dtype=float), *restarts(robot)]
     best, found = first, []
     for i, q0 in enumerate(starts, start=1):
-        q, err = levenberg_marquardt(robot, target, q0, max(tol_m, 1e-9), max(tol_rad, 1e-9))
-        q, err = gauss_newton(robot, target, q, tol_m, tol_rad, 20, damping)
+        q, err = levenberg_marquardt(robot, target_pose, q0, max(tol_m, 1e-9), max(tol_rad, 1e-9))
+        q, err = gauss_newton(robot, target_pose, q, tol_m, tol_rad, 20, damping)
         res = _result(robot, q, err, tol_m, tol_rad, i)
         if res.converged:
             found.append(res)

@@ -16,6 +16,7 @@ import pinocchio as pin
 from drfctl import ik
 from drfctl.errors import JointLimitError, ProfileError
 from drfctl.ik import IKResult
+from drfctl.rotations import pose_error
 
 _LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -37,19 +38,6 @@ def _quiet_stderr() -> Iterator[None]:
 def pose_difference(current: pin.SE3, target: pin.SE3) -> np.ndarray:
     """[p_target - p (m); log3(R_target R^T) (rad)] in the base-aligned frame."""
     return pose_error(current.translation, current.rotation, target.translation, target.rotation)
-
-
-def pose_error(
-    position: np.ndarray,
-    rotation: np.ndarray,
-    target_position: np.ndarray,
-    target_rotation: np.ndarray,
-) -> np.ndarray:
-    """:func:`pose_difference` on arrays: positions (3,) [m], rotation matrices (3, 3)."""
-    err = np.empty(6)
-    err[:3] = target_position - position
-    err[3:] = pin.log3(target_rotation @ rotation.T)
-    return err
 
 
 @dataclass(frozen=True)
@@ -317,7 +305,11 @@ class Robot:
         return pin.getFrameJacobianTimeVariation(self.model, self.data, self.frame_id, _LWA)
 
     def within_limits(self, q: np.ndarray, tol: float = 0.0) -> bool:
-        return bool(np.all(q >= self.limits.q_min - tol) and np.all(q <= self.limits.q_max + tol))
+        """``q`` [rad] (n,) or (N, n) within the position limits, widened by ``tol``."""
+        lo, hi = self.limits.q_min, self.limits.q_max
+        if tol:
+            lo, hi = lo - tol, hi + tol
+        return bool((q >= lo).all() and (q <= hi).all())
 
     def check_within_limits(self, q: np.ndarray, context: str) -> None:
         """Raise :class:`JointLimitError` naming the first joint outside its position limits."""

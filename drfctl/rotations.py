@@ -6,6 +6,20 @@ import numpy as np
 import pinocchio as pin
 
 
+def pose_error(
+    position: np.ndarray,
+    rotation: np.ndarray,
+    target_position: np.ndarray,
+    target_rotation: np.ndarray,
+) -> np.ndarray:
+    """[p_target - p (m); log3(R_target R^T) (rad)] in the base-aligned frame, from
+    positions (3,) [m] and rotation matrices (3, 3)."""
+    err = np.empty(6)
+    err[:3] = target_position - position
+    err[3:] = pin.log3(target_rotation @ rotation.T)
+    return err
+
+
 def rot_x(a: float) -> np.ndarray:
     c, s = np.cos(a), np.sin(a)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
