@@ -1,16 +1,18 @@
 """Logging overhead: the control loop with and without the run log, in the same process.
 
 Each case runs REPEAT times, alternating: no log; the log kept and written after the loop
-(a sweep case's way); the log on its writer thread from the first batch (a run log file's
-way: a killed run keeps its cycles); and the log encoded and written inline on the loop
-every 100 cycles (how drfctl did it first). A timing hook around the logger measures, per run, the
-loop time (from the first cycle's hook call to the last one's) and the stall of every cycle
-on the loop thread (the time spent inside the logger's hook); the table prints the medians
-over the runs of the loop time, of its ratio to the unlogged loop of the same repeat, the
-median cycle (hook call to hook call: less disturbed by other load than the total), and the
-median and the largest per-cycle stall. What the log does after the loop (writing what is
-still buffered or queued, waiting for its thread, the summary, closing the file) is shown
-apart ("after loop"): loop + after loop is the logged run's whole cost.
+(a sweep case's way); a run log file's way (the cycles of the loop's first DEFER_S of wall
+time kept for after the loop, then the writer thread: a killed run keeps its cycles); the
+log on its writer thread from the first batch; and the log encoded and written inline on
+the loop every 100 cycles (how drfctl did it first). The long case (ten times the default
+run's t_end) shows a file log's thread at work. A timing hook around the logger measures,
+per run, the loop time (from the first cycle's hook call to the last one's) and the stall
+of every cycle on the loop thread (the time spent inside the logger's hook); the table
+prints the medians over the runs of the loop time, of its ratio to the unlogged loop of the
+same repeat, the median cycle (hook call to hook call: less disturbed by other load than the
+total), and the median and the largest per-cycle stall. What the log does after the loop
+(writing what is still buffered or queued, waiting for its thread, the summary, closing the
+file) is shown apart ("after loop"): loop + after loop is the logged run's whole cost.
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
@@ -26,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from drfctl.mcapio.framing import McapWriter
-from drfctl.mcapio.runlog import DEFER_CYCLES, STATUS_COMPLETED, RunLogger
+from drfctl.mcapio.runlog import DEFER_CYCLES, DEFER_S, STATUS_COMPLETED, RunLogger
 from drfctl.mcapio.source import RunSource
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.record import ToolPoses
@@ -63,7 +65,9 @@ class TimedHook:
         return self.entries[-1] - self.entries[0]
 
 
-def one_run(robot, task, params, method, t_end, log: Path | None, threaded: bool, defer: int):
+def one_run(
+    robot, task, params, method, t_end, log: Path | None, threaded: bool, defer: int, defer_s
+):
     stream = SimulatedStream(robot, task, params, t_end)
     if log is None:
         hook = TimedHook(None)
@@ -72,7 +76,16 @@ def one_run(robot, task, params, method, t_end, log: Path | None, threaded: bool
     writer = McapWriter(log, force=True)
     source = RunSource.of(robot, task)
     logger = RunLogger(
-        writer, robot, stream, params, method, source, [], threaded=threaded, defer_cycles=defer
+        writer,
+        robot,
+        stream,
+        params,
+        method,
+        source,
+        [],
+        threaded=threaded,
+        defer_cycles=defer,
+        defer_s=defer_s,
     )
     hook = TimedHook(logger)
     result = run_stream(robot, stream, params, method, task.name, hook)
@@ -93,13 +106,15 @@ def main() -> None:
         f"{'cycle median [us]':>18} "
         f"{'stall median [us]':>18} {'stall max [ms]':>15} {'after loop [ms]':>16}"
     )
-    for task_name, method, t_end in [("circle", "drf", 0.85), ("pentagon", "drf", 1.0)]:
+    cases = [("circle", "drf", 0.85), ("pentagon", "drf", 1.0), ("circle", "drf", 8.5)]
+    for task_name, method, t_end in cases:
         task = load_task(task_name)
-        modes = {  # logged, threaded, cycles kept for after the loop
-            "none": (False, False, 0),
-            "after": (True, True, DEFER_CYCLES),
-            "thread": (True, True, 0),
-            "inline": (True, False, 0),
+        modes = {  # logged, threaded, cycles and wall time [s] kept for after the loop
+            "none": (False, False, 0, 0.0),
+            "after": (True, True, DEFER_CYCLES, 0.0),
+            "file": (True, True, 0, DEFER_S),
+            "thread": (True, True, 0, 0.0),
+            "inline": (True, False, 0, 0.0),
         }
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
@@ -109,9 +124,11 @@ def main() -> None:
         cycles = 0
         with tempfile.TemporaryDirectory() as tmp:
             for i in range(args.repeat):
-                for mode, (logged, threaded, defer) in modes.items():
+                for mode, (logged, threaded, defer, defer_s) in modes.items():
                     log = Path(tmp) / f"{mode}{i}.mcap" if logged else None
-                    hook, finish = one_run(robot, task, params, method, t_end, log, threaded, defer)
+                    hook, finish = one_run(
+                        robot, task, params, method, t_end, log, threaded, defer, defer_s
+                    )
                     cycles = len(hook.entries)
                     loops[mode].append(hook.loop_s)
                     medians[mode].append(statistics.median(hook.stalls))

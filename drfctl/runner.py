@@ -13,6 +13,7 @@ from typing import IO
 from drfctl.errors import DrfctlError, InterruptedRunError, PathNotTraversedError
 from drfctl.mcapio.framing import McapWriter
 from drfctl.mcapio.runlog import (
+    DEFER_S,
     STATUS_COMPLETED,
     STATUS_FAILED,
     STATUS_INTERRUPTED,
@@ -179,10 +180,12 @@ def run_logged(
     force: bool = False,
     progress: ProgressHook | None = None,
     keep_cycles: int = 0,
+    keep_s: float = DEFER_S,
 ) -> RunResult:
     """:func:`run_stream` with every cycle written to the MCAP run log ``log`` (a path,
-    or an open binary file), as the run goes, or, for up to ``keep_cycles`` cycles, after
-    the loop (see :class:`~drfctl.mcapio.runlog.RunLogger`).
+    or an open binary file), as the run goes, or after the loop for up to ``keep_cycles``
+    cycles and for the loop's first ``keep_s`` [s] of wall time (see
+    :class:`~drfctl.mcapio.runlog.RunLogger`).
 
     Whatever happens the log is finished and readable: its summary says completed,
     interrupted (Ctrl-C, SIGTERM) or failed, with the error. A path ``log`` is written to
@@ -194,7 +197,15 @@ def run_logged(
     writer = McapWriter(log, force)
     try:
         logger = RunLogger(
-            writer, robot, stream, params, method, source, command_line, defer_cycles=keep_cycles
+            writer,
+            robot,
+            stream,
+            params,
+            method,
+            source,
+            command_line,
+            defer_cycles=keep_cycles,
+            defer_s=keep_s,
         )
         try:
             with _sigterm_as_interrupt():

@@ -289,7 +289,9 @@ def test_the_foxglove_messages_build_with_the_foxglove_sdk(logged):
         fm.Vector3(x=1.0, y=2.0, z=3.0, w=4.0)
 
 
-def _logged_bytes(robot, task, params, threaded: bool, defer_cycles: int = 30_000) -> bytes:
+def _logged_bytes(
+    robot, task, params, threaded: bool, defer_cycles: int = 30_000, defer_s: float = 0.0
+) -> bytes:
     buffer = io.BytesIO()
     stream = SimulatedStream(robot, task, params, 0.85)
     writer = McapWriter(buffer)
@@ -304,6 +306,7 @@ def _logged_bytes(robot, task, params, threaded: bool, defer_cycles: int = 30_00
         origin_ns=1_700_000_000_000_000_000,
         threaded=threaded,
         defer_cycles=defer_cycles,
+        defer_s=defer_s,
     )
     result = run_stream(robot, stream, params, "drf", task.name, logger)
     logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
@@ -333,9 +336,12 @@ def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(
     inline = _records(_logged_bytes(robot, circle, params, False))
     after_loop = _records(_logged_bytes(robot, circle, params, True))
     both = _records(_logged_bytes(robot, circle, params, True, defer_cycles=200))
+    # the first batch kept by wall time (1 ns from it), the thread from the second on
+    by_time = _records(_logged_bytes(robot, circle, params, True, defer_cycles=0, defer_s=1e-9))
     assert len(inline) > 200
     assert after_loop == inline
     assert both == inline
+    assert by_time == inline
 
 
 def test_the_log_goes_to_the_writer_thread_only_past_the_kept_cycles(robot, circle):
@@ -361,6 +367,44 @@ def test_the_log_goes_to_the_writer_thread_only_past_the_kept_cycles(robot, circ
     assert runlog.BATCH == 100
     logger.finish(STATUS_COMPLETED)
     writer.close()
+
+
+def test_a_run_log_file_keeps_the_loops_first_wall_time_for_after_it(robot, circle):
+    from drfctl.mcapio import runlog
+
+    params = load_scaling("paper", ["T=0.008"])
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    writer = McapWriter(io.BytesIO())
+    logger = RunLogger(
+        writer, robot, stream, params, "drf", RunSource.of(robot, circle), ["x"],
+        defer_s=0.015,
+    )  # fmt: skip
+    ticks = iter(np.arange(100) * 0.01)  # [s] a clock 10 ms on at every batch
+    logger.clock = lambda: float(next(ticks))
+    seen = []
+
+    def hook(state, cmd):
+        logger(state, cmd)
+        seen.append((state.k, logger._thread is not None))
+
+    run_stream(robot, stream, params, "drf", circle.name, hook)
+    # kept at 0 and 10 ms from the first batch; the batch at 20 ms starts the thread
+    assert next(k for k, threaded in seen if threaded) == 3 * runlog.BATCH - 1
+    logger.finish(STATUS_COMPLETED)
+    writer.close()
+    # a short run (the default one: its loop within DEFER_S) is written after its loop
+    buffer = io.BytesIO()
+    writer = McapWriter(buffer)
+    short = RunLogger(
+        writer, robot, stream, params, "drf", RunSource.of(robot, circle), ["x"],
+        defer_s=runlog.DEFER_S,
+    )  # fmt: skip
+    short.clock = lambda: 0.0
+    run_stream(robot, stream, params, "drf", circle.name, short)
+    assert short._thread is None  # its 3 batches were written after the loop, no thread
+    short.finish(STATUS_COMPLETED)
+    writer.close()
+    assert len(read_mcap(buffer.getvalue()).messages[CYCLE_TOPIC]) == len(seen)
 
 
 def test_a_writer_thread_error_is_raised_in_the_callers_thread_once():

@@ -6,12 +6,14 @@ batches, each batch's tool poses and path errors computed once (and kept for the
 :class:`~drfctl.record.RunRecord`). The control loop only appends its cycle to a list; the
 batches are encoded and written on a writer thread
 (:class:`~drfctl.mcapio.logwriter.WriterThread`) as the run goes, so a killed run's log
-keeps all but its last batches. A logger told to keep cycles (``defer_cycles``: a sweep's
-worker, whose log is a memory buffer until its case ends) holds up to that many and writes
-them after the loop, where no work shares the loop's time; past them the thread takes
-over. Log times are wall-clock: the run's start
-(``log_time_origin_ns`` in the ``drfctl`` metadata) plus the run time t of the cycle; every
-message keeps t itself.
+keeps all but its last batches. A logger told to keep cycles holds them and writes them
+after the loop, where no work shares the loop's time (the writer thread's work slows a
+loop on the same cores by 8-45 %): up to ``defer_cycles`` of them (a sweep's worker, whose
+log is a memory buffer until its case ends) or those of the loop's first ``defer_s`` of
+wall time (a run log file: :data:`DEFER_S`, so a run that ends sooner is written after
+it, and a killed one loses at most that much); past them the thread takes over. Log times
+are wall-clock: the run's start (``log_time_origin_ns`` in the ``drfctl`` metadata) plus the
+run time t of the cycle; every message keeps t itself.
 
 Reading: :func:`open_run_log` rebuilds a run's inputs
 (robot, scaling, stream, method, t_end, override) from what the log embeds and its record
@@ -84,6 +86,9 @@ QUEUE_BATCHES = 64  # batches the loop may run ahead of the writer thread (12.8 
 #: cycles a sweep's worker keeps and writes after the loop (60 s of run at T = 2 ms, ~50 MB);
 #: past them the writer thread takes over
 DEFER_CYCLES = 30_000
+#: wall time [s] of a run log file's loop whose cycles are kept and written after the loop
+#: (the default run's whole loop); past it the writer thread streams them
+DEFER_S = 0.25
 SLICE = 5  # cycles the writer thread writes between handing the GIL back to the loop
 
 STATUS_COMPLETED = "completed"
@@ -119,12 +124,14 @@ class RunLogger:
         origin_ns: int | None = None,
         threaded: bool = True,
         defer_cycles: int = 0,
+        defer_s: float = 0.0,
     ) -> None:
         """``origin_ns``: the wall-clock time [ns since the epoch] of the first cycle's log
-        time (now if None); ``threaded``: keep the first ``defer_cycles`` cycles for after
-        the loop (0: none, the log streams) and hand the rest to a writer thread (False:
-        encode and write on the caller's thread at every batch, as drfctl did first; the
-        same file every way)."""
+        time (now if None); ``threaded``: keep the first ``defer_cycles`` cycles, and all
+        those handed over within ``defer_s`` [s] of wall time from the first batch, for
+        after the loop (both 0: none, the log streams) and hand the rest to a writer thread
+        (False: encode and write on the caller's thread at every batch, as drfctl did
+        first; the same file every way)."""
         self.writer = writer
         self.robot = robot
         self.stream = stream
@@ -179,6 +186,9 @@ class RunLogger:
         writer.flush()
         self.threaded = threaded
         self.defer_cycles = defer_cycles
+        self.defer_s = defer_s
+        self.clock = time.monotonic  # [s], for defer_s
+        self._first_batch_s: float | None = None  # the clock at the first hand-over
         self._deferred: list[list[tuple[CycleState, Command, Pose]]] = []
         self._thread: WriterThread | None = None
 
@@ -198,13 +208,24 @@ class RunLogger:
             self._write_batch(rows)
         elif self._thread is not None:
             self._thread.submit(rows)
-        elif sum(map(len, self._deferred)) + len(rows) <= self.defer_cycles:
+        elif self._keep(len(rows)):
             self._deferred.append(rows)
         else:  # a long run: the writer thread from here on, the kept cycles first
             self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
             for batch in [*self._deferred, rows]:
                 self._thread.submit(batch)
             self._deferred = []
+
+    def _keep(self, rows: int) -> bool:
+        """Whether a batch of ``rows`` cycles is kept for after the loop."""
+        if sum(map(len, self._deferred)) + rows <= self.defer_cycles:
+            return True
+        if not self.defer_s:
+            return False
+        now = self.clock()
+        if self._first_batch_s is None:
+            self._first_batch_s = now
+        return now - self._first_batch_s < self.defer_s
 
     def _drain(self) -> None:
         """Write what is buffered and wait until it is written (errors raised here)."""
