@@ -221,7 +221,8 @@ def replay(
     changes and print the logged and the new figures side by side (a what-if)."""
     from drfctl import strict_json
     from drfctl.inputs import is_stream_input
-    from drfctl.mcapio.framing import KIND_RUN, default_log_name, file_kind
+    from drfctl.mcapio.framing import KIND_RUN, file_kind
+    from drfctl.outputs import default_log_name
     from drfctl.replay import load_replay, load_topic, replay_loaded, rerun_log, what_if
     from drfctl.runner import Progress
     from drfctl.spec import check_method, output_path

@@ -267,3 +267,8 @@ def distinct(*outputs: tuple[str, Path | None]) -> None:
                 f"{option}: {path} is also the {seen[key]} file; give two different files"
             )
         seen[key] = option
+
+
+def default_log_name(task: str, method: str, t_end: float) -> str:
+    """The run log's file name where ``--out`` names a folder: task, method, t_end [s]."""
+    return f"{task}_{method}_{t_end:.2f}.mcap"

@@ -12,11 +12,12 @@ from typing import Any
 
 from drfctl.inputs import import_input, load_input
 from drfctl.mcapio.cycles import CYCLE_TOPIC
-from drfctl.mcapio.framing import default_log_name, read_mcap
+from drfctl.mcapio.framing import read_mcap
 from drfctl.mcapio.recording import LoadedStream
 from drfctl.mcapio.runlog import STATUS_COMPLETED, LoggedRun, open_run_log
 from drfctl.mcapio.source import STREAM_ATTACHMENT, RunSource
 from drfctl.metrics import RunMetrics
+from drfctl.outputs import default_log_name
 from drfctl.override import SpeedOverride
 from drfctl.profiles import (
     ScalingParams,

@@ -8,18 +8,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path as FilePath
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
 from drfctl.errors import DrfctlError, InterruptedRunError, PathNotTraversedError
-from drfctl.mcapio.framing import McapWriter
-from drfctl.mcapio.runlog import (
-    DEFER_S,
-    STATUS_COMPLETED,
-    STATUS_FAILED,
-    STATUS_INTERRUPTED,
-    RunLogger,
-)
-from drfctl.mcapio.source import RunSource
 from drfctl.metrics import RunMetrics, run_metrics
 from drfctl.outputs import OutputWriteError
 from drfctl.profiles import ScalingParams, TaskProfile, load_robot, load_scaling, load_task
@@ -28,6 +19,9 @@ from drfctl.robot import Robot
 from drfctl.scaling import make_controller
 from drfctl.simulate import CycleHook, ProgressHook, Trace, cycle_budget, simulate
 from drfctl.stream import ControllerStream, SimulatedStream
+
+if TYPE_CHECKING:
+    from drfctl.mcapio.source import RunSource
 
 UNSCALED = "none"  # the method that sends the nominal trajectory as it is
 
@@ -180,12 +174,12 @@ def run_logged(
     force: bool = False,
     progress: ProgressHook | None = None,
     keep_cycles: int = 0,
-    keep_s: float = DEFER_S,
+    keep_s: float | None = None,
 ) -> RunResult:
     """:func:`run_stream` with every cycle written to the MCAP run log ``log`` (a path,
     or an open binary file), as the run goes, or after the loop for up to ``keep_cycles``
-    cycles and for the loop's first ``keep_s`` [s] of wall time (see
-    :class:`~drfctl.mcapio.runlog.RunLogger`).
+    cycles and for the loop's first ``keep_s`` [s] of wall time (None:
+    :data:`~drfctl.mcapio.runlog.DEFER_S`; see :class:`~drfctl.mcapio.runlog.RunLogger`).
 
     Whatever happens the log is finished and readable: its summary says completed,
     interrupted (Ctrl-C, SIGTERM) or failed, with the error. A path ``log`` is written to
@@ -194,6 +188,16 @@ def run_logged(
     (``NAME.interrupted.mcap``, ``NAME.failed.mcap``), and the error says where. A write
     error (full disk, ...) leaves no file: one line naming the log.
     """
+    # the log's modules only for a logged run: an unlogged one starts 0.07 s sooner
+    from drfctl.mcapio.framing import McapWriter
+    from drfctl.mcapio.runlog import (
+        DEFER_S,
+        STATUS_COMPLETED,
+        STATUS_FAILED,
+        STATUS_INTERRUPTED,
+        RunLogger,
+    )
+
     writer = McapWriter(log, force)
     try:
         logger = RunLogger(
@@ -205,7 +209,7 @@ def run_logged(
             source,
             command_line,
             defer_cycles=keep_cycles,
-            defer_s=keep_s,
+            defer_s=DEFER_S if keep_s is None else keep_s,
         )
         try:
             with _sigterm_as_interrupt():

@@ -13,10 +13,10 @@ import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from drfctl.errors import DrfctlError, PoseOutOfReachError, ProfileError, UnknownMethodError
-from drfctl.mcapio.framing import check_output, default_log_name
-from drfctl.mcapio.source import RunSource
+from drfctl.outputs import claim, default_log_name
 from drfctl.override import SpeedOverride
 from drfctl.profiles import (
     ScalingParams,
@@ -35,6 +35,9 @@ from drfctl.runner import RunResult, run_logged, run_stream
 from drfctl.scaling import METHODS
 from drfctl.simulate import ProgressHook, cycle_budget
 from drfctl.stream import SimulatedStream
+
+if TYPE_CHECKING:
+    from drfctl.mcapio.source import RunSource
 
 DEFAULT_ROBOT = "er3a-c60"
 DEFAULT_T_END = 0.85  # [s]
@@ -132,7 +135,7 @@ def output_path(out: str | Path | None, default_name: str, force: bool) -> Path 
     if out is None:
         return None
     path = resolve_out(out, default_name)
-    check_output(path, force)
+    claim(path, force)
     return path
 
 
@@ -163,6 +166,8 @@ class ResolvedRun:
     @property
     def source(self) -> RunSource:
         """What a log or recording of this run embeds."""
+        from drfctl.mcapio.source import RunSource  # the log's modules only where logged
+
         return RunSource.of(self.robot, self.task)
 
     def run(

@@ -736,10 +736,6 @@ def file_kind(source: Source) -> str:
     return _read(source, McapContents(_name(source, None)), until_kind=True).kind
 
 
-def default_log_name(task: str, method: str, t_end: float) -> str:
-    return f"{task}_{method}_{t_end:.2f}.mcap"
-
-
 def resolve_output(out: str | Path, default_name: str) -> Path:
     """``--out`` as a file path; a folder (existing, or given with a trailing /) gets
     ``default_name`` inside it."""

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.metadata
 from pathlib import Path, PurePosixPath
 
 import numpy as np
@@ -39,6 +38,8 @@ def resolve_urdf(ref: str, base_dir: Path | None, source: str | Path) -> Path:
     """
     if not ref.startswith(PACKAGE_SCHEME):
         return Path(ref) if base_dir is None else base_dir / ref
+    import importlib.metadata  # 20 ms at import: only for a package:// URDF
+
     dist_name, _, inner = ref.removeprefix(PACKAGE_SCHEME).partition("/")
     try:
         dist = importlib.metadata.distribution(dist_name)
