@@ -218,6 +218,23 @@ def test_help_imports_nothing_heavy():
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
+def test_a_run_without_a_log_imports_none_of_the_logs_modules(tmp_path):
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from drfctl.cli import main; main(['run', '--t-end', '1.2', "
+        "'--set', 'T=0.008']); "
+        "io = sorted(m for m in sys.modules if m.startswith(('drfctl.mcapio', 'drfctl.inputs',"
+        " 'mcap', 'importlib.metadata'))); print(io)"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path
+    )
+    assert out.stdout.strip().splitlines()[-1] == "[]"
+    assert not list(tmp_path.iterdir())  # and it wrote nothing
+
+
 def test_method_none_prints_no_qp_time(capsys):
     assert main(["run", *FAST, "--method", "none"]) == 0
     out = capsys.readouterr().out
