@@ -3,8 +3,10 @@
 Each command runs as its own process from the installed ``drfctl`` (in a temporary folder,
 its outputs discarded), RUNS times, interleaved; the CPU time is the child's own
 (``resource.getrusage(RUSAGE_CHILDREN)`` before and after), so other processes on a shared
-machine inflate the wall time more than the CPU time. ``--paper`` adds the default
-``drfctl paper --workers 2 --no-rerun`` sweep (a minute or so per run).
+machine inflate the wall time more than the CPU time. ``drfctl run`` is the default run as
+the quick start runs it (no log written); the other runs and the replay write their run log.
+``--paper`` adds the default ``drfctl paper --workers 2 --no-rerun`` sweep (a minute or so
+per run).
 Usage: python benchmarks/command_times.py [--runs 5] [--paper]
 """
 
@@ -54,7 +56,8 @@ def main() -> None:
     commands = {
         "drfctl --help": [exe, "--help"],
         "drfctl --version": [exe, "--version"],
-        "drfctl run": [exe, "run", "--out", "run.mcap", "--force"],
+        "drfctl run": [exe, "run"],
+        "drfctl run --out run.mcap": [exe, "run", "--out", "run.mcap", "--force"],
         "drfctl run --method fb": [exe, "run", "--method", "fb", "--out", "fb.mcap", "--force"],
         "drfctl run --method envelope": [
             exe,
