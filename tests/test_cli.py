@@ -218,7 +218,7 @@ def test_help_imports_nothing_heavy():
     assert out.stdout.strip().splitlines()[-1] == "[]"
 
 
-def test_a_run_without_a_log_imports_none_of_the_logs_modules(tmp_path):
+def test_a_run_without_a_log_imports_none_of_the_logs_modules_nor_plotting(tmp_path):
     import subprocess
     import sys
 
@@ -226,7 +226,8 @@ def test_a_run_without_a_log_imports_none_of_the_logs_modules(tmp_path):
         "import sys; from drfctl.cli import main; main(['run', '--t-end', '1.2', "
         "'--set', 'T=0.008']); "
         "io = sorted(m for m in sys.modules if m.startswith(('drfctl.mcapio', 'drfctl.inputs',"
-        " 'mcap', 'importlib.metadata'))); print(io)"
+        " 'mcap', 'importlib.metadata', 'matplotlib', 'toppra', 'rerun', 'scipy', 'pyarrow')));"
+        " print(io)"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=tmp_path
