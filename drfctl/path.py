@@ -246,6 +246,20 @@ class OrientationSpline:
     def rotation(self, ell: float) -> np.ndarray:
         return self._rotation(self._piece(ell), ell)
 
+    def rotations_at(self, ells: np.ndarray) -> np.ndarray:
+        """:meth:`rotation` at each of ``ells`` (N,) [m], (N, 3, 3): the same numbers, the
+        pieces and their fractions found for all at once."""
+        knots = np.asarray(self.ells)
+        pieces = np.clip(np.searchsorted(knots, ells, side="right") - 1, 0, len(knots) - 2)
+        l0, l1 = knots[pieces], knots[pieces + 1]
+        with np.errstate(divide="ignore", invalid="ignore"):  # a piece that does not turn
+            taus = np.minimum(np.maximum((ells - l0) / (l1 - l0), 0.0), 1.0)
+        out = np.empty((len(pieces), 3, 3))
+        held, logs, turns = self.rotations, self._logs, self._turns
+        for k, (i, tau) in enumerate(zip(pieces.tolist(), taus, strict=True)):
+            out[k] = held[i].dot(pin.exp3(tau * logs[i])) if turns[i] else held[i]
+        return out
+
     def _rotation(self, i: int, ell: float) -> np.ndarray:
         if not self._turns[i]:
             return self.rotations[i]

@@ -31,9 +31,10 @@ def pose_errors(path: CartesianPath, positions: np.ndarray, rotations: np.ndarra
     closest point.
     """
     dist, move, ell = path.distance(positions)
-    on_path = np.array(
-        [path.moves[m].orientation.rotation(e) for m, e in zip(move, ell, strict=True)]
-    )
+    on_path = np.empty((len(ell), 3, 3))
+    for m in np.unique(move).tolist():
+        at = move == m
+        on_path[at] = path.moves[m].orientation.rotations_at(ell[at])
     return PathErrors(dist, angles_between(on_path, np.asarray(rotations)))
 
 

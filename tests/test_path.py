@@ -4,7 +4,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from drfctl.path import Arc, Line, OrientationSpline, Polyline, motion_of
-from drfctl.rotations import rot_z
+from drfctl.rotations import rot_x, rot_z
 
 P0 = np.array([0.5, 0.0, 0.5])
 P1 = np.array([0.4, 0.2, 0.5])
@@ -115,3 +115,18 @@ def test_orientation_motion_is_the_rate_times_the_arc_speed_bit_for_bit(ell, ell
     np.testing.assert_array_equal(rotation, spline.rotation(ell))
     np.testing.assert_array_equal(omega, spline.angular_rate(ell) * ell_dot)
     np.testing.assert_array_equal(domega, spline.angular_rate(ell) * ell_ddot)
+
+
+def test_rotations_at_many_arc_lengths_are_rotation_at_each_bit_for_bit(rng):
+    # knots and their neighbours, outside the spline, a piece that does not turn, -0.0
+    spline = OrientationSpline(
+        (0.0, 0.1, 0.1 + 1e-3, 0.3, 0.7),
+        (rot_z(0.0), rot_z(0.5), rot_z(0.5), rot_x(0.2) @ rot_z(0.5), rot_x(0.9)),
+    )
+    knots = np.array(spline.ells)
+    ells = np.concatenate(
+        [rng.uniform(-0.1, 0.8, 500), knots, np.nextafter(knots, -1), np.nextafter(knots, 2)]
+    )
+    ells = np.append(ells, -0.0)
+    got = spline.rotations_at(ells)
+    np.testing.assert_array_equal(got, [spline.rotation(e) for e in ells])
