@@ -144,9 +144,9 @@ class Arc:
         """center, u, w as Python floats: :meth:`evaluate` runs every control cycle."""
         return tuple(self.center.tolist()), tuple(self.u.tolist()), tuple(self.w.tolist())
 
-    def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        # scalar arithmetic, the same operations as the vector form
-        # center + r (c u + s w), -s u + c w, -(c u + s w) / r
+    def _scalars(self, ell: float) -> tuple[tuple[float, float, float], ...]:
+        """Position, tangent and curvature vector at ``ell`` as Python floats, with the
+        operations of the vector form center + r (c u + s w), -s u + c w, -(c u + s w) / r."""
         r = self.radius
         phi = ell / r
         c, s = math.cos(phi), math.sin(phi)
@@ -154,32 +154,26 @@ class Arc:
         rx, ry, rz = c * ux + s * wx, c * uy + s * wy, c * uz + s * wz
         ns = -s
         return (
-            np.array((cx + r * rx, cy + r * ry, cz + r * rz)),
-            np.array((ns * ux + c * wx, ns * uy + c * wy, ns * uz + c * wz)),
-            np.array((-rx / r, -ry / r, -rz / r)),
+            (cx + r * rx, cy + r * ry, cz + r * rz),
+            (ns * ux + c * wx, ns * uy + c * wy, ns * uz + c * wz),
+            (-rx / r, -ry / r, -rz / r),
         )
+
+    def evaluate(self, ell: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        position, tangent, curvature = self._scalars(ell)
+        return np.array(position), np.array(tangent), np.array(curvature)
 
     def motion(
         self, ell: float, ell_dot: float, ell_ddot: float
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         # motion_of(evaluate(ell)) in scalars: the same operations, without six small arrays
-        r = self.radius
-        phi = ell / r
-        c, s = math.cos(phi), math.sin(phi)
-        (cx, cy, cz), (ux, uy, uz), (wx, wy, wz) = self._frame
-        rx, ry, rz = c * ux + s * wx, c * uy + s * wy, c * uz + s * wz
-        ns = -s
-        tx, ty, tz = ns * ux + c * wx, ns * uy + c * wy, ns * uz + c * wz
+        position, (tx, ty, tz), (kx, ky, kz) = self._scalars(ell)
         ed2 = ell_dot**2
         return (
-            np.array((cx + r * rx, cy + r * ry, cz + r * rz)),
+            np.array(position),
             np.array((tx * ell_dot, ty * ell_dot, tz * ell_dot)),
             np.array(
-                (
-                    -rx / r * ed2 + tx * ell_ddot,
-                    -ry / r * ed2 + ty * ell_ddot,
-                    -rz / r * ed2 + tz * ell_ddot,
-                )
+                (kx * ed2 + tx * ell_ddot, ky * ed2 + ty * ell_ddot, kz * ed2 + tz * ell_ddot)
             ),
         )
 

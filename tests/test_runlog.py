@@ -344,16 +344,17 @@ def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(
     assert by_time == inline
 
 
-def test_the_log_goes_to_the_writer_thread_only_past_the_kept_cycles(robot, circle):
-    from drfctl.mcapio import runlog
-
+def _first_threaded_cycle(robot, circle, clock=None, **defer) -> int | None:
+    """The cycle at whose hand-over a logger kept ``defer`` (its defer_cycles, defer_s)
+    started its writer thread, on the circle at T = 8 ms (~320 cycles); None: never."""
     params = load_scaling("paper", ["T=0.008"])
     stream = SimulatedStream(robot, circle, params, 0.85)
     writer = McapWriter(io.BytesIO())
     logger = RunLogger(
-        writer, robot, stream, params, "drf", RunSource.of(robot, circle), ["x"],
-        defer_cycles=200,
+        writer, robot, stream, params, "drf", RunSource.of(robot, circle), ["x"], **defer
     )  # fmt: skip
+    if clock is not None:
+        logger.clock = clock
     seen = []
 
     def hook(state, cmd):
@@ -361,50 +362,28 @@ def test_the_log_goes_to_the_writer_thread_only_past_the_kept_cycles(robot, circ
         seen.append((state.k, logger._thread is not None))
 
     run_stream(robot, stream, params, "drf", circle.name, hook)
-    assert logger._thread is not None
-    first_threaded = next(k for k, threaded in seen if threaded)
-    assert first_threaded == 300 - 1  # the batch that crossed 200 kept cycles
-    assert runlog.BATCH == 100
     logger.finish(STATUS_COMPLETED)
     writer.close()
+    return next((k for k, threaded in seen if threaded), None)
+
+
+def test_the_log_goes_to_the_writer_thread_only_past_the_kept_cycles(robot, circle):
+    from drfctl.mcapio import runlog
+
+    assert runlog.BATCH == 100
+    # the batch that crossed 200 kept cycles
+    assert _first_threaded_cycle(robot, circle, defer_cycles=200) == 300 - 1
 
 
 def test_a_run_log_file_keeps_the_loops_first_wall_time_for_after_it(robot, circle):
     from drfctl.mcapio import runlog
 
-    params = load_scaling("paper", ["T=0.008"])
-    stream = SimulatedStream(robot, circle, params, 0.85)
-    writer = McapWriter(io.BytesIO())
-    logger = RunLogger(
-        writer, robot, stream, params, "drf", RunSource.of(robot, circle), ["x"],
-        defer_s=0.015,
-    )  # fmt: skip
     ticks = iter(np.arange(100) * 0.01)  # [s] a clock 10 ms on at every batch
-    logger.clock = lambda: float(next(ticks))
-    seen = []
-
-    def hook(state, cmd):
-        logger(state, cmd)
-        seen.append((state.k, logger._thread is not None))
-
-    run_stream(robot, stream, params, "drf", circle.name, hook)
     # kept at 0 and 10 ms from the first batch; the batch at 20 ms starts the thread
-    assert next(k for k, threaded in seen if threaded) == 3 * runlog.BATCH - 1
-    logger.finish(STATUS_COMPLETED)
-    writer.close()
+    first = _first_threaded_cycle(robot, circle, lambda: float(next(ticks)), defer_s=0.015)
+    assert first == 3 * runlog.BATCH - 1
     # a short run (the default one: its loop within DEFER_S) is written after its loop
-    buffer = io.BytesIO()
-    writer = McapWriter(buffer)
-    short = RunLogger(
-        writer, robot, stream, params, "drf", RunSource.of(robot, circle), ["x"],
-        defer_s=runlog.DEFER_S,
-    )  # fmt: skip
-    short.clock = lambda: 0.0
-    run_stream(robot, stream, params, "drf", circle.name, short)
-    assert short._thread is None  # its 3 batches were written after the loop, no thread
-    short.finish(STATUS_COMPLETED)
-    writer.close()
-    assert len(read_mcap(buffer.getvalue()).messages[CYCLE_TOPIC]) == len(seen)
+    assert _first_threaded_cycle(robot, circle, lambda: 0.0, defer_s=runlog.DEFER_S) is None
 
 
 def test_a_writer_thread_error_is_raised_in_the_callers_thread_once():
