@@ -33,8 +33,9 @@ class KernelBuildHook(BuildHookInterface):
     def initialize(self, version: str, build_data: dict[str, Any]) -> None:
         if self.target_name != "wheel":
             return
-        if version == "editable":
-            compileall.compile_dir(os.path.join(self.root, "drfctl"), quiet=1)
+        if version == "editable":  # best effort: a tree it cannot write is compiled as usual
+            with contextlib.suppress(Exception):
+                compileall.compile_dir(os.path.join(self.root, "drfctl"), quiet=2)
         try:
             built = self._compile()
         except Exception as exc:  # no compiler, no headers: the numpy fallback serves
