@@ -54,6 +54,31 @@ def test_unconstrained_cycle_follows_u_exactly(setup):
     assert np.linalg.norm(problem.A @ x + problem.b) < 1e-9
 
 
+def test_the_qp_is_the_sum_of_its_terms_and_leaves_them_as_they_were(setup):
+    robot, stream, params = setup
+    scaler = QPScaler(robot, stream, params)
+    states = list(states_along_nominal(robot, stream, n=4))
+    us = (1.0, 0.7, 1.3, 0.2)
+    problems = [scaler.build(state, u) for state, u in zip(states, us, strict=True)]
+    for problem in problems:  # each cycle's own sum, in the terms' order
+        objectives = list(problem.objectives.values())
+        assert list(problem.objectives) == ["tracking", "speed_ratio", "damping"]
+        want_P, want_c = objectives[0].P + objectives[1].P, objectives[0].c + objectives[1].c
+        for obj in objectives[2:]:
+            want_P, want_c = want_P + obj.P, want_c + obj.c
+        np.testing.assert_array_equal(problem.P, want_P)
+        np.testing.assert_array_equal(problem.c, want_c)
+        # the constant P of a term is shared between cycles, so it cannot be written
+        for name in ("speed_ratio", "damping"):
+            with pytest.raises(ValueError, match="read-only"):
+                problem.objectives[name].P[0, 0] = 1.0
+    n = robot.dof
+    ratio = problems[1].objectives["speed_ratio"]
+    assert ratio.P[n, n] == params.R and ratio.c[n] == -params.R * 0.7
+    damping = problems[2].objectives["damping"]
+    np.testing.assert_array_equal(damping.c[:n], -(params.damping * states[2].qdot_prev))
+
+
 def test_qp_solution_meets_bounds_and_kkt_conditions(setup):
     robot, stream, params = setup
     scaler = QPScaler(robot, stream, params)

@@ -108,8 +108,10 @@ def combine(caps: Sequence[Cap], state: CycleState, u: float) -> CombinedBounds:
         lower, upper = each[cap.name] = cap.bounds(state, u)
         if lower > lift:
             lift = lower
+        # min() without its call: the same choice (the first of equals, NaN never taken)
         if cap.hard:
-            hard_up = min(hard_up, upper)
-        else:
-            soft_up = min(soft_up, upper)
+            if upper < hard_up:
+                hard_up = upper
+        elif upper < soft_up:
+            soft_up = upper
     return CombinedBounds(lift, min(hard_up, max(soft_up, lift)), each)

@@ -305,10 +305,12 @@ class QPScaler:
         residual = self.tracking.residual(ctx)
         objectives = {self.tracking.name: self.tracking.objective_of(residual)}
         objectives |= {term.name: term.objective(ctx) for term in self.terms}
-        P, c = None, None
-        for obj in objectives.values():
-            P = obj.P if P is None else P + obj.P
-            c = obj.c if c is None else c + obj.c
+        # summed in the terms' order into fresh arrays (the terms' own stay as they are)
+        first, second, *rest = objectives.values()
+        P, c = first.P + second.P, first.c + second.c
+        for obj in rest:
+            P += obj.P
+            c += obj.c
         box = self.box.velocity_box(state.q, state.qdot_prev, self.T, state.qddot_prev)
         lower, upper = box.lower, box.upper
         if self.qdddot_max is not None:

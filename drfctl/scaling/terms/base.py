@@ -57,6 +57,13 @@ class Term(Protocol):
         ...
 
 
+def read_only(a: np.ndarray) -> np.ndarray:
+    """``a`` marked read-only: a term's constant P, returned every cycle, cannot be written
+    through an inspected problem."""
+    a.flags.writeable = False
+    return a
+
+
 def zeros(n: int) -> Objective:
     """An all-zero objective over n joints and v."""
     return Objective(np.zeros((n + 1, n + 1)), np.zeros(n + 1))

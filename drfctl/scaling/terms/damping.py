@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from drfctl.scaling.terms.base import CycleContext, Objective
+from drfctl.scaling.terms.base import CycleContext, Objective, read_only
 
 
 class Damping:
@@ -21,6 +21,7 @@ class Damping:
         self.singular_sigma = singular_sigma
         self.singular_damping = singular_damping
         self.joints = np.diag(np.append(np.ones(n), 0.0))  # I on the n joints, 0 on v
+        self._P: tuple[float, np.ndarray] | None = None  # the last weight's P (read-only)
 
     def weight(self, sigma_min: float) -> float:
         """The damping weight d [s^2/rad^2] at smallest singular value ``sigma_min``."""
@@ -31,6 +32,8 @@ class Damping:
     def objective(self, ctx: CycleContext) -> Objective:
         n = ctx.n
         d = self.weight(ctx.sigma_min)
+        if self._P is None or self._P[0] != d:  # d changes only near a singularity
+            self._P = (d, read_only(d * self.joints))
         c = np.zeros(n + 1)
-        c[:n] = -(d * ctx.state.qdot_prev)
-        return Objective(d * self.joints, c)
+        c[:n] = ctx.state.qdot_prev * -d  # -(d qdot_prev): the same bits, one product
+        return Objective(self._P[1], c)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from drfctl.scaling.terms.base import CycleContext, Objective, zeros
+import numpy as np
+
+from drfctl.scaling.terms.base import CycleContext, Objective, read_only
 
 
 class SpeedRatio:
@@ -12,10 +14,14 @@ class SpeedRatio:
 
     def __init__(self, R: float) -> None:
         self.R = R
+        self._P: np.ndarray | None = None  # the same every cycle (read-only)
 
     def objective(self, ctx: CycleContext) -> Objective:
         n = ctx.n
-        obj = zeros(n)
-        obj.P[n, n] = self.R
-        obj.c[n] = -self.R * ctx.u
-        return obj
+        if self._P is None or len(self._P) != n + 1:
+            P = np.zeros((n + 1, n + 1))
+            P[n, n] = self.R
+            self._P = read_only(P)
+        c = np.zeros(n + 1)
+        c[n] = -self.R * ctx.u
+        return Objective(self._P, c)
