@@ -77,6 +77,8 @@ def test_the_qp_is_the_sum_of_its_terms_and_leaves_them_as_they_were(setup):
     assert ratio.P[n, n] == params.R and ratio.c[n] == -params.R * 0.7
     damping = problems[2].objectives["damping"]
     np.testing.assert_array_equal(damping.c[:n], -(params.damping * states[2].qdot_prev))
+    scaler.term("speed_ratio").R = 2.5 * params.R  # a term changed between cycles counts
+    assert scaler.build(states[0], 1.0).objectives["speed_ratio"].P[n, n] == 2.5 * params.R
 
 
 def test_qp_solution_meets_bounds_and_kkt_conditions(setup):

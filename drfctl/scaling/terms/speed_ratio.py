@@ -14,14 +14,14 @@ class SpeedRatio:
 
     def __init__(self, R: float) -> None:
         self.R = R
-        self._P: np.ndarray | None = None  # the same every cycle (read-only)
+        self._P: tuple[float, int, np.ndarray] | None = None  # (R, n, P), P read-only
 
     def objective(self, ctx: CycleContext) -> Objective:
         n = ctx.n
-        if self._P is None or len(self._P) != n + 1:
+        if self._P is None or self._P[:2] != (self.R, n):  # the same every cycle
             P = np.zeros((n + 1, n + 1))
             P[n, n] = self.R
-            self._P = read_only(P)
+            self._P = (self.R, n, read_only(P))
         c = np.zeros(n + 1)
         c[n] = -self.R * ctx.u
-        return Objective(self._P, c)
+        return Objective(self._P[2], c)
