@@ -65,10 +65,8 @@ class _Target(NamedTuple):
 
 
 def _pose_error(robot: Robot, q: np.ndarray, target: _Target) -> np.ndarray:
-    """:meth:`Robot.pose_error`'s numbers: the tool frame's placement alone (the same
-    product framesForwardKinematics forms for it), not every frame of the model."""
-    pin.forwardKinematics(robot.model, robot.data, q)
-    tool = pin.updateFramePlacement(robot.model, robot.data, robot.frame_id)
+    """:meth:`Robot.pose_error` on the target's arrays, taken out of its SE3 once."""
+    tool = robot.tool_placement(q)
     return pose_error(tool.translation, tool.rotation, target.position, target.rotation)
 
 

@@ -265,10 +265,16 @@ class Robot:
     def dof(self) -> int:
         return self.model.nq
 
+    def tool_placement(self, q: np.ndarray) -> pin.SE3:
+        """The tool frame's placement at ``q`` [rad] in the robot's own data (valid until its
+        next kinematics call): that frame alone, the product framesForwardKinematics forms
+        for it, without every other frame of the model."""
+        pin.forwardKinematics(self.model, self.data, q)
+        return pin.updateFramePlacement(self.model, self.data, self.frame_id)
+
     def fk(self, q: np.ndarray) -> pin.SE3:
         """Pose of the tool frame in the base frame at configuration ``q`` [rad]."""
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return self.data.oMf[self.frame_id].copy()
+        return self.tool_placement(q).copy()
 
     def tool_poses(
         self, qs: np.ndarray, data: pin.Data | None = None
@@ -338,5 +344,4 @@ class Robot:
         Returns [p_target - p (m); log3(R_target R^T) (rad)], the rotation vector that
         takes the current tool orientation onto the target's, expressed in the base frame.
         """
-        pin.framesForwardKinematics(self.model, self.data, q)
-        return pose_difference(self.data.oMf[self.frame_id], target)
+        return pose_difference(self.tool_placement(q), target)

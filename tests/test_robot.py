@@ -121,6 +121,18 @@ def test_batch_tool_poses_match_fk(robot, rng):
         np.testing.assert_array_equal(R, X.rotation)
 
 
+def test_the_tool_placement_alone_is_what_every_frames_kinematics_gives_it(arm, rng):
+    # the tool frame's placement alone against framesForwardKinematics over every frame
+    data = arm.model.createData()
+    for _ in range(20):
+        q = random_config(arm, rng)
+        pin.framesForwardKinematics(arm.model, data, q)
+        want = data.oMf[arm.frame_id]
+        got = arm.tool_placement(q)
+        np.testing.assert_array_equal(got.translation, want.translation)
+        np.testing.assert_array_equal(got.rotation, want.rotation)
+
+
 def test_panda_model_keeps_the_arm_and_locks_the_fingers(panda):
     assert panda.dof == 7 and panda.model.nq == 7
     assert panda.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
