@@ -253,6 +253,31 @@ static int view(Views *vs, PyObject *obj, Py_ssize_t itemsize, Py_ssize_t count,
 
 static double *f64(Views *vs, int i) { return (double *)vs->v[i].buf; }
 
+/* The array of a call that sizes the others, appended to vs: float64, rows x k values with
+ * lo <= k <= hi (hi < 0: no bound). Returns k, or -1 with ValueError naming it and vs
+ * released. */
+static Py_ssize_t sizing_view(Views *vs, PyObject *obj, int writable, Py_ssize_t rows,
+                              Py_ssize_t lo, Py_ssize_t hi, const char *name) {
+    Py_buffer *b = &vs->v[vs->got];
+    if (get_buffer(obj, b, writable ? PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS
+                                    : PyBUF_C_CONTIGUOUS) < 0) {
+        release(vs);
+        return -1;
+    }
+    vs->got++;
+    Py_ssize_t k = b->len / (8 * rows);
+    if (b->itemsize == 8 && b->len == 8 * rows * k && k >= lo && (hi < 0 || k <= hi)) return k;
+    if (rows > 1)
+        PyErr_Format(PyExc_ValueError, "%s: expected a %zd x k float64 array, %zd <= k <= %zd",
+                     name, rows, lo, hi);
+    else if (hi < 0)
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd or more float64 values", name, lo);
+    else
+        PyErr_Format(PyExc_ValueError, "%s: expected %zd to %zd float64 values", name, lo, hi);
+    release(vs);
+    return -1;
+}
+
 /* braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper): the position limit's box
  *   upper = sqrt(aT2 + two_a max(q_max - q, 0)) - aT,
  *   lower = aT - sqrt(aT2 + two_a max(q - q_min, 0)). */
@@ -266,14 +291,8 @@ static PyObject *py_braking_box(PyObject *self, PyObject *const *args, Py_ssize_
     Views vs = {.got = 0};
     static const char *names[8] = {"q", "q_min", "q_max", "aT", "aT2", "two_a", "lower",
                                    "upper"};
-    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    vs.got = 1;
-    Py_ssize_t n = vs.v[0].len / 8;
-    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
-        PyErr_Format(PyExc_ValueError, "q: expected 1 to %d float64 values", MAX_N);
-        release(&vs);
-        return NULL;
-    }
+    Py_ssize_t n = sizing_view(&vs, args[0], 0, 1, 1, MAX_N, "q");
+    if (n < 0) return NULL;
     for (int i = 1; i < 8; ++i)
         if (view(&vs, args[i], 8, n, i >= 6, names[i]) < 0) {
             release(&vs);
@@ -306,15 +325,8 @@ static PyObject *py_intersect(PyObject *self, PyObject *const *args, Py_ssize_t 
     }
     Views vs = {.got = 0};
     Py_ssize_t k = PyTuple_GET_SIZE(args[0]);
-    if (get_buffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS | PyBUF_WRITABLE) < 0)
-        return NULL;
-    vs.got = 1;
-    Py_ssize_t n = vs.v[0].len / 8;
-    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
-        PyErr_Format(PyExc_ValueError, "lower: expected 1 to %d float64 values", MAX_N);
-        release(&vs);
-        return NULL;
-    }
+    Py_ssize_t n = sizing_view(&vs, args[2], 1, 1, 1, MAX_N, "lower");
+    if (n < 0) return NULL;
     if (view(&vs, args[3], 8, n, 1, "upper") < 0) goto fail;
     for (Py_ssize_t j = 0; j < k; ++j)
         if (view(&vs, PyTuple_GET_ITEM(args[0], j), 8, n, 0, "lowers") < 0 ||
@@ -362,14 +374,8 @@ static PyObject *py_tracking_residual(PyObject *self, PyObject *const *args,
         as_double(args[13], &accel[1]) < 0 || as_double(args[14], &half_ramp) < 0)
         return NULL;
     Views vs = {.got = 0};
-    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    vs.got = 1;
-    Py_ssize_t n = vs.v[0].len / (6 * 8);
-    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N || vs.v[0].len != 6 * 8 * n) {
-        PyErr_Format(PyExc_ValueError, "J: expected a 6 x n float64 array, n <= %d", MAX_N);
-        release(&vs);
-        return NULL;
-    }
+    Py_ssize_t n = sizing_view(&vs, args[0], 0, 6, 1, MAX_N, "J");
+    if (n < 0) return NULL;
     static const char *names[7] = {"ahead_position", "ahead_dpos", "ahead_omega",
                                    "now_position",   "tool_position", "rot_ahead", "rot_now"};
     for (int i = 0; i < 7; ++i)
@@ -433,14 +439,8 @@ static PyObject *py_weighted_gram(PyObject *self, PyObject *const *args, Py_ssiz
         return NULL;
     }
     Views vs = {.got = 0};
-    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    vs.got = 1;
-    Py_ssize_t m = vs.v[0].len / (6 * 8);
-    if (vs.v[0].itemsize != 8 || m < 1 || m > MAX_M || vs.v[0].len != 6 * 8 * m) {
-        PyErr_Format(PyExc_ValueError, "A: expected a 6 x m float64 array, m <= %d", MAX_M);
-        release(&vs);
-        return NULL;
-    }
+    Py_ssize_t m = sizing_view(&vs, args[0], 0, 6, 1, MAX_M, "A");
+    if (m < 0) return NULL;
     if (view(&vs, args[1], 8, 6, 0, "w") < 0 || view(&vs, args[2], 8, 6, 0, "b") < 0 ||
         view(&vs, args[3], 8, m * m, 1, "P") < 0 || view(&vs, args[4], 8, m, 1, "c") < 0) {
         release(&vs);
@@ -481,14 +481,8 @@ static PyObject *py_path_accel_range(PyObject *self, PyObject *const *args, Py_s
         as_double(args[5], &v0) < 0 || as_double(args[6], &flat) < 0)
         return NULL;
     Views vs = {.got = 0};
-    if (get_buffer(args[2], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    vs.got = 1;
-    Py_ssize_t n = vs.v[0].len / 8;
-    if (vs.v[0].itemsize != 8 || n < 1 || n > MAX_N) {
-        PyErr_Format(PyExc_ValueError, "qddot_max: expected 1 to %d float64 values", MAX_N);
-        release(&vs);
-        return NULL;
-    }
+    Py_ssize_t n = sizing_view(&vs, args[2], 0, 1, 1, MAX_N, "qddot_max");
+    if (n < 0) return NULL;
     if (get_buffer(args[0], &vs.v[1], PyBUF_C_CONTIGUOUS) < 0) goto fail;
     vs.got = 2;
     Py_ssize_t rows = vs.v[1].len / (8 * n);
@@ -675,14 +669,8 @@ static PyObject *py_min_cap(PyObject *self, PyObject *const *args, Py_ssize_t na
     double g0, g1;
     if (as_double(args[2], &g0) < 0 || as_double(args[3], &g1) < 0) return NULL;
     Views vs = {.got = 0};
-    if (get_buffer(args[0], &vs.v[0], PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    vs.got = 1;
-    Py_ssize_t n = vs.v[0].len / 8;
-    if (vs.v[0].itemsize != 8 || n < 2) {
-        PyErr_SetString(PyExc_ValueError, "grid: expected 2 or more float64 values");
-        release(&vs);
-        return NULL;
-    }
+    Py_ssize_t n = sizing_view(&vs, args[0], 0, 1, 2, -1, "grid");
+    if (n < 0) return NULL;
     if (view(&vs, args[1], 8, n, 0, "caps") < 0) {
         release(&vs);
         return NULL;
