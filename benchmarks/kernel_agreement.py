@@ -16,7 +16,8 @@ import statistics
 import time
 from contextlib import contextmanager
 
-from drfctl import limits, linalg
+from drfctl import limits, linalg, plan_kernel
+from drfctl import stream as streams
 from drfctl.limits import position
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_stream
@@ -36,6 +37,8 @@ KERNELS = [
     (envelope, "_min_cap"),
     (linalg, "_sigma_min"),
     (drf, "_window_sum"),
+    (plan_kernel, "planner_motion"),  # read when a planner is built
+    (streams, "_hermite_motion"),  # read when a recorded stream is built
 ]
 FIELDS = [
     "t_real",

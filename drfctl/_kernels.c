@@ -15,6 +15,9 @@
  *   min_cap          drfctl.scaling.envelope.SpeedEnvelope.min_cap
  *   smallest_singular_value  drfctl.linalg.smallest_singular_value
  *   window_sum       numpy's sum, for drfctl.scaling.drf.FlyWheel.value
+ *   planner_motion   drfctl.planner.Planner.setpoint / .pose (the timing law, line or arc,
+ *                    orientation spline; the rotation's exp3 and product stay in Python)
+ *   hermite_motion   drfctl.stream.RecordedStream._setpoint / ._pose (the spline)
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -689,6 +692,203 @@ static PyObject *py_min_cap(PyObject *self, PyObject *const *args, Py_ssize_t na
     return PyFloat_FromDouble(result);
 }
 
+/* Python's float ** 2: libm's pow, as CPython calls it (pow(x, 2) and x * x differ in the
+ * last bit for about 1 in 1000 values); the exponent is opaque so that the compiler does
+ * not turn the call into x * x. */
+static volatile double two = 2.0;
+static inline double py_square(double x) { return pow(x, two); }
+
+/* Python's min(max(x, 0.0), 1.0) on floats (max keeps x unless 0.0 > x; min keeps it
+ * unless 1.0 < x: NaN stays NaN, -0.0 stays -0.0). */
+static inline double unit_clamp(double x) {
+    x = (0.0 > x) ? 0.0 : x;
+    return (1.0 < x) ? 1.0 : x;
+}
+
+/* Python's min(max(i, lo), hi) on ints. */
+static inline Py_ssize_t index_clamp(Py_ssize_t i, Py_ssize_t lo, Py_ssize_t hi) {
+    i = (lo > i) ? lo : i;
+    return (hi < i) ? hi : i;
+}
+
+/* The layout of a planner for planner_motion (drfctl.plan_kernel.flatten writes it):
+ *   [0] M moves, [1 .. M+1] the timing law's move start times (the last t_end),
+ *   [M+2 .. 2M+1] each move's block offset; a block:
+ *   [0..4] trapezoid t_acc, t_total, v_peak, accel, length; [5] curve kind (0 line, 1 arc);
+ *   [6..15] arc: radius, center, u, w; line: p0, direction; [16] the move's first piece's
+ *   number among all moves'; [17] K orientation knots; [18 .. 18+K) their arc lengths;
+ *   then per piece (K - 1): turns (0 or 1), log (3), angular rate per arc length (3). */
+enum { BLOCK_HEAD = 18, PIECE = 7 };
+
+static int plan_block(const double *d, Py_ssize_t len, Py_ssize_t m, Py_ssize_t M,
+                      Py_ssize_t *off, Py_ssize_t *K) {
+    double o = d[M + 2 + m];
+    if (!(o >= 0.0 && o + BLOCK_HEAD <= (double)len)) return -1;
+    *off = (Py_ssize_t)o;
+    double k = d[*off + 17];
+    if (!(k >= 2.0 && *off + BLOCK_HEAD + k + PIECE * (k - 1.0) <= (double)len)) return -1;
+    *K = (Py_ssize_t)k;
+    return 0;
+}
+
+/* planner_motion(plan, g, position, arg[, dpos, ddpos, omega, domega]) -> piece:
+ * Planner.setpoint (8 arguments) or Planner.pose (4) at g [s], already clamped to
+ * [0, t_end], with the scalar operations of TimingLaw.at, Trapezoid.at, Arc._scalars /
+ * Arc.motion or Line.evaluate / motion_of, and OrientationSpline.motion (the same bits).
+ * Returns the number of the orientation piece g is on; where it turns, arg is its
+ * tau * log, for the rotation R_piece exp3(arg) the caller takes from pinocchio. */
+static PyObject *py_planner_motion(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4 && nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "planner_motion(plan, g, position, arg[, dpos, ddpos, omega, domega])");
+        return NULL;
+    }
+    double g;
+    if (as_double(args[1], &g) < 0) return NULL;
+    Views vs = {.got = 0};
+    Py_ssize_t len = sizing_view(&vs, args[0], 0, 1, 1, -1, "plan");
+    if (len < 0) return NULL;
+    static const char *names[8] = {"plan", "g", "position", "arg", "dpos", "ddpos", "omega",
+                                   "domega"};
+    for (Py_ssize_t a = 2; a < nargs; ++a)
+        if (view(&vs, args[a], 8, 3, 1, names[a]) < 0) {
+            release(&vs);
+            return NULL;
+        }
+    const double *d = f64(&vs, 0);
+    Py_ssize_t M, off, K;
+    if (!(d[0] >= 1.0 && 2.0 * d[0] + 2.0 <= (double)len)) goto bad;
+    M = (Py_ssize_t)d[0];
+    /* TimingLaw.at */
+    const double *starts = d + 1;
+    Py_ssize_t m = index_clamp(bisect_right(starts, M + 1, g) - 1, 0, M - 1);
+    if (plan_block(d, len, m, M, &off, &K) < 0) goto bad;
+    const double *b = d + off;
+    double ta = b[0], tt = b[1], v = b[2], acc = b[3], length = b[4];
+    double tau = g - starts[m], ell, ed, edd;
+    if (tau <= 0.0) {
+        ell = 0.0, ed = 0.0, edd = 0.0;
+    } else if (tau >= tt) {
+        ell = length, ed = 0.0, edd = 0.0;
+    } else if (tau < ta) {
+        ell = 0.5 * acc * py_square(tau), ed = acc * tau, edd = acc;
+    } else if (tau <= tt - ta) {
+        ell = 0.5 * acc * py_square(ta) + v * (tau - ta), ed = v, edd = 0.0;
+    } else {
+        double r = tt - tau;
+        ell = length - 0.5 * acc * py_square(r), ed = acc * r, edd = -acc;
+    }
+    double *pos = f64(&vs, 1), *arg = f64(&vs, 2);
+    int full = nargs == 8;
+    double t[3], k[3];
+    const double *c = b + 6;
+    if (b[5] == 1.0) { /* Arc._scalars */
+        double r = c[0], phi = ell / r, cs = cos(phi), sn = sin(phi), ns = -sn;
+        for (int j = 0; j < 3; ++j) {
+            double rj = cs * c[4 + j] + sn * c[7 + j];
+            pos[j] = c[1 + j] + r * rj;
+            t[j] = ns * c[4 + j] + cs * c[7 + j];
+            k[j] = -rj / r;
+        }
+        if (full) {
+            double ed2 = py_square(ed), *dpos = f64(&vs, 3), *ddpos = f64(&vs, 4);
+            for (int j = 0; j < 3; ++j) {
+                dpos[j] = t[j] * ed;
+                ddpos[j] = k[j] * ed2 + t[j] * edd;
+            }
+        }
+    } else { /* Line.evaluate, motion_of: curvature zero */
+        for (int j = 0; j < 3; ++j) pos[j] = c[j] + ell * c[3 + j];
+        if (full) {
+            double ed2 = py_square(ed), *dpos = f64(&vs, 3), *ddpos = f64(&vs, 4);
+            for (int j = 0; j < 3; ++j) {
+                dpos[j] = c[3 + j] * ed;
+                ddpos[j] = 0.0 * ed2 + c[3 + j] * edd;
+            }
+        }
+    }
+    /* OrientationSpline._piece, _rotation's tau, motion's rates */
+    const double *ells = b + BLOCK_HEAD;
+    Py_ssize_t i = index_clamp(bisect_right(ells, K, ell) - 1, 0, K - 2);
+    const double *piece = ells + K + PIECE * i;
+    if (piece[0] != 0.0) {
+        double s = unit_clamp((ell - ells[i]) / (ells[i + 1] - ells[i]));
+        for (int j = 0; j < 3; ++j) arg[j] = s * piece[1 + j];
+    }
+    if (full) {
+        double *omega = f64(&vs, 5), *domega = f64(&vs, 6);
+        for (int j = 0; j < 3; ++j) {
+            omega[j] = piece[4 + j] * ed;
+            domega[j] = piece[4 + j] * edd;
+        }
+    }
+    double first = b[16];
+    release(&vs);
+    return PyLong_FromSsize_t((Py_ssize_t)first + i);
+bad:
+    release(&vs);
+    PyErr_SetString(PyExc_ValueError, "plan: not a flattened planner");
+    return NULL;
+}
+
+/* hermite_motion(grid, positions, tangents, logs, g, position, arg[, dpos, ddpos]) -> i:
+ * RecordedStream._setpoint (9 arguments) or ._pose (7) at g [s], already clamped to
+ * [0, t_end]: the cubic Hermite spline through the N samples (grid N, positions and
+ * tangents N x 3) with the scalar operations of _interval, _hermite and _position (the
+ * same bits). Returns the sample interval i; arg is its s * log (logs (N - 1) x 3), for the
+ * rotation R_i exp3(arg) the caller takes from pinocchio. */
+static PyObject *py_hermite_motion(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7 && nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "hermite_motion(grid, positions, tangents, logs, g, "
+                                         "position, arg[, dpos, ddpos])");
+        return NULL;
+    }
+    double g;
+    if (as_double(args[4], &g) < 0) return NULL;
+    Views vs = {.got = 0};
+    Py_ssize_t n = sizing_view(&vs, args[0], 0, 1, 2, -1, "grid");
+    if (n < 0) return NULL;
+    static const char *names[9] = {"grid", "positions", "tangents", "logs", "g",
+                                   "position", "arg", "dpos", "ddpos"};
+    for (Py_ssize_t a = 1; a < nargs; ++a) {
+        if (a == 4) continue;
+        Py_ssize_t count = a == 1 || a == 2 ? 3 * n : (a == 3 ? 3 * (n - 1) : 3);
+        if (view(&vs, args[a], 8, count, a >= 5, names[a]) < 0) {
+            release(&vs);
+            return NULL;
+        }
+    }
+    const double *grid = f64(&vs, 0);
+    Py_ssize_t i = index_clamp(bisect_right(grid, n, g) - 1, 0, n - 2);
+    double g0 = grid[i], h = grid[i + 1] - g0;
+    double s = unit_clamp((g - g0) / h);
+    const double *p0 = f64(&vs, 1) + 3 * i, *p1 = p0 + 3;
+    const double *m0 = f64(&vs, 2) + 3 * i, *m1 = m0 + 3;
+    const double *log = f64(&vs, 3) + 3 * i;
+    double *pos = f64(&vs, 4), *arg = f64(&vs, 5);
+    double s2 = s * s, s3 = s * s * s;
+    double a0 = 2 * s3 - 3 * s2 + 1, a1 = (s3 - 2 * s2 + s) * h, a2 = -2 * s3 + 3 * s2,
+           a3 = (s3 - s2) * h;
+    for (int j = 0; j < 3; ++j) {
+        pos[j] = a0 * p0[j] + a1 * m0[j] + a2 * p1[j] + a3 * m1[j];
+        arg[j] = s * log[j];
+    }
+    if (nargs == 9) {
+        double b0 = 6 * s2 - 6 * s, b1 = (3 * s2 - 4 * s + 1) * h, b2 = -6 * s2 + 6 * s,
+               b3 = (3 * s2 - 2 * s) * h;
+        double c0 = 12 * s - 6, c1 = (6 * s - 4) * h, c2 = -12 * s + 6, c3 = (6 * s - 2) * h;
+        double h2 = py_square(h), *dpos = f64(&vs, 6), *ddpos = f64(&vs, 7);
+        for (int j = 0; j < 3; ++j) {
+            dpos[j] = (b0 * p0[j] + b1 * m0[j] + b2 * p1[j] + b3 * m1[j]) / h;
+            ddpos[j] = (c0 * p0[j] + c1 * m0[j] + c2 * p1[j] + c3 * m1[j]) / h2;
+        }
+    }
+    release(&vs);
+    return PyLong_FromSsize_t(i);
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -710,6 +910,10 @@ static PyMethodDef methods[] = {
      "min_cap(grid, caps, g0, g1) -> float"},
     {"path_accel_range", (PyCFunction)(void (*)(void))py_path_accel_range, METH_FASTCALL,
      "path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat) -> (lo, hi)"},
+    {"planner_motion", (PyCFunction)(void (*)(void))py_planner_motion, METH_FASTCALL,
+     "planner_motion(plan, g, position, arg[, dpos, ddpos, omega, domega]) -> piece"},
+    {"hermite_motion", (PyCFunction)(void (*)(void))py_hermite_motion, METH_FASTCALL,
+     "hermite_motion(grid, positions, tangents, logs, g, position, arg[, dpos, ddpos]) -> i"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -20,6 +20,7 @@ import pinocchio as pin
 from drfctl import linalg
 from drfctl.errors import DrfctlError, UnreachablePoseError
 from drfctl.path import CartesianPath
+from drfctl.plan_kernel import flatten, planner_motion
 from drfctl.robot import Robot
 
 
@@ -150,13 +151,29 @@ class Planner:
         self.v_max = v_max  # [m/s] Cartesian cruise speed before the scaling to t_end
         self.a_max = a_max  # [m/s^2]
         self.timing = TimingLaw(path, t_end, v_max, a_max)
+        self._t_end = self.timing.t_end
+        # the compiled setpoints (None: a path the kernel does not know, or no kernel)
+        self.flat = flatten(path, self.timing._starts, self.timing.profiles)
 
     @property
     def t_end(self) -> float:
-        return self.timing.t_end
+        return self._t_end
 
     def setpoint(self, gamma: float) -> Setpoint:
-        g = min(max(gamma, 0.0), self.t_end)
+        g = min(max(gamma, 0.0), self._t_end)
+        flat = self.flat
+        if flat is None:
+            return self.setpoint_of(g)
+        e = np.empty
+        position, arg, dpos, ddpos, omega, domega = e(3), e(3), e(3), e(3), e(3), e(3)
+        p = planner_motion(flat.data, g, position, arg, dpos, ddpos, omega, domega)
+        R = flat.rotations[p]
+        rotation = R.dot(pin.exp3(arg)) if flat.turns[p] else R
+        return Setpoint(g, position, rotation, dpos, omega, ddpos, domega)
+
+    def setpoint_of(self, g: float) -> Setpoint:
+        """:meth:`setpoint` at ``g`` in [0, t_end] [s] through the path's own objects: the
+        reference of the compiled one, and what serves without it."""
         m, ell, ell_dot, ell_ddot = self.timing.at(g)
         move = self.path.moves[m]
         position, dpos, ddpos = move.curve.motion(ell, ell_dot, ell_ddot)
@@ -165,7 +182,17 @@ class Planner:
 
     def pose(self, gamma: float) -> Pose:
         """The position and rotation of :meth:`setpoint` (the same numbers), alone."""
-        g = min(max(gamma, 0.0), self.t_end)
+        g = min(max(gamma, 0.0), self._t_end)
+        flat = self.flat
+        if flat is None:
+            return self.pose_of(g)
+        position, arg = np.empty(3), np.empty(3)
+        p = planner_motion(flat.data, g, position, arg)
+        R = flat.rotations[p]
+        return Pose(position, R.dot(pin.exp3(arg)) if flat.turns[p] else R)
+
+    def pose_of(self, g: float) -> Pose:
+        """:meth:`pose` at ``g`` in [0, t_end] [s] through the path's own objects."""
         m, ell, _, _ = self.timing.at(g)
         move = self.path.moves[m]
         position, _, _ = move.curve.evaluate(ell)

@@ -34,6 +34,11 @@ from drfctl.planner import (
 from drfctl.robot import Robot
 from drfctl.task import TaskProfile
 
+try:  # the recorded spline's setpoint compiled (drfctl/_kernels.c: the same bits)
+    from drfctl._kernels import hermite_motion as _hermite_motion
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _hermite_motion = None
+
 
 class ControllerStream(Protocol):
     """The interface every controller stream implements.
@@ -256,8 +261,20 @@ class RecordedStream(_Override):
                 samples.rotation[:-1], self._log_rot, g[:-1], g[1:], strict=True
             )
         ]
+        # the spline as hermite_motion reads it (C-contiguous float64), and the rotations
+        self._spline = (
+            np.ascontiguousarray(g, dtype=float),
+            np.ascontiguousarray(p, dtype=float),
+            tangents,
+            np.ascontiguousarray(self._log_rot, dtype=float),
+        )
+        self._rotations = list(samples.rotation)
         # setpoint() is pure: the QP and the run logger ask for the same gammas in a cycle
-        memo = _Memo(self._setpoint, self._pose)
+        compiled = _hermite_motion is not None
+        memo = _Memo(
+            self._setpoint_compiled if compiled else self._setpoint,
+            self._pose_compiled if compiled else self._pose,
+        )
         self.setpoint, self.pose = memo.setpoint, memo.pose
         self.path = self._polyline_path()
         seed = samples.q[0] if samples.q is not None else robot.q_seed
@@ -316,6 +333,29 @@ class RecordedStream(_Override):
         i, s, h = self._interval(g)
         position = self._position(i, self._hermite(s, h)[0])
         return Pose(position, self.samples.rotation[i].dot(pin.exp3(s * self._log_rot[i])))
+
+    def _setpoint_compiled(self, gamma: float) -> Setpoint:
+        """:meth:`_setpoint` in one compiled call (``hermite_motion``, the same bits)."""
+        g = min(max(gamma, 0.0), self.t_end)
+        e = np.empty
+        position, arg, dpos, ddpos = e(3), e(3), e(3), e(3)
+        i = _hermite_motion(*self._spline, g, position, arg, dpos, ddpos)
+        return Setpoint(
+            g,
+            position,
+            self._rotations[i].dot(pin.exp3(arg)),
+            dpos,
+            self._omega[i].copy(),
+            ddpos,
+            np.zeros(3),
+        )
+
+    def _pose_compiled(self, gamma: float) -> Pose:
+        """:meth:`_pose` in one compiled call."""
+        g = min(max(gamma, 0.0), self.t_end)
+        position, arg = np.empty(3), np.empty(3)
+        i = _hermite_motion(*self._spline, g, position, arg)
+        return Pose(position, self._rotations[i].dot(pin.exp3(arg)))
 
     def _position(self, i: int, weights: tuple[float, ...]) -> np.ndarray:
         """The spline's position [m] in interval i from its position weights."""

@@ -10,7 +10,7 @@ from conftest import random_box_qp
 def test_the_kernels_are_built():
     """hatch_build.py compiles them at install; without them the step takes 1.7-2.2 x as
     long (benchmarks/kernel_agreement.py)."""
-    from drfctl import limits, linalg
+    from drfctl import limits, linalg, plan_kernel, stream
     from drfctl.limits import position
     from drfctl.scaling import drf, envelope, qp
     from drfctl.scaling.terms import tracking
@@ -20,6 +20,7 @@ def test_the_kernels_are_built():
     assert tracking._residual is not None and tracking._gram is not None
     assert linalg._sigma_min is not None and drf._window_sum is not None
     assert envelope._min_cap is not None and envelope._path_accel_range is not None
+    assert plan_kernel.planner_motion is not None and stream._hermite_motion is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])

@@ -68,3 +68,40 @@ def test_recorded_path_is_the_spline_subsampled(recorded):
     expected = np.array([recorded.setpoint(float(x)).position for x in fine])
     start = int(np.flatnonzero((curve.points == expected[0]).all(axis=1))[0])
     assert np.array_equal(curve.points[start : start + len(fine)], expected)
+
+
+def test_the_compiled_spline_is_the_python_one_to_the_bit(recorded, rng):
+    """hermite_motion (drfctl/_kernels.c) against RecordedStream._setpoint / _pose: random
+    times, every sample time and its two neighbouring floats, outside the ends, -0.0."""
+    g = recorded.samples.gamma
+    gammas = [
+        *rng.uniform(-0.1, recorded.t_end + 0.1, 300).tolist(),
+        *g.tolist(),
+        *np.nextafter(g, -1.0).tolist(),
+        *np.nextafter(g, 10.0).tolist(),
+        -0.0,
+    ]
+    for gamma in gammas:
+        for got, want in zip(
+            recorded._setpoint_compiled(gamma), recorded._setpoint(gamma), strict=True
+        ):
+            np.testing.assert_array_equal(got, want)
+            np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+        got, want = recorded._pose_compiled(gamma), recorded._pose(gamma)
+        np.testing.assert_array_equal(got.position, want.position)
+        np.testing.assert_array_equal(got.rotation, want.rotation)
+
+
+def test_the_compiled_spline_refuses_arrays_of_other_sizes(recorded):
+    from drfctl._kernels import hermite_motion
+
+    grid, positions, tangents, logs = recorded._spline
+    out = [np.empty(3) for _ in range(4)]
+    with pytest.raises(ValueError, match="positions"):
+        hermite_motion(grid, positions[:-1], tangents, logs, 0.1, *out)
+    with pytest.raises(ValueError, match="logs"):
+        hermite_motion(grid, positions, tangents, logs[:-1], 0.1, *out)
+    with pytest.raises(ValueError, match="grid"):
+        hermite_motion(grid[:1], positions[:1], tangents[:1], logs[:0], 0.1, *out)
+    with pytest.raises(ValueError, match="ddpos"):
+        hermite_motion(grid, positions, tangents, logs, 0.1, *out[:3], np.empty(4))
