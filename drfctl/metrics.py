@@ -15,6 +15,18 @@ from drfctl.robot import Robot
 __all__ = ["PathErrors", "RunMetrics", "path_errors", "pose_errors", "run_metrics"]
 
 
+def median(values: np.ndarray) -> float:
+    """np.median of a 1-D array, the same value (the middle of the sorted values, or the
+    mean of the two middle ones; NaN where one is NaN or there are none) without its import
+    of numpy.ma, 10 ms of every run's start."""
+    ordered = np.sort(values)  # NaN sorts last
+    n = len(ordered)
+    if n == 0 or np.isnan(ordered[-1]):
+        return float("nan")
+    k = n // 2
+    return float(ordered[k]) if n % 2 else float((ordered[k - 1] + ordered[k]) / 2.0)
+
+
 def path_errors(robot: Robot, path: CartesianPath, q: np.ndarray) -> PathErrors:
     """Path errors of the tool at each configuration of ``q`` (N, n) [rad]; see
     :func:`~drfctl.record.pose_errors`."""
@@ -105,11 +117,12 @@ def traversed(path_miss_m: float, e_max_m: float, tool: np.ndarray) -> bool:
 def path_miss(path: CartesianPath, tool: np.ndarray) -> float:
     """Largest distance [m] from a point of ``path`` (one every :data:`MISS_SPACING_M`) to
     the nearest of the tool positions ``tool`` (N, 3): 0 if the tool passed every point."""
-    points = np.array(
+    points = np.concatenate(
         [
-            m.curve.position(e)
+            m.curve.positions(
+                np.linspace(0.0, m.length, max(2, int(np.ceil(m.length / MISS_SPACING_M))))
+            )
             for m in path.moves
-            for e in np.linspace(0.0, m.length, max(2, int(np.ceil(m.length / MISS_SPACING_M))))
         ]
     )
     return float(SegmentTree.of_points(tool).nearest(points).distance.max())
@@ -145,7 +158,7 @@ def run_metrics(
         cycles=trace.cycles,
         sample_period=trace.T,
         max_delay_s=float(np.max(trace.e_gamma)),
-        qp_solve_us_median=float(np.median(trace.solve_us)),
+        qp_solve_us_median=median(trace.solve_us),
         near_singular_cycles=int(np.sum(trace.sigma_min < singular_sigma)),
         peak_jerk_ratio=None
         if lim.qdddot_max is None

@@ -28,6 +28,10 @@ class Curve(Protocol):
 
     def position(self, ell: float) -> np.ndarray: ...
 
+    def positions(self, ells: np.ndarray) -> np.ndarray:
+        """:meth:`position` at each of ``ells`` (N,) [m], (N, 3): the same numbers."""
+        ...
+
     def tangent(self, ell: float) -> np.ndarray:
         """dp/dell (unit vector)."""
         ...
@@ -86,6 +90,9 @@ class Line:
 
     def position(self, ell: float) -> np.ndarray:
         return self.p0 + ell * self._dir
+
+    def positions(self, ells: np.ndarray) -> np.ndarray:
+        return self.p0 + ells[:, None] * self._dir
 
     def tangent(self, ell: float) -> np.ndarray:
         return self._dir
@@ -181,6 +188,10 @@ class Arc:
         phi = ell / self.radius
         return self.center + self.radius * (np.cos(phi) * self.u + np.sin(phi) * self.w)
 
+    def positions(self, ells: np.ndarray) -> np.ndarray:
+        # one at a time: numpy's cos and sin of an array may take other bits than of one value
+        return np.array([self.position(e) for e in ells.tolist()]).reshape(-1, 3)
+
     def tangent(self, ell: float) -> np.ndarray:
         phi = ell / self.radius
         return -np.sin(phi) * self.u + np.cos(phi) * self.w
@@ -218,15 +229,28 @@ class OrientationSpline:
         return min(max(i, 0), len(self.ells) - 2)
 
     @cached_property
+    def _piece_logs(self) -> dict[int, tuple[np.ndarray, bool]]:
+        """The logs computed so far, by piece: a recorded path has thousands of pieces,
+        and its path errors need only those its closest points fall on."""
+        return {}
+
+    def _log(self, i: int) -> tuple[np.ndarray, bool]:
+        """log3(R_i^T R_i+1) [rad], the rotation vector of piece i, and whether it turns
+        (computed once)."""
+        logs = self._piece_logs
+        found = logs.get(i)
+        if found is None:
+            log = pin.log3(self.rotations[i].T @ self.rotations[i + 1])
+            found = logs[i] = (log, bool(log.any()))
+        return found
+
+    @cached_property
     def _logs(self) -> list[np.ndarray]:
-        return [
-            pin.log3(R0.T @ R1)
-            for R0, R1 in zip(self.rotations[:-1], self.rotations[1:], strict=True)
-        ]
+        return [self._log(i)[0] for i in range(len(self.rotations) - 1)]
 
     @cached_property
     def _turns(self) -> list[bool]:
-        return [bool(np.any(xi)) for xi in self._logs]
+        return [self._log(i)[1] for i in range(len(self.rotations) - 1)]
 
     @cached_property
     def _rates(self) -> list[np.ndarray]:
@@ -249,9 +273,10 @@ class OrientationSpline:
         with np.errstate(divide="ignore", invalid="ignore"):  # a piece that does not turn
             taus = np.minimum(np.maximum((ells - l0) / (l1 - l0), 0.0), 1.0)
         out = np.empty((len(pieces), 3, 3))
-        held, logs, turns = self.rotations, self._logs, self._turns
+        held, log_of = self.rotations, self._log
         for k, (i, tau) in enumerate(zip(pieces.tolist(), taus, strict=True)):
-            out[k] = held[i].dot(pin.exp3(tau * logs[i])) if turns[i] else held[i]
+            log, turns = log_of(i)
+            out[k] = held[i].dot(pin.exp3(tau * log)) if turns else held[i]
         return out
 
     def _rotation(self, i: int, ell: float) -> np.ndarray:
@@ -392,6 +417,11 @@ class Polyline:
         i = self._index(ell)
         k = self.knots
         return self.points[i] + (ell - k[i]) / (k[i + 1] - k[i]) * self._seg[i]
+
+    def positions(self, ells: np.ndarray) -> np.ndarray:
+        k = self.knots
+        i = np.clip(np.searchsorted(k, ells, side="right") - 1, 0, len(k) - 2)
+        return self.points[i] + ((ells - k[i]) / (k[i + 1] - k[i]))[:, None] * self._seg[i]
 
     def tangent(self, ell: float) -> np.ndarray:
         seg = self._seg[self._index(ell)]

@@ -32,7 +32,7 @@ def pose_errors(path: CartesianPath, positions: np.ndarray, rotations: np.ndarra
     """
     dist, move, ell = path.distance(positions)
     on_path = np.empty((len(ell), 3, 3))
-    for m in np.unique(move).tolist():
+    for m in sorted(set(move.tolist())):  # np.unique would import numpy.ma (10 ms)
         at = move == m
         on_path[at] = path.moves[m].orientation.rotations_at(ell[at])
     return PathErrors(dist, angles_between(on_path, np.asarray(rotations)))

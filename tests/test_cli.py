@@ -226,7 +226,8 @@ def test_a_run_without_a_log_imports_none_of_the_logs_modules_nor_plotting(tmp_p
         "import sys; from drfctl.cli import main; main(['run', '--t-end', '1.2', "
         "'--set', 'T=0.008']); "
         "io = sorted(m for m in sys.modules if m.startswith(('drfctl.mcapio', 'drfctl.inputs',"
-        " 'mcap', 'importlib.metadata', 'matplotlib', 'toppra', 'rerun', 'scipy', 'pyarrow')));"
+        " 'mcap', 'importlib.metadata', 'matplotlib', 'toppra', 'rerun', 'scipy', 'pyarrow',"
+        " 'numpy.ma.')));"
         " print(io)"
     )
     out = subprocess.run(

@@ -1,3 +1,5 @@
+import warnings
+
 import numpy as np
 import pinocchio as pin
 import pytest
@@ -31,3 +33,21 @@ def test_translation_error_is_to_the_closest_point_not_the_setpoint(robot, circl
     res = robot.ik(X)
     err = path_errors(robot, circle_path, res.q[None, :])
     assert err.translation_m[0] == pytest.approx(0.0, abs=1e-9)
+
+
+def test_the_median_is_numpys():
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from drfctl.metrics import median
+
+    @given(st.lists(st.floats(allow_infinity=True, allow_nan=True, width=64), max_size=40))
+    def same(values):
+        a = np.array(values, dtype=float)
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # numpy's mean of nothing
+            want = np.median(a)
+        got = median(a)
+        assert (np.isnan(want) and np.isnan(got)) or (got == want and type(got) is float)
+
+    same()

@@ -130,3 +130,27 @@ def test_rotations_at_many_arc_lengths_are_rotation_at_each_bit_for_bit(rng):
     ells = np.append(ells, -0.0)
     got = spline.rotations_at(ells)
     np.testing.assert_array_equal(got, [spline.rotation(e) for e in ells])
+
+
+def test_rotations_at_take_the_logs_of_the_pieces_they_fall_on_only():
+    # a recorded path's spline has thousands of pieces; its path errors ask for a few
+    angles = np.linspace(0.0, 3.0, 2001)
+    spline = OrientationSpline(
+        tuple(np.linspace(0.0, 1.0, 2001).tolist()), tuple(rot_z(a) for a in angles)
+    )
+    ells = np.array([0.1, 0.10001, 0.5, 0.9])
+    got = spline.rotations_at(ells)
+    assert len(spline._piece_logs) == 3  # the first two share a piece
+    np.testing.assert_array_equal(got, [spline.rotation(e) for e in ells])
+    assert len(spline._piece_logs) == 2000  # rotation() takes them all, the same ones
+
+
+@pytest.mark.parametrize("curve", _CURVES, ids=["arc", "tilted-arc", "line", "polyline"])
+def test_positions_are_position_at_each_arc_length_bit_for_bit(curve, rng):
+    ells = np.concatenate([rng.uniform(-0.1, curve.length + 0.1, 400), [0.0, -0.0, curve.length]])
+    if isinstance(curve, Polyline):  # its knots and their neighbours
+        ells = np.concatenate([ells, curve.knots, np.nextafter(curve.knots, -1.0)])
+    got = curve.positions(ells)
+    want = np.array([curve.position(e) for e in ells])
+    np.testing.assert_array_equal(got, want)
+    np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
