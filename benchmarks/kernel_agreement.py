@@ -35,6 +35,7 @@ KERNELS = [
     (tracking, "_gram"),
     (envelope, "_path_accel_range"),
     (envelope, "_min_cap"),
+    (envelope, "_envelope_bounds"),
     (linalg, "_sigma_min"),
     (drf, "_window_sum"),
     (plan_kernel, "planner_motion"),  # read when a planner is built

@@ -13,6 +13,7 @@
  *   weighted_gram    drfctl.scaling.terms.tracking.Tracking.objective_of
  *   path_accel_range drfctl.scaling.envelope.SpeedEnvelope.path_accel_range
  *   min_cap          drfctl.scaling.envelope.SpeedEnvelope.min_cap
+ *   envelope_bounds  drfctl.scaling.envelope.EnvelopeCap.bounds (the two above, one call)
  *   smallest_singular_value  drfctl.linalg.smallest_singular_value
  *   window_sum       numpy's sum, for drfctl.scaling.drf.FlyWheel.value
  *   planner_motion   drfctl.planner.Planner.setpoint / .pose (the timing law, line or arc,
@@ -468,6 +469,34 @@ static PyObject *py_weighted_gram(PyObject *self, PyObject *const *args, Py_ssiz
     Py_RETURN_NONE;
 }
 
+/* The gamma_ddot range [lo, hi] of SpeedEnvelope.path_accel_range from rows dq0, dq0 + n
+ * (and ddq0's) interpolated at tau, the acceleration limits A (n): lo > hi where none. */
+static void accel_range(const double *A, const double *dq0, const double *ddq0, Py_ssize_t n,
+                        double tau, double v0, double flat, double *lo_out, double *hi_out) {
+    const double *dq1 = dq0 + n, *ddq1 = ddq0 + n;
+    double v2 = v0 * v0, lo = -INFINITY, hi = INFINITY;
+    for (Py_ssize_t j = 0; j < n; ++j) {
+        double a = dq0[j] + tau * (dq1[j] - dq0[j]);
+        double b = (ddq0[j] + tau * (ddq1[j] - ddq0[j])) * v2;
+        if (fabs(a) > flat) {
+            double r1 = (-A[j] - b) / a, r2 = (A[j] - b) / a;
+            if (r1 > r2) {
+                double t = r1;
+                r1 = r2;
+                r2 = t;
+            }
+            if (r1 > lo) lo = r1; /* Python's max(lo, r1) */
+            if (r2 < hi) hi = r2; /* min(hi, r2) */
+        } else if (fabs(b) > A[j]) {
+            lo = INFINITY;
+            hi = -INFINITY;
+            break;
+        }
+    }
+    *lo_out = lo;
+    *hi_out = hi;
+}
+
 /* path_accel_range(dq, ddq, qddot_max, i, tau, v0, flat) -> (lo, hi): the gamma_ddot range
  * of SpeedEnvelope.path_accel_range, rows i and i + 1 of dq and ddq (N x n) interpolated at
  * tau; the same scalar operations, so the same bits. */
@@ -494,27 +523,9 @@ static PyObject *py_path_accel_range(PyObject *self, PyObject *const *args, Py_s
         goto fail;
     }
     if (view(&vs, args[1], 8, rows * n, 0, "ddq") < 0) goto fail;
-    const double *A = f64(&vs, 0), *dq0 = f64(&vs, 1) + i * n, *ddq0 = f64(&vs, 2) + i * n;
-    const double *dq1 = dq0 + n, *ddq1 = ddq0 + n;
-    double v2 = v0 * v0, lo = -INFINITY, hi = INFINITY;
-    for (Py_ssize_t j = 0; j < n; ++j) {
-        double a = dq0[j] + tau * (dq1[j] - dq0[j]);
-        double b = (ddq0[j] + tau * (ddq1[j] - ddq0[j])) * v2;
-        if (fabs(a) > flat) {
-            double r1 = (-A[j] - b) / a, r2 = (A[j] - b) / a;
-            if (r1 > r2) {
-                double t = r1;
-                r1 = r2;
-                r2 = t;
-            }
-            if (r1 > lo) lo = r1; /* Python's max(lo, r1) */
-            if (r2 < hi) hi = r2; /* min(hi, r2) */
-        } else if (fabs(b) > A[j]) {
-            lo = INFINITY;
-            hi = -INFINITY;
-            break;
-        }
-    }
+    double lo, hi;
+    accel_range(f64(&vs, 0), f64(&vs, 1) + i * n, f64(&vs, 2) + i * n, n, tau, v0, flat, &lo,
+                &hi);
     release(&vs);
     return Py_BuildValue("(dd)", lo, hi);
 fail:
@@ -661,6 +672,21 @@ static double cap_at(const double *grid, const double *caps, Py_ssize_t n, doubl
     return caps[i] + tau * (caps[i + 1] - caps[i]);
 }
 
+/* SpeedEnvelope.min_cap: the smallest cap over [g0, g1]. */
+static double cap_min(const double *grid, const double *caps, Py_ssize_t n, double g0,
+                      double g1) {
+    Py_ssize_t i0 = bisect_right(grid, n, g0), i1 = bisect_right(grid, n, g1);
+    double c0 = cap_at(grid, caps, n, g0), c1 = cap_at(grid, caps, n, g1);
+    double result = (c1 < c0) ? c1 : c0; /* min(c0, c1) */
+    if (i1 > i0) {
+        double m = caps[i0];
+        for (Py_ssize_t k = i0 + 1; k < i1; ++k)
+            if (caps[k] < m) m = caps[k];
+        result = (m < result) ? m : result; /* min(ends, m) */
+    }
+    return result;
+}
+
 /* min_cap(grid, caps, g0, g1) -> float: SpeedEnvelope.min_cap, the smallest cap over
  * [g0, g1], with the same scalar operations and comparisons (the same bits). */
 static PyObject *py_min_cap(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
@@ -678,16 +704,7 @@ static PyObject *py_min_cap(PyObject *self, PyObject *const *args, Py_ssize_t na
         release(&vs);
         return NULL;
     }
-    const double *grid = f64(&vs, 0), *caps = f64(&vs, 1);
-    Py_ssize_t i0 = bisect_right(grid, n, g0), i1 = bisect_right(grid, n, g1);
-    double c0 = cap_at(grid, caps, n, g0), c1 = cap_at(grid, caps, n, g1);
-    double result = (c1 < c0) ? c1 : c0; /* min(c0, c1) */
-    if (i1 > i0) {
-        double m = caps[i0];
-        for (Py_ssize_t k = i0 + 1; k < i1; ++k)
-            if (caps[k] < m) m = caps[k];
-        result = (m < result) ? m : result; /* min(ends, m) */
-    }
+    double result = cap_min(f64(&vs, 0), f64(&vs, 1), n, g0, g1);
     release(&vs);
     return PyFloat_FromDouble(result);
 }
@@ -889,6 +906,56 @@ static PyObject *py_hermite_motion(PyObject *self, PyObject *const *args, Py_ssi
     return PyLong_FromSsize_t(i);
 }
 
+/* envelope_bounds(grid, caps, dq, ddq, qddot_max, g, v0, T, gamma_dot_max, flat)
+ *   -> (lift, cap):
+ * EnvelopeCap.bounds at gamma g [s] and gamma_dot_prev v0 [-] on the envelope's grid (N),
+ * caps (N), dq and ddq (N x n) and qddot_max (n): its _index, path_accel_range, the
+ * reach of one cycle and min_cap, with the same scalar operations and Python's min / max
+ * (the same bits). */
+static PyObject *py_envelope_bounds(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 10) {
+        PyErr_SetString(PyExc_TypeError, "envelope_bounds(grid, caps, dq, ddq, qddot_max, g, "
+                                         "v0, T, gamma_dot_max, flat)");
+        return NULL;
+    }
+    double g, v0, T, gdm, flat;
+    if (as_double(args[5], &g) < 0 || as_double(args[6], &v0) < 0 ||
+        as_double(args[7], &T) < 0 || as_double(args[8], &gdm) < 0 ||
+        as_double(args[9], &flat) < 0)
+        return NULL;
+    Views vs = {.got = 0};
+    Py_ssize_t N = sizing_view(&vs, args[0], 0, 1, 2, -1, "grid");
+    if (N < 0) return NULL;
+    Py_ssize_t n = sizing_view(&vs, args[4], 0, 1, 1, MAX_N, "qddot_max");
+    if (n < 0) return NULL;
+    if (view(&vs, args[1], 8, N, 0, "caps") < 0 || view(&vs, args[2], 8, N * n, 0, "dq") < 0 ||
+        view(&vs, args[3], 8, N * n, 0, "ddq") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    const double *grid = f64(&vs, 0), *A = f64(&vs, 1), *caps = f64(&vs, 2);
+    /* SpeedEnvelope._index */
+    Py_ssize_t i = index_clamp(bisect_right(grid, N, g) - 1, 0, N - 2);
+    double tau = unit_clamp((g - grid[i]) / (grid[i + 1] - grid[i]));
+    double lo, hi, upper_reach, lift;
+    accel_range(A, f64(&vs, 3) + i * n, f64(&vs, 4) + i * n, n, tau, v0, flat, &lo, &hi);
+    if (lo <= hi) {
+        upper_reach = v0 + T * hi;
+        lift = v0 + T * lo;
+        lift = (0.0 > lift) ? 0.0 : lift; /* max(lift, 0.0) */
+    } else {
+        upper_reach = INFINITY;
+        lift = -INFINITY;
+    }
+    double span = T * ((gdm < upper_reach) ? gdm : upper_reach); /* min(reach, gdm) */
+    span = (0.0 > span) ? 0.0 : span;                             /* max(span, 0.0) */
+    double cap = cap_min(grid, caps, N, g, g + span);
+    cap = (upper_reach < cap) ? upper_reach : cap; /* min(min_cap, reach) */
+    release(&vs);
+    return Py_BuildValue("(dd)", (cap < lift) ? cap : lift, cap); /* min(lift, cap), cap */
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -914,6 +981,9 @@ static PyMethodDef methods[] = {
      "planner_motion(plan, g, position, arg[, dpos, ddpos, omega, domega]) -> piece"},
     {"hermite_motion", (PyCFunction)(void (*)(void))py_hermite_motion, METH_FASTCALL,
      "hermite_motion(grid, positions, tangents, logs, g, position, arg[, dpos, ddpos]) -> i"},
+    {"envelope_bounds", (PyCFunction)(void (*)(void))py_envelope_bounds, METH_FASTCALL,
+     "envelope_bounds(grid, caps, dq, ddq, qddot_max, g, v0, T, gamma_dot_max, flat) -> "
+     "(lift, cap)"},
     {NULL, NULL, 0, NULL},
 };
 

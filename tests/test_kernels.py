@@ -20,6 +20,7 @@ def test_the_kernels_are_built():
     assert tracking._residual is not None and tracking._gram is not None
     assert linalg._sigma_min is not None and drf._window_sum is not None
     assert envelope._min_cap is not None and envelope._path_accel_range is not None
+    assert envelope._envelope_bounds is not None
     assert plan_kernel.planner_motion is not None and stream._hermite_motion is not None
 
 
@@ -176,6 +177,12 @@ def test_the_kernels_refuse_wrong_sizes():
         )
     with pytest.raises(ValueError, match="P"):
         k.weighted_gram(np.zeros((6, 7)), np.ones(6), np.zeros(6), np.empty(7), np.empty(7))
+    grid, rows = np.linspace(0.0, 1.0, 5), np.zeros((5, 6))
+    for bad, name in (((grid, grid[:4], rows, rows), "caps"), ((grid, grid, rows[:4], rows), "dq")):
+        with pytest.raises(ValueError, match=name):
+            k.envelope_bounds(*bad, np.ones(6), 0.3, 0.5, 0.002, 1.5, 1e-9)
+    with pytest.raises(ValueError, match="qddot_max"):
+        k.envelope_bounds(grid, grid, rows, rows, np.ones(16), 0.3, 0.5, 0.002, 1.5, 1e-9)
 
 
 def test_the_envelopes_acceleration_range_gives_pythons_bits(robot, circle, params):
@@ -354,6 +361,36 @@ def test_the_envelopes_smallest_cap_gives_pythons_bits(robot, circle, params):
         finally:
             env_module._min_cap = saved
         assert got == ref or (math.isnan(got) and math.isnan(ref)), (g0, g1)
+
+
+def test_the_envelopes_bounds_in_one_call_give_pythons_bits(robot, circle, params):
+    """envelope_bounds against EnvelopeCap.bounds_of (the envelope's own queries, numpy
+    kernels off): the same (lift, cap) at and between grid points, outside the grid, at rest,
+    fast, beyond any feasible speed (no gamma_ddot range) and with gamma_dot_max binding."""
+    from drfctl.scaling import envelope as env_module
+    from drfctl.scaling.base import CycleState
+    from drfctl.scaling.envelope import EnvelopeCap, stream_envelope
+    from drfctl.stream import SimulatedStream
+
+    env = stream_envelope(robot, SimulatedStream(robot, circle, params, 0.85), 0.02)
+    rng = np.random.default_rng(8)
+    gammas = np.concatenate([env._grid[:40], rng.uniform(-0.1, 0.95, 300), [-0.0, 0.85]])
+    saved = [env_module._path_accel_range, env_module._min_cap]
+    q = np.zeros(robot.dof)
+    checked = 0
+    for gamma_dot_max in (1.5, 0.3):
+        cap = EnvelopeCap(env, params.T, gamma_dot_max)
+        for g in gammas.tolist():
+            for v0 in (0.0, float(rng.uniform(0.0, 1.5)), 3.0, 40.0):
+                got = cap.bounds(CycleState(0, 0.0, q, q, g, v0), 1.0)
+                env_module._path_accel_range = env_module._min_cap = None
+                try:
+                    ref = cap.bounds_of(g, v0)
+                finally:
+                    env_module._path_accel_range, env_module._min_cap = saved
+                assert got == ref, (g, v0)
+                checked += 1
+    assert checked == 2 * 4 * len(gammas)
 
 
 def test_an_integer_array_of_the_right_size_is_refused_not_read_as_doubles():

@@ -42,10 +42,11 @@ from drfctl.scaling.caps import SpeedBounds
 from drfctl.stream import ControllerStream, SimulatedStream
 
 try:  # the same scalar arithmetic compiled (drfctl/_kernels.c: the same bits)
+    from drfctl._kernels import envelope_bounds as _envelope_bounds
     from drfctl._kernels import min_cap as _min_cap
     from drfctl._kernels import path_accel_range as _path_accel_range
 except ImportError:  # pragma: no cover - a source tree without the build step
-    _path_accel_range = _min_cap = None
+    _path_accel_range = _min_cap = _envelope_bounds = None
 
 JERK_FACTOR = 0.8  # with a jerk limit: the envelope plans with 80 % of qddot_max
 _FLAT = 1e-9  # [rad] |q'| below which a joint does not move with gamma (at the stops)
@@ -322,6 +323,21 @@ class EnvelopeCap:
     def bounds(self, state: CycleState, u: float) -> SpeedBounds:
         env, T = self.envelope, self.T
         v0, g = state.gamma_dot_prev, state.gamma
+        if _envelope_bounds is not None:  # bounds_of in one compiled call
+            try:
+                grid, caps, dq, ddq, accel = env._arrays
+                lift, cap = _envelope_bounds(
+                    grid, caps, dq, ddq, accel, g, v0, T, self.gamma_dot_max, _FLAT
+                )
+                return SpeedBounds(lift, cap)
+            except KERNEL_ARGUMENT_ERRORS:  # more than 15 joints: Python
+                pass
+        return self.bounds_of(g, v0)
+
+    def bounds_of(self, g: float, v0: float) -> SpeedBounds:
+        """:meth:`bounds` at gamma ``g`` [s] and gamma_dot_prev ``v0`` [-] through the
+        envelope's own queries: the reference of the compiled one."""
+        env, T = self.envelope, self.T
         lo, hi = env.path_accel_range(g, v0)
         if lo <= hi:
             upper_reach = v0 + T * hi
