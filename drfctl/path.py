@@ -234,9 +234,9 @@ class OrientationSpline:
         and its path errors need only those its closest points fall on."""
         return {}
 
-    def _log(self, i: int) -> tuple[np.ndarray, bool]:
-        """log3(R_i^T R_i+1) [rad], the rotation vector of piece i, and whether it turns
-        (computed once)."""
+    def piece_log(self, i: int) -> tuple[np.ndarray, bool]:
+        """log3(R_i^T R_i+1) [rad], the rotation vector of piece i (between knots i and
+        i + 1), and whether it turns (computed once)."""
         logs = self._piece_logs
         found = logs.get(i)
         if found is None:
@@ -246,11 +246,11 @@ class OrientationSpline:
 
     @cached_property
     def _logs(self) -> list[np.ndarray]:
-        return [self._log(i)[0] for i in range(len(self.rotations) - 1)]
+        return [self.piece_log(i)[0] for i in range(len(self.rotations) - 1)]
 
     @cached_property
     def _turns(self) -> list[bool]:
-        return [self._log(i)[1] for i in range(len(self.rotations) - 1)]
+        return [self.piece_log(i)[1] for i in range(len(self.rotations) - 1)]
 
     @cached_property
     def _rates(self) -> list[np.ndarray]:
@@ -273,7 +273,7 @@ class OrientationSpline:
         with np.errstate(divide="ignore", invalid="ignore"):  # a piece that does not turn
             taus = np.minimum(np.maximum((ells - l0) / (l1 - l0), 0.0), 1.0)
         out = np.empty((len(pieces), 3, 3))
-        held, log_of = self.rotations, self._log
+        held, log_of = self.rotations, self.piece_log
         for k, (i, tau) in enumerate(zip(pieces.tolist(), taus, strict=True)):
             log, turns = log_of(i)
             out[k] = held[i].dot(pin.exp3(tau * log)) if turns else held[i]
@@ -293,6 +293,10 @@ class OrientationSpline:
     @cached_property
     def _rate_floats(self) -> list[tuple[float, float, float]]:
         return [tuple(rate.tolist()) for rate in self._rates]
+
+    def piece_rate(self, i: int) -> tuple[float, float, float]:
+        """:meth:`angular_rate` on piece i [rad/m], as Python floats."""
+        return self._rate_floats[i]
 
     def motion(
         self, ell: float, ell_dot: float, ell_ddot: float

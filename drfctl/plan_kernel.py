@@ -52,13 +52,14 @@ def flatten(path: CartesianPath, starts: list[float], profiles: list) -> FlatPla
         curve, orient = move.curve, move.orientation
         block = [prof.t_acc, prof.t_total, prof.v_peak, prof.accel, prof.length]
         if isinstance(curve, Arc):
-            center, u, w = curve._frame
-            block += [1.0, curve.radius, *center, *u, *w]
-        else:
-            block += [0.0, *curve.p0.tolist(), *curve._dir.tolist(), 0.0, 0.0, 0.0, 0.0]
+            frame = (curve.center, curve.u, curve.w)
+            block += [1.0, curve.radius, *(x for v in frame for x in v.tolist())]
+        else:  # the direction is the tangent everywhere
+            block += [0.0, *curve.p0.tolist(), *curve.tangent(0.0).tolist(), 0.0, 0.0, 0.0, 0.0]
         block += [float(len(rotations)), float(len(orient.ells)), *orient.ells]
-        for i, (log, turning) in enumerate(zip(orient._logs, orient._turns, strict=True)):
-            block += [float(turning), *log.tolist(), *orient._rate_floats[i]]
+        for i in range(len(orient.ells) - 1):
+            log, turning = orient.piece_log(i)
+            block += [float(turning), *log.tolist(), *orient.piece_rate(i)]
             rotations.append(orient.rotations[i])
             turns.append(turning)
         offsets.append(float(offset))

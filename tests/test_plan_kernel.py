@@ -116,7 +116,7 @@ def test_a_rotation_that_does_not_turn_is_the_paths_own_array():
         0.5,
         2.0,
     )
-    assert not planner.path.moves[0].orientation._turns[0]
+    assert not planner.path.moves[0].orientation.piece_log(0)[1]  # the piece does not turn
     assert planner.setpoint(0.4).rotation is R and planner.pose(0.7).rotation is R
 
 
