@@ -265,7 +265,7 @@ class RecordedStream(_Override):
         self._spline = (
             np.ascontiguousarray(g, dtype=float),
             np.ascontiguousarray(p, dtype=float),
-            tangents,
+            np.ascontiguousarray(tangents, dtype=float),
             np.ascontiguousarray(self._log_rot, dtype=float),
         )
         self._rotations = list(samples.rotation)
