@@ -1,24 +1,26 @@
 """Logging overhead: the control loop with and without the run log, in the same process.
 
-Each case runs REPEAT times, alternating: no log; the log kept and written after the loop
-(a sweep case's way); a run log file's way (the cycles of the loop's first DEFER_S of wall
-time kept for after the loop, then the writer thread: a killed run keeps its cycles); the
-log on its writer thread from the first batch; and the log encoded and written inline on
-the loop every 100 cycles (how drfctl did it first). The long case (ten times the default
-run's t_end) shows a file log's thread at work. A timing hook around the logger measures,
-per run, the loop time (from the first cycle's hook call to the last one's) and the stall
-of every cycle on the loop thread (the time spent inside the logger's hook); the table
-prints the medians over the runs of the loop time, of its ratio to the unlogged loop of the
-same repeat, the median cycle (hook call to hook call: less disturbed by other load than the
-total), and the median and the largest per-cycle stall. What the log does after the loop
-(writing what is still buffered or queued, waiting for its thread, the summary, closing the
-file) is shown apart ("after loop"): loop + after loop is the logged run's whole cost.
+Each case runs REPEAT times, alternating (the order turned by one each repeat): no log; the
+log kept and written after the loop (a sweep case's way); a run log file's way (the cycles
+of the loop's first DEFER_S of wall time kept for after the loop, then the writer thread: a
+killed run keeps its cycles); the log on its writer thread from the first batch; and the log
+encoded and written inline on the loop every 100 cycles (how drfctl did it first). The long
+case (ten times the default run's t_end) shows a file log's thread at work. A timing hook
+around the logger measures, per run, the loop time (from the first cycle's hook call to the
+last one's) and the stall of every cycle on the loop thread (the time spent inside the
+logger's hook); the table prints the medians over the runs of the loop time, of its ratio to
+the unlogged loop of the same repeat, the median cycle (hook call to hook call: less
+disturbed by other load than the total), and the median and the largest per-cycle stall.
+What the log does after the loop (writing what is still buffered or queued, waiting for its
+thread, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
+the logged run's whole cost.
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import statistics
 import tempfile
@@ -123,8 +125,14 @@ def main() -> None:
         finishes: dict[str, list[float]] = {m: [] for m in modes}
         cycles = 0
         with tempfile.TemporaryDirectory() as tmp:
+            names = list(modes)
             for i in range(args.repeat):
-                for mode, (logged, threaded, defer, defer_s) in modes.items():
+                # the order turned by one each repeat, so that each mode runs in each place
+                # (a run after a logged one was measured slower: its garbage, its writes);
+                # and a collection before each run
+                for mode in names[i % len(names) :] + names[: i % len(names)]:
+                    logged, threaded, defer, defer_s = modes[mode]
+                    gc.collect()
                     log = Path(tmp) / f"{mode}{i}.mcap" if logged else None
                     hook, finish = one_run(
                         robot, task, params, method, t_end, log, threaded, defer, defer_s
