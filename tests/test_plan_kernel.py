@@ -62,11 +62,12 @@ def _assert_same(got, want) -> None:
 
 
 def _gammas(planner: Planner, rng: np.random.Generator) -> list[float]:
-    """Random nominal times, the move starts and the orientation knots, each with its two
-    neighbouring floats, and the ends."""
+    """Random nominal times, the move starts, each with its two neighbouring floats, the
+    ends, NaN, infinities and the smallest float."""
     t_end = planner.t_end
     knots = list(planner.timing.starts)
     gammas = [*rng.uniform(-0.05 * t_end, 1.05 * t_end, 120).tolist(), 0.0, -0.0, t_end]
+    gammas += [float("nan"), float("inf"), -float("inf"), 5e-324]  # taken as Python takes them
     for g in knots:
         gammas += [g, float(np.nextafter(g, -1.0)), float(np.nextafter(g, 2.0 * t_end + 1.0))]
     return gammas

@@ -72,7 +72,7 @@ def test_recorded_path_is_the_spline_subsampled(recorded):
 
 def test_the_compiled_spline_is_the_python_one_to_the_bit(recorded, rng):
     """hermite_motion (drfctl/_kernels.c) against RecordedStream._setpoint / _pose: random
-    times, every sample time and its two neighbouring floats, outside the ends, -0.0."""
+    times, every sample time and its two neighbouring floats, outside the ends, -0.0, NaN, inf."""
     g = recorded.samples.gamma
     gammas = [
         *rng.uniform(-0.1, recorded.t_end + 0.1, 300).tolist(),
@@ -80,6 +80,8 @@ def test_the_compiled_spline_is_the_python_one_to_the_bit(recorded, rng):
         *np.nextafter(g, -1.0).tolist(),
         *np.nextafter(g, 10.0).tolist(),
         -0.0,
+        float("nan"),
+        float("inf"),
     ]
     for gamma in gammas:
         for got, want in zip(
