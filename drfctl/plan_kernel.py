@@ -10,11 +10,14 @@ planner keeps to Python.
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
 from drfctl.path import Arc, CartesianPath, Line
+
+if TYPE_CHECKING:  # the planner imports this module
+    from drfctl.planner import Trapezoid
 
 try:  # the compiled setpoint (hatch_build.py builds it at install)
     from drfctl._kernels import planner_motion
@@ -35,7 +38,7 @@ class FlatPlan(NamedTuple):
     turns: tuple[bool, ...]
 
 
-def flatten(path: CartesianPath, starts: list[float], profiles: list) -> FlatPlan | None:
+def flatten(path: CartesianPath, starts: list[float], profiles: list[Trapezoid]) -> FlatPlan | None:
     """The layout of ``path`` with its timing law's move ``starts`` [s] (the last t_end)
     and trapezoid ``profiles``; None without the compiled kernel or for a move other than
     a line or an arc."""
