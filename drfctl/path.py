@@ -388,10 +388,9 @@ class CartesianPath:
 
     def sample_positions(self, per_move: int = 200) -> np.ndarray:
         """Positions along the path (for plots and checks), ``per_move`` points per move."""
-        pts = [
-            m.curve.position(e) for m in self.moves for e in np.linspace(0.0, m.length, per_move)
-        ]
-        return np.array(pts)
+        return np.concatenate(
+            [m.curve.positions(np.linspace(0.0, m.length, per_move)) for m in self.moves]
+        )
 
 
 @dataclass(frozen=True)
