@@ -19,6 +19,8 @@
  *   planner_motion   drfctl.planner.Planner.setpoint / .pose (the timing law, line or arc,
  *                    orientation spline; the rotation's exp3 and product stay in Python)
  *   hermite_motion   drfctl.stream.RecordedStream._setpoint / ._pose (the spline)
+ *   nearest_segments drfctl.nearest.SegmentTree._nearest_numpy (the nearest segment of
+ *                    each point: the path errors and path_miss of the metrics and run log)
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -956,6 +958,120 @@ static PyObject *py_envelope_bounds(PyObject *self, PyObject *const *args, Py_ss
     return Py_BuildValue("(dd)", (cap < lift) ? cap : lift, cap); /* min(lift, cap), cap */
 }
 
+
+/* The squared distance [m^2] of p to the segment a -> a + seg (len2 = seg . seg) as
+ * drfctl.nearest.SegmentTree._leaf_distances computes it: tau = (rel . seg) / len2 summed
+ * as numpy's einsum sums three products here ((r0 s0 + r2 s2) + r1 s1, its two-lane loop),
+ * clipped into [0, 1] (0 for a point, len2 = 0), then ((e0^2 + e1^2) + e2^2) as np.sum. */
+static inline double leaf_d2(const double *p, const double *a, const double *seg,
+                             double len2) {
+    double r0 = p[0] - a[0], r1 = p[1] - a[1], r2 = p[2] - a[2];
+    double tau = 0.0;
+    if (len2 > 0.0) {
+        double dot = (r0 * seg[0] + r2 * seg[2]) + r1 * seg[1];
+        tau = dot / len2;
+    }
+    tau = (tau < 0.0) ? 0.0 : ((tau > 1.0) ? 1.0 : tau); /* np.clip (not NaN here) */
+    double e0 = r0 - tau * seg[0], e1 = r1 - tau * seg[1], e2 = r2 - tau * seg[2];
+    return (e0 * e0 + e1 * e1) + e2 * e2;
+}
+
+#define MAX_LEVELS 40
+#define BRANCH 8
+
+/* nearest_segments(a, seg, len2, centers, radii, sizes, points, out): for each of the
+ * points (N, 3), the index of its nearest segment (written to out as a float64), the one
+ * drfctl.nearest.SegmentTree._nearest finds: the smallest squared distance by leaf_d2,
+ * ties to the lower index. The hierarchy is the tree's levels, leaves first, their centers
+ * (K, 3) and radii (K,) concatenated and their sizes (L,) given (sizes[0] = M segments,
+ * each next ceil(size / 8), the last 1). Depth first from the top, each point seeded with
+ * the previous point's segment (a trace's points are near each other), a node skipped
+ * when its sphere's nearest possible distance |p - c| - r is beyond the best distance
+ * found (with the numpy version's margin for round-off): exact, in O(log M) a point for a
+ * coherent query. Points must be finite (the caller checks). */
+static PyObject *py_nearest_segments(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError,
+                        "nearest_segments(a, seg, len2, centers, radii, sizes, points, out)");
+        return NULL;
+    }
+    Views vs = {.got = 0};
+    Py_ssize_t m = sizing_view(&vs, args[2], 0, 1, 1, -1, "len2");
+    if (m < 0) return NULL;
+    if (view(&vs, args[0], 8, 3 * m, 0, "a") < 0 || view(&vs, args[1], 8, 3 * m, 0, "seg") < 0)
+        goto fail;
+    Py_ssize_t k = sizing_view(&vs, args[4], 0, 1, 1, -1, "radii");
+    if (k < 0) return NULL;
+    if (view(&vs, args[3], 8, 3 * k, 0, "centers") < 0) goto fail;
+    Py_ssize_t levels = sizing_view(&vs, args[5], 0, 1, 1, MAX_LEVELS, "sizes");
+    if (levels < 0) return NULL;
+    Py_ssize_t n = sizing_view(&vs, args[6], 0, 3, 0, -1, "points");
+    if (n < 0) return NULL;
+    if (view(&vs, args[7], 8, n, 1, "out") < 0) goto fail;
+    const double *len2 = f64(&vs, 0), *a = f64(&vs, 1), *seg = f64(&vs, 2); /* as taken */
+    const double *radii = f64(&vs, 3), *centers = f64(&vs, 4), *sizes_f = f64(&vs, 5);
+    const double *points = f64(&vs, 6);
+    double *out = f64(&vs, 7);
+    Py_ssize_t size[MAX_LEVELS], offset[MAX_LEVELS], total = 0;
+    for (Py_ssize_t l = 0; l < levels; ++l) {
+        size[l] = (Py_ssize_t)sizes_f[l];
+        Py_ssize_t want = l == 0 ? m : (size[l - 1] + BRANCH - 1) / BRANCH;
+        if ((double)size[l] != sizes_f[l] || size[l] != want) {
+            PyErr_Format(PyExc_ValueError, "sizes: level %zd has %zd nodes, expected %zd", l,
+                         size[l], want);
+            goto fail;
+        }
+        offset[l] = total;
+        total += size[l];
+    }
+    if (size[levels - 1] != 1 || total != k) {
+        PyErr_SetString(PyExc_ValueError,
+                        "sizes: the levels must end in one node and hold every sphere");
+        goto fail;
+    }
+    /* (level, node) pairs still to visit: at most 7 siblings left a level, plus one */
+    Py_ssize_t stack_level[BRANCH * MAX_LEVELS + 1], stack_node[BRANCH * MAX_LEVELS + 1];
+    Py_ssize_t best = 0;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double *p = points + 3 * i;
+        double best_d2 = leaf_d2(p, a + 3 * best, seg + 3 * best, len2[best]);
+        double reach = sqrt(best_d2) * (1.0 + 1e-9) + 1e-12;
+        int top = 1;
+        stack_level[0] = levels - 1;
+        stack_node[0] = 0;
+        while (top > 0) {
+            --top;
+            Py_ssize_t l = stack_level[top], j = stack_node[top];
+            if (l == 0) {
+                double d2 = leaf_d2(p, a + 3 * j, seg + 3 * j, len2[j]);
+                if (d2 < best_d2 || (d2 == best_d2 && j < best)) {
+                    best_d2 = d2;
+                    best = j;
+                    reach = sqrt(best_d2) * (1.0 + 1e-9) + 1e-12;
+                }
+                continue;
+            }
+            const double *c = centers + 3 * (offset[l] + j);
+            double dx = p[0] - c[0], dy = p[1] - c[1], dz = p[2] - c[2];
+            if (sqrt(dx * dx + dy * dy + dz * dz) - radii[offset[l] + j] > reach) continue;
+            Py_ssize_t first = j * BRANCH, last = first + BRANCH;
+            if (last > size[l - 1]) last = size[l - 1];
+            for (Py_ssize_t child = last - 1; child >= first; --child) { /* lowest on top */
+                stack_level[top] = l - 1;
+                stack_node[top] = child;
+                ++top;
+            }
+        }
+        out[i] = (double)best;
+    }
+    release(&vs);
+    Py_RETURN_NONE;
+fail:
+    release(&vs);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -984,6 +1100,8 @@ static PyMethodDef methods[] = {
     {"envelope_bounds", (PyCFunction)(void (*)(void))py_envelope_bounds, METH_FASTCALL,
      "envelope_bounds(grid, caps, dq, ddq, qddot_max, g, v0, T, gamma_dot_max, flat) -> "
      "(lift, cap)"},
+    {"nearest_segments", (PyCFunction)(void (*)(void))py_nearest_segments, METH_FASTCALL,
+     "nearest_segments(a, seg, len2, centers, radii, sizes, points, out)"},
     {NULL, NULL, 0, NULL},
 };
 

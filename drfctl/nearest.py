@@ -8,6 +8,12 @@ nearest possible distance, |p - c| - r, is not beyond the farthest possible dist
 |p - c| + r, of some other node: those cannot hold the nearest segment. At the leaves the
 exact point-segment distances decide; ties go to the lower segment index (as an argmin
 over all segments would). Degenerate segments (a = b) make it a nearest-point query.
+
+The walk is compiled (``nearest_segments`` in drfctl/_kernels.c: depth first, point by
+point, each seeded with the previous point's segment); :meth:`SegmentTree._nearest_numpy`
+is its reference and what runs without the compiled module. Both
+choose by the same squared distances, so they find the same segments, and the positions
+along them and the distances are computed from those by the same numpy code.
 """
 
 from __future__ import annotations
@@ -16,7 +22,12 @@ from typing import NamedTuple
 
 import numpy as np
 
-BRANCHING = 8  # children per node
+try:
+    from drfctl._kernels import nearest_segments as _nearest_segments
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _nearest_segments = None
+
+BRANCHING = 8  # children per node (the kernel's BRANCH)
 
 
 class Nearest(NamedTuple):
@@ -45,6 +56,10 @@ class SegmentTree:
             self.levels.append((centers, radii))
             centers, radii = _group(centers, radii)
         self.levels.append((centers, radii))
+        # the levels flat, for the compiled walk
+        self._centers = np.ascontiguousarray(np.concatenate([c for c, _ in self.levels]))
+        self._radii = np.concatenate([r for _, r in self.levels])
+        self._sizes = np.array([len(r) for _, r in self.levels], dtype=float)
 
     @staticmethod
     def of_points(points: np.ndarray) -> SegmentTree:
@@ -54,7 +69,8 @@ class SegmentTree:
 
     def nearest(self, points: np.ndarray, chunk: int = 65536) -> Nearest:
         """The nearest segment of each of ``points`` (N, 3) [m] (bounded memory: the
-        points are processed ``chunk`` at a time)."""
+        points are processed ``chunk`` at a time); a point with a NaN or infinite
+        coordinate gets segment 0 at a distance that is not finite."""
         points = np.asarray(points, dtype=float)
         parts = [self._nearest(points[s : s + chunk]) for s in range(0, len(points), chunk)]
         if not parts:
@@ -62,6 +78,25 @@ class SegmentTree:
         return Nearest(*(np.concatenate(x) for x in zip(*parts, strict=True)))
 
     def _nearest(self, points: np.ndarray) -> Nearest:
+        finite = np.isfinite(points).all(axis=1)
+        if not finite.all():  # segment 0 for them (no finite distance); the others as always
+            segment = np.zeros(len(points), dtype=np.intp)
+            segment[finite] = self._nearest(points[finite]).segment
+            tau, d2 = self._leaf_distances(points, np.arange(len(points)), segment)
+            return Nearest(segment, tau, np.sqrt(d2))
+        if _nearest_segments is None:
+            return self._nearest_numpy(points)
+        points = np.ascontiguousarray(points)
+        found = np.empty(len(points))
+        _nearest_segments(
+            self.a, self.seg, self.len2, self._centers, self._radii, self._sizes, points, found
+        )
+        segment = found.astype(np.intp)
+        tau, d2 = self._leaf_distances(points, np.arange(len(points)), segment)
+        return Nearest(segment, tau, np.sqrt(d2))
+
+    def _nearest_numpy(self, points: np.ndarray) -> Nearest:
+        """:meth:`_nearest` level by level in numpy, all points at once: the reference."""
         n = len(points)
         top_c, _ = self.levels[-1]
         # (point, node) pairs still in the running, from the top level down

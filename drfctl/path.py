@@ -241,7 +241,7 @@ class OrientationSpline:
         found = logs.get(i)
         if found is None:
             log = pin.log3(self.rotations[i].T @ self.rotations[i + 1])
-            found = logs[i] = (log, bool(log.any()))
+            found = logs[i] = (log, any(log.tolist()))  # numpy's any, without its call cost
         return found
 
     @cached_property
