@@ -16,7 +16,7 @@ import statistics
 import time
 from contextlib import contextmanager
 
-from drfctl import limits, linalg, plan_kernel
+from drfctl import limits, linalg, nearest, plan_kernel
 from drfctl import stream as streams
 from drfctl.limits import position
 from drfctl.profiles import load_robot, load_scaling, load_task
@@ -40,6 +40,7 @@ KERNELS = [
     (drf, "_window_sum"),
     (plan_kernel, "planner_motion"),  # read when a planner is built
     (streams, "_hermite_motion"),  # read when a recorded stream is built
+    (nearest, "_nearest_segments"),  # the metrics' path errors and path-miss check
 ]
 FIELDS = [
     "t_real",
