@@ -234,13 +234,21 @@ class OrientationSpline:
         and its path errors need only those its closest points fall on."""
         return {}
 
+    @cached_property
+    def _relative(self) -> np.ndarray:
+        """R_i^T R_i+1 of every piece (K - 1, 3, 3), in one stacked product: numpy's matmul
+        calls BLAS for each matrix of a stack as for one alone (the same bits), without
+        a call's cost per piece (tested)."""
+        held = np.array(self.rotations)
+        return np.swapaxes(held[:-1], 1, 2) @ held[1:]
+
     def piece_log(self, i: int) -> tuple[np.ndarray, bool]:
         """log3(R_i^T R_i+1) [rad], the rotation vector of piece i (between knots i and
         i + 1), and whether it turns (computed once)."""
         logs = self._piece_logs
         found = logs.get(i)
         if found is None:
-            log = pin.log3(self.rotations[i].T @ self.rotations[i + 1])
+            log = pin.log3(self._relative[i])
             found = logs[i] = (log, any(log.tolist()))  # numpy's any, without its call cost
         return found
 
@@ -274,7 +282,7 @@ class OrientationSpline:
             taus = np.minimum(np.maximum((ells - l0) / (l1 - l0), 0.0), 1.0)
         out = np.empty((len(pieces), 3, 3))
         held, log_of = self.rotations, self.piece_log
-        for k, (i, tau) in enumerate(zip(pieces.tolist(), taus, strict=True)):
+        for k, (i, tau) in enumerate(zip(pieces.tolist(), taus.tolist(), strict=True)):
             log, turns = log_of(i)
             out[k] = held[i].dot(pin.exp3(tau * log)) if turns else held[i]
         return out

@@ -1,4 +1,5 @@
 import numpy as np
+import pinocchio as pin
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -143,6 +144,18 @@ def test_rotations_at_take_the_logs_of_the_pieces_they_fall_on_only():
     assert len(spline._piece_logs) == 3  # the first two share a piece
     np.testing.assert_array_equal(got, [spline.rotation(e) for e in ells])
     assert len(spline._piece_logs) == 2000  # rotation() takes them all, the same ones
+
+
+def test_the_pieces_logs_are_log3_of_each_pieces_own_product_to_the_bit(rng):
+    # the products are formed for the whole stack at once; each must be R_i^T @ R_i+1
+    rotations = [pin.exp3(rng.normal(size=3)) for _ in range(400)]
+    spline = OrientationSpline(tuple(np.linspace(0.0, 1.0, 400).tolist()), tuple(rotations))
+    for i in range(399):
+        log, turns = spline.piece_log(i)
+        np.testing.assert_array_equal(log, pin.log3(rotations[i].T @ rotations[i + 1]))
+        assert turns
+    still = OrientationSpline((0.0, 1.0), (np.eye(3), np.eye(3)))
+    assert not still.piece_log(0)[1]
 
 
 @pytest.mark.parametrize("curve", _CURVES, ids=["arc", "tilted-arc", "line", "polyline"])
