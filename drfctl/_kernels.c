@@ -1015,13 +1015,12 @@ static PyObject *py_nearest_segments(PyObject *self, PyObject *const *args, Py_s
     double *out = f64(&vs, 7);
     Py_ssize_t size[MAX_LEVELS], offset[MAX_LEVELS], total = 0;
     for (Py_ssize_t l = 0; l < levels; ++l) {
-        size[l] = (Py_ssize_t)sizes_f[l];
         Py_ssize_t want = l == 0 ? m : (size[l - 1] + BRANCH - 1) / BRANCH;
-        if ((double)size[l] != sizes_f[l] || size[l] != want) {
-            PyErr_Format(PyExc_ValueError, "sizes: level %zd has %zd nodes, expected %zd", l,
-                         size[l], want);
+        if (!(sizes_f[l] == (double)want)) { /* compared as doubles: no cast of a wild value */
+            PyErr_Format(PyExc_ValueError, "sizes: level %zd must have %zd nodes", l, want);
             goto fail;
         }
+        size[l] = want;
         offset[l] = total;
         total += size[l];
     }

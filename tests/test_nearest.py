@@ -119,3 +119,23 @@ def test_the_walk_refuses_a_hierarchy_that_does_not_fit():
         _kernels.nearest_segments(tree.a, tree.seg[:-1], *args[2:], tree._sizes, queries, out)
     with pytest.raises(ValueError, match="float64"):
         _kernels.nearest_segments(*args, tree._sizes, queries.astype(np.float32), out)
+
+
+@pytest.mark.parametrize("wild", [np.nan, np.inf, -1.0, 1e300, 2.5])
+def test_the_walk_refuses_wild_level_sizes(wild):
+    from drfctl import _kernels
+
+    tree, queries = _trees_and_queries(4)
+    sizes = tree._sizes.copy()
+    sizes[1] = wild
+    with pytest.raises(ValueError, match="sizes: level 1"):
+        _kernels.nearest_segments(
+            tree.a,
+            tree.seg,
+            tree.len2,
+            tree._centers,
+            tree._radii,
+            sizes,
+            queries,
+            np.empty(len(queries)),
+        )
