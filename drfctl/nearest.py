@@ -11,9 +11,9 @@ over all segments would). Degenerate segments (a = b) make it a nearest-point qu
 
 The walk is compiled (``nearest_segments`` in drfctl/_kernels.c: depth first, point by
 point, each seeded with the previous point's segment); :meth:`SegmentTree._nearest_numpy`
-is its reference and what runs without the compiled module. Both
-choose by the same squared distances, so they find the same segments, and the positions
-along them and the distances are computed from those by the same numpy code.
+is its reference and what runs without the compiled module. Both choose by the same
+squared distances, so they find the same segments, and the positions along them and the
+distances are computed from those by the same numpy code.
 """
 
 from __future__ import annotations
