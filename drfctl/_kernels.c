@@ -961,8 +961,8 @@ static PyObject *py_envelope_bounds(PyObject *self, PyObject *const *args, Py_ss
 
 /* The squared distance [m^2] of p to the segment a -> a + seg (len2 = seg . seg) as
  * drfctl.nearest.SegmentTree._leaf_distances computes it: tau = (rel . seg) / len2 summed
- * as numpy's einsum sums three products here ((r0 s0 + r2 s2) + r1 s1, its two-lane loop),
- * clipped into [0, 1] (0 for a point, len2 = 0), then ((e0^2 + e1^2) + e2^2) as np.sum. */
+ * (r0 s0 + r2 s2) + r1 s1 (drfctl.nearest.dot3), clipped into [0, 1] (0 for a point,
+ * len2 = 0), then (e0^2 + e1^2) + e2^2. */
 static inline double leaf_d2(const double *p, const double *a, const double *seg,
                              double len2) {
     double r0 = p[0] - a[0], r1 = p[1] - a[1], r2 = p[2] - a[2];

@@ -30,6 +30,14 @@ except ImportError:  # pragma: no cover - a source tree without the build step
 BRANCHING = 8  # children per node (the kernel's BRANCH)
 
 
+def dot3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Row by row u . v of (N, 3) arrays, summed (u0 v0 + u2 v2) + u1 v1: the order of
+    numpy's einsum on its two-lane loops (x86-64 and ARM builds; earlier versions used it,
+    so their results stay the same to the bit), written out so that the compiled walk and
+    every numpy build sum alike."""
+    return (u[:, 0] * v[:, 0] + u[:, 2] * v[:, 2]) + u[:, 1] * v[:, 1]
+
+
 class Nearest(NamedTuple):
     """Per query point (N,): index of the nearest segment, position along it in [0, 1],
     and the distance [m] to it."""
@@ -47,7 +55,7 @@ class SegmentTree:
             raise ValueError("a segment tree needs at least one segment")
         self.a = np.ascontiguousarray(a, dtype=float)
         self.seg = np.ascontiguousarray(seg, dtype=float)
-        self.len2 = np.einsum("ij,ij->i", self.seg, self.seg)
+        self.len2 = dot3(self.seg, self.seg)
         self.m = len(self.a)
         centers = self.a + 0.5 * self.seg
         radii = 0.5 * np.sqrt(self.len2)
@@ -134,9 +142,10 @@ class SegmentTree:
         seg = self.seg[ni]
         len2 = self.len2[ni]
         with np.errstate(invalid="ignore", divide="ignore"):
-            tau = np.where(len2 > 0.0, np.einsum("pj,pj->p", rel, seg) / len2, 0.0)
+            tau = np.where(len2 > 0.0, dot3(rel, seg) / len2, 0.0)
         tau = np.clip(tau, 0.0, 1.0)
-        return tau, np.sum((rel - tau[:, None] * seg) ** 2, axis=1)
+        e = rel - tau[:, None] * seg
+        return tau, (e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]) + e[:, 2] * e[:, 2]
 
 
 def _group(centers: np.ndarray, radii: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -7,12 +7,16 @@ from drfctl.nearest import SegmentTree
 
 
 def brute_force(a, seg, points):
+    """Every point against every segment, with the tree's arithmetic: (x0 y0 + x2 y2) + x1 y1
+    for the dot products, (e0^2 + e1^2) + e2^2 for the squares."""
     rel = points[:, None, :] - a[None, :, :]
-    len2 = np.einsum("ij,ij->i", seg, seg)
+    len2 = (seg[:, 0] ** 2 + seg[:, 2] ** 2) + seg[:, 1] ** 2
+    dot = (rel[..., 0] * seg[:, 0] + rel[..., 2] * seg[:, 2]) + rel[..., 1] * seg[:, 1]
     with np.errstate(invalid="ignore", divide="ignore"):
-        tau = np.where(len2 > 0, np.einsum("bsj,sj->bs", rel, seg) / len2, 0.0)
+        tau = np.where(len2 > 0, dot / len2, 0.0)
     tau = np.clip(tau, 0.0, 1.0)
-    d2 = np.sum((rel - tau[..., None] * seg[None]) ** 2, axis=2)
+    e = rel - tau[..., None] * seg[None]
+    d2 = (e[..., 0] ** 2 + e[..., 1] ** 2) + e[..., 2] ** 2
     best = np.argmin(d2, axis=1)  # the first of equal distances
     rows = np.arange(len(points))
     return best, tau[rows, best], np.sqrt(d2[rows, best])
