@@ -55,6 +55,8 @@ class SegmentTree:
             raise ValueError("a segment tree needs at least one segment")
         self.a = np.ascontiguousarray(a, dtype=float)
         self.seg = np.ascontiguousarray(seg, dtype=float)
+        if not (np.isfinite(self.a).all() and np.isfinite(self.seg).all()):
+            raise ValueError("a segment tree needs finite segments")
         self.len2 = dot3(self.seg, self.seg)
         self.m = len(self.a)
         centers = self.a + 0.5 * self.seg

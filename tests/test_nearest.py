@@ -143,3 +143,15 @@ def test_the_walk_refuses_wild_level_sizes(wild):
             queries,
             np.empty(len(queries)),
         )
+
+
+def test_a_tree_needs_finite_segments():
+    # (the numpy walk failed on one with an IndexError at its first query)
+    vertices = np.cumsum(np.ones((6, 3)), axis=0)
+    a, seg = vertices[:-1].copy(), np.diff(vertices, axis=0)
+    a[2, 1] = np.nan
+    with pytest.raises(ValueError, match="finite segments"):
+        SegmentTree(a, seg)
+    seg[0, 0] = np.inf
+    with pytest.raises(ValueError, match="finite segments"):
+        SegmentTree(vertices[:-1], seg)
