@@ -31,10 +31,10 @@ BRANCHING = 8  # children per node (the kernel's BRANCH)
 
 
 def dot3(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """Row by row u . v of (N, 3) arrays, summed (u0 v0 + u2 v2) + u1 v1: the order of
-    numpy's einsum on its two-lane loops (x86-64 and ARM builds; earlier versions used it,
-    so their results stay the same to the bit), written out so that the compiled walk and
-    every numpy build sum alike."""
+    """Row by row u . v of (N, 3) arrays, summed (u0 v0 + u2 v2) + u1 v1: the order numpy's
+    einsum took on the x86-64 build drfctl was measured on (its two-lane loop; earlier
+    versions used einsum, so their results stay the same to the bit there), written out so
+    that the compiled walk and every numpy build sum alike."""
     return (u[:, 0] * v[:, 0] + u[:, 2] * v[:, 2]) + u[:, 1] * v[:, 1]
 
 
