@@ -61,15 +61,19 @@ class SegmentTree:
         self.m = len(self.a)
         centers = self.a + 0.5 * self.seg
         radii = 0.5 * np.sqrt(self.len2)
-        self.levels: list[tuple[np.ndarray, np.ndarray]] = []  # leaves first
+        built = [(centers, radii)]  # leaves first
         while len(centers) > 1:
-            self.levels.append((centers, radii))
             centers, radii = _group(centers, radii)
-        self.levels.append((centers, radii))
-        # the levels flat, for the compiled walk
-        self._centers = np.ascontiguousarray(np.concatenate([c for c, _ in self.levels]))
-        self._radii = np.concatenate([r for _, r in self.levels])
-        self._sizes = np.array([len(r) for _, r in self.levels], dtype=float)
+            built.append((centers, radii))
+        # the levels held once, flat for the compiled walk; self.levels are views of them
+        self._centers = np.concatenate([c for c, _ in built])
+        self._radii = np.concatenate([r for _, r in built])
+        sizes = [len(r) for _, r in built]
+        self._sizes = np.array(sizes, dtype=float)
+        cuts = np.cumsum(sizes)[:-1]
+        self.levels: list[tuple[np.ndarray, np.ndarray]] = list(
+            zip(np.split(self._centers, cuts), np.split(self._radii, cuts), strict=True)
+        )
 
     @staticmethod
     def of_points(points: np.ndarray) -> SegmentTree:
