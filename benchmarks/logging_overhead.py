@@ -2,10 +2,12 @@
 
 Each case runs REPEAT times, alternating (the order turned by one each repeat): no log; the
 log kept and written after the loop (a sweep case's way); a run log file's way (the cycles
-of the loop's first DEFER_S of wall time kept for after the loop, then the writer thread: a
-killed run keeps its cycles); the log on its writer thread from the first batch; and the log
-encoded and written inline on the loop every 100 cycles (how drfctl did it first). The long
-case (ten times the default run's t_end) shows a file log's thread at work. A timing hook
+of the loop's first DEFER_S of wall time kept for after the loop, then the writer process
+forked: a killed run keeps its cycles); the log streamed by the writer process from the
+first batch; the same on the writer thread (which shares the loop's GIL: the way where no
+process may be forked); and the log encoded and written inline on the loop every 100
+cycles (how drfctl did it first). The long
+case (ten times the default run's t_end) shows a file log's writer at work. A timing hook
 around the logger measures, per run, the loop time (from the first cycle's hook call to the
 last one's) and the stall of every cycle on the loop thread (the time spent inside the
 logger's hook); the table prints the medians over the runs of the loop time, of its ratio to
@@ -14,6 +16,9 @@ disturbed by other load than the total), and the median and the largest per-cycl
 What the log does after the loop (writing what is still buffered or queued, waiting for its
 thread, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
 the logged run's whole cost.
+Last, the unlogged long loop alone and beside another busy process (no log at all): one
+running pure Python (an interpreter loop, as the writer's work is) and one running numpy
+(a sort): what a writer on the other core costs the loop without sharing anything with it.
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
@@ -23,6 +28,8 @@ import argparse
 import gc
 import os
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -68,7 +75,7 @@ class TimedHook:
 
 
 def one_run(
-    robot, task, params, method, t_end, log: Path | None, threaded: bool, defer: int, defer_s
+    robot, task, params, method, t_end, log: Path | None, threaded, defer, defer_s, process
 ):
     stream = SimulatedStream(robot, task, params, t_end)
     if log is None:
@@ -88,6 +95,7 @@ def one_run(
         threaded=threaded,
         defer_cycles=defer,
         defer_s=defer_s,
+        process=process,
     )
     hook = TimedHook(logger)
     result = run_stream(robot, stream, params, method, task.name, hook)
@@ -111,12 +119,13 @@ def main() -> None:
     cases = [("circle", "drf", 0.85), ("pentagon", "drf", 1.0), ("circle", "drf", 8.5)]
     for task_name, method, t_end in cases:
         task = load_task(task_name)
-        modes = {  # logged, threaded, cycles and wall time [s] kept for after the loop
-            "none": (False, False, 0, 0.0),
-            "after": (True, True, DEFER_CYCLES, 0.0),
-            "file": (True, True, 0, DEFER_S),
-            "thread": (True, True, 0, 0.0),
-            "inline": (True, False, 0, 0.0),
+        modes = {  # logged, off the loop, cycles and wall time [s] kept, a writer process
+            "none": (False, False, 0, 0.0, False),
+            "after": (True, True, DEFER_CYCLES, 0.0, False),
+            "file": (True, True, 0, DEFER_S, True),
+            "process": (True, True, 0, 0.0, True),
+            "thread": (True, True, 0, 0.0, False),
+            "inline": (True, False, 0, 0.0, False),
         }
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
@@ -131,11 +140,11 @@ def main() -> None:
                 # (a run after a logged one was measured slower: its garbage, its writes);
                 # and a collection before each run
                 for mode in names[i % len(names) :] + names[: i % len(names)]:
-                    logged, threaded, defer, defer_s = modes[mode]
+                    logged, threaded, defer, defer_s, process = modes[mode]
                     gc.collect()
                     log = Path(tmp) / f"{mode}{i}.mcap" if logged else None
                     hook, finish = one_run(
-                        robot, task, params, method, t_end, log, threaded, defer, defer_s
+                        robot, task, params, method, t_end, log, threaded, defer, defer_s, process
                     )
                     cycles = len(hook.entries)
                     loops[mode].append(hook.loop_s)
@@ -155,6 +164,39 @@ def main() -> None:
                 f"{statistics.median(medians[mode]) * 1e6:18.1f} "
                 f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(finishes[mode]) * 1e3:16.1f}"
             )
+    contention(args.repeat)
+
+
+BUSY = {  # a process beside the loop: its code
+    "pure Python": "while True: pass",
+    "numpy": "import numpy as np\na = np.random.rand(200_000)\nwhile True: a[::-1].sort()",
+}
+
+
+def contention(repeat: int) -> None:
+    """The unlogged long loop alone and beside a busy process, alternating."""
+    robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
+    loops: dict[str, list[float]] = {"alone": [], **{name: [] for name in BUSY}}
+    for _ in range(repeat):
+        for name in loops:
+            busy = None
+            if name in BUSY:
+                busy = subprocess.Popen([sys.executable, "-c", BUSY[name]])
+                time.sleep(0.3)  # started and spinning
+            try:
+                gc.collect()
+                hook, _ = one_run(robot, task, params, "drf", 8.5, None, False, 0, 0.0, False)
+                loops[name].append(hook.loop_s)
+            finally:
+                if busy is not None:
+                    busy.kill()
+                    busy.wait()
+    print("the unlogged loop (circle drf 8.5) beside another busy process:")
+    print(f"{'beside':<12} {'loop [s]':>9} {'loop/alone':>10}")
+    alone = loops["alone"]
+    for name, times in loops.items():
+        ratio = statistics.median(a / b for a, b in zip(times, alone, strict=True))
+        print(f"{name:<12} {statistics.median(times):9.3f} {ratio:10.3f}")
 
 
 if __name__ == "__main__":

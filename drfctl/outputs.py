@@ -42,6 +42,9 @@ class OutputWriteError(DrfctlError):
         self.reason = reason
         super().__init__(f"{path}: cannot write: {reason}")
 
+    def __reduce__(self) -> tuple[type, tuple[Path, str]]:
+        return (type(self), (self.path, self.reason))  # pickled with its data (a writer process)
+
 
 def _key(path: Path) -> Path:
     try:

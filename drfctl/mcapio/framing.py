@@ -86,6 +86,7 @@ class McapWriter:
             enable_data_crcs=True,
         )
         self._channels: dict[str, int] = {}
+        self._remote: Any = None  # the records' writer in another process, once handed over
         self._count = 0
         self._closed = False
         self._settled = not self._owned  # renamed into place, kept or discarded
@@ -131,6 +132,30 @@ class McapWriter:
 
     def flush(self) -> None:
         self._writer.flush()
+
+    @property
+    def records(self) -> Any:
+        """The mcap writer the records go to (this process's, or one forwarding to
+        another's after :meth:`hand_over`)."""
+        return self._writer
+
+    @property
+    def forkable(self) -> bool:
+        """Whether a forked process may write this file for it: a path target (its
+        descriptor is inherited; an in-memory buffer would fill in the child's memory)."""
+        return self._owned and not self._closed
+
+    def flush_file(self) -> None:
+        """Write the file object's buffer out (before a fork: the child then holds the only
+        bytes not yet written)."""
+        self._file.flush()
+
+    def hand_over(self, remote: Any) -> None:
+        """From here on a forked child (which holds this writer as it was at the fork)
+        writes the records: ``remote`` has the mcap writer's methods, forwarded to it, and
+        ``abort`` (see :class:`~drfctl.mcapio.logprocess.ForwardedWriter`). The file is
+        then closed here without writing (its buffer was flushed before the fork)."""
+        self._writer = self._remote = remote
 
     def close(self) -> None:
         """Finish the file (summary, footer); a path target stays under its partial name
@@ -180,6 +205,8 @@ class McapWriter:
         if self._settled:
             return
         self._settled = self._closed = True
+        if self._remote is not None:
+            self._remote.abort()
         with contextlib.suppress(Exception):
             self._file.close()
         outputs.discard(self.path)

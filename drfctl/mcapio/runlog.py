@@ -56,6 +56,7 @@ from drfctl.mcapio.foxglove import (
 )
 from drfctl.mcapio.frametree import FrameTree
 from drfctl.mcapio.framing import KIND_RUN, PROFILE, McapContents, McapWriter, Source, read_mcap
+from drfctl.mcapio.logprocess import ForwardedWriter, WriterProcess, available
 from drfctl.mcapio.logwriter import WriterThread
 from drfctl.mcapio.recording import LoadedStream
 from drfctl.mcapio.source import (
@@ -72,7 +73,7 @@ from drfctl.profiles import ScalingParams
 from drfctl.record import RunRecord, ToolPoses, pose_errors
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
-from drfctl.scaling.base import Command, CycleState
+from drfctl.scaling.base import Command, CycleState, ScalerStep
 from drfctl.stream import ControllerStream, SimulatedStream
 
 TOOL_POSE_TOPIC = "/drf/tool_pose"
@@ -94,6 +95,57 @@ SLICE = 5  # cycles the writer thread writes between handing the GIL back to the
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
 STATUS_FAILED = "failed"
+
+
+Row = tuple[CycleState, Command, Pose | None]  # a cycle, and the desired pose at its gamma
+
+
+@dataclass(frozen=True)
+class PackedRows:
+    """A batch of cycles as columns, for a writer process: 100 cycles pickle in ~30 us
+    this way, against ~2 ms as objects. The desired poses are not sent: the child's copy of
+    the stream computes them (the same numbers)."""
+
+    k: np.ndarray  # (N,) cycle numbers
+    state: np.ndarray  # (N, 4): t [s], gamma [s], gamma_dot_prev [-], override [-]
+    q: np.ndarray  # (N, n) [rad]
+    qdot_prev: np.ndarray  # (N, n) [rad/s]
+    qddot_prev: np.ndarray  # (N, n) [rad/s^2]
+    outer: np.ndarray  # (N, 5): u, u_f, e_gamma [s], gamma_ref [s], gamma_dot_ref
+    step: np.ndarray  # (N, 5): gamma_dot, solve_time_us, sigma_min, gamma_dot_cap, envelope_cap
+    qdot: np.ndarray  # (N, n) [rad/s]
+    status: list[str]
+
+    @classmethod
+    def of(cls, rows: list[Row]) -> PackedRows:
+        states = [r[0] for r in rows]
+        cmds = [r[1] for r in rows]
+        steps = [c.step for c in cmds]
+        return cls(
+            np.array([s.k for s in states]),
+            np.array([(s.t, s.gamma, s.gamma_dot_prev, s.override) for s in states]),
+            np.array([s.q for s in states]),
+            np.array([s.qdot_prev for s in states]),
+            np.array([s.qddot_prev for s in states]),
+            np.array([c[1:] for c in cmds]),
+            np.array([st[1:2] + st[3:] for st in steps]),
+            np.array([st.qdot for st in steps]),
+            [st.status for st in steps],
+        )
+
+    def rows(self, stream: ControllerStream) -> list[Row]:
+        """The cycles again, with the desired poses from ``stream``."""
+        out = []
+        for i, (k, (t, gamma, gdp, ov), outer, (gd, us, sig, cap, env)) in enumerate(
+            zip(self.k.tolist(), self.state.tolist(), self.outer.tolist(), self.step.tolist(),
+                strict=True)
+        ):  # fmt: skip
+            state = CycleState(
+                k, t, self.q[i], self.qdot_prev[i], gamma, gdp, self.qddot_prev[i], ov
+            )
+            step = ScalerStep(self.qdot[i], gd, self.status[i], us, sig, cap, env)
+            out.append((state, Command(step, *outer), stream.pose(gamma)))
+        return out
 
 
 @dataclass(frozen=True)
@@ -125,13 +177,17 @@ class RunLogger:
         threaded: bool = True,
         defer_cycles: int = 0,
         defer_s: float = 0.0,
+        process: bool = True,
     ) -> None:
         """``origin_ns``: the wall-clock time [ns since the epoch] of the first cycle's log
         time (now if None); ``threaded``: keep the first ``defer_cycles`` cycles, and all
         those handed over within ``defer_s`` [s] of wall time from the first batch, for
         after the loop (both 0: none, the log streams) and hand the rest to a writer thread
         (False: encode and write on the caller's thread at every batch, as drfctl did
-        first; the same file every way)."""
+        first; the same file every way); ``process``: the rest goes to a writer process
+        forked then instead, where one may be (a file log, on Linux, from a process with
+        one thread: :func:`~drfctl.mcapio.logprocess.available`), so that its work does
+        not hold the loop's GIL."""
         self.writer = writer
         self.robot = robot
         self.stream = stream
@@ -140,7 +196,7 @@ class RunLogger:
         self.origin_ns = time.time_ns() if origin_ns is None else origin_ns
         self.box = JointBox(default_limits(robot.limits))
         self.tree = FrameTree.of(robot)
-        self._rows: list[tuple[CycleState, Command, Pose]] = []
+        self._rows: list[Row] = []
         self._poses: list[ToolPoses] = []
         writer.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
         writer.channel(TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA)
@@ -189,12 +245,17 @@ class RunLogger:
         self.defer_s = defer_s
         self.clock = time.monotonic  # [s], for defer_s
         self._first_batch_s: float | None = None  # the clock at the first hand-over
-        self._deferred: list[list[tuple[CycleState, Command, Pose]]] = []
+        self._deferred: list[list[Row]] = []
         self._thread: WriterThread | None = None
+        self.process = process
+        self._process: WriterProcess[RunLogger] | None = None
+        self._inherited: list[list[Row]] = []  # the batches the writer process inherited
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         # the desired pose now, while the stream has it at hand from the controller's query
-        self._rows.append((state, cmd, self.stream.pose(state.gamma)))
+        # (a writer process computes its own: it is not sent)
+        pose = self.stream.pose(state.gamma) if self._process is None else None
+        self._rows.append((state, cmd, pose))
         if len(self._rows) >= BATCH:
             self._hand_over()
 
@@ -206,15 +267,44 @@ class RunLogger:
             return
         if not self.threaded:
             self._write_batch(rows)
+        elif self._process is not None:
+            self._process.submit(PackedRows.of(rows))
         elif self._thread is not None:
             self._thread.submit(rows)
         elif self._keep(len(rows)):
             self._deferred.append(rows)
-        else:  # a long run: the writer thread from here on, the kept cycles first
-            self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
-            for batch in [*self._deferred, rows]:
-                self._thread.submit(batch)
-            self._deferred = []
+        else:  # a long run: a writer from here on, the kept cycles first
+            pending, self._deferred = [*self._deferred, rows], []
+            if self.process and self.writer.forkable and available():
+                self._start_process(pending)
+            else:
+                self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
+                for batch in pending:
+                    self._thread.submit(batch)
+
+    def _start_process(self, pending: list[list[Row]]) -> None:
+        """Fork the writer process; it writes the ``pending`` batches it inherits first.
+
+        After a fork every page the loop writes to is copied first (copy on write): the
+        ``pending`` cycles are kept here until the loop ends (freeing them at once would
+        write to each of their pages: a 17 ms stall measured for 0.25 s of cycles)."""
+        self.writer.flush_file()
+        written, self._poses = self._poses, []  # the child's list: what it writes
+        self._process = WriterProcess(
+            self, RunLogger._write_item, pending, target=self.writer.path, name="drfctl-run-log"
+        )
+        self._poses = written
+        self._inherited = pending
+        self.writer.hand_over(ForwardedWriter(self._process))
+
+    def _write_item(self, item: list[Row] | PackedRows) -> None:
+        """In the writer process: a batch inherited at the fork, or one sent since."""
+        self._write_batch(item.rows(self.stream) if isinstance(item, PackedRows) else item)
+
+    def _take_poses(self) -> list[ToolPoses]:
+        """In the writer process: the tool poses of the batches written since last asked."""
+        poses, self._poses = self._poses, []
+        return poses
 
     def _keep(self, rows: int) -> bool:
         """Whether a batch of ``rows`` cycles is kept for after the loop."""
@@ -235,6 +325,9 @@ class RunLogger:
             self._write_batch(batch)
         if self._thread is not None:
             self._thread.wait()
+        if self._process is not None:
+            self._poses.extend(self._process.call(RunLogger._take_poses))
+            self._inherited = []
 
     def tool_poses(self) -> ToolPoses | None:
         """Write what is buffered; the tool poses and errors of every cycle seen (None
@@ -248,7 +341,7 @@ class RunLogger:
         if self._thread is not None:
             time.sleep(0)
 
-    def _write_batch(self, rows: list[tuple[CycleState, Command, Pose]]) -> None:
+    def _write_batch(self, rows: list[Row]) -> None:
         """Encode and write a batch: its tool poses, path errors, messages computed once for
         the batch (vectorised), with a pause between steps and every SLICE cycles written."""
         T, pause = self.T, self._pause

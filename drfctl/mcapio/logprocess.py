@@ -1,0 +1,280 @@
+"""A writer process: work items done in order in a forked child, off the caller's cores' GIL.
+
+The writer thread (:mod:`drfctl.mcapio.logwriter`) keeps encoding off the control loop's
+thread, but not off its interpreter: its work holds the GIL the loop needs, and slowed a
+long streamed run's loop by 20-60 %. A :class:`WriterProcess` is a child forked from the
+caller, so it starts with the caller's objects (the logger, its robot and stream, the open
+file), and does the work on its own interpreter; the caller only sends each item (pickled,
+through a bounded queue whose feeder thread does the writes) and may ``call`` a function
+on the child's objects and get its result back. An error in the child is kept and raised
+in the caller at its next :meth:`~WriterProcess.submit` or :meth:`~WriterProcess.call`
+(items after it are dropped); a child that dies is an error naming its exit code.
+
+The child ignores Ctrl-C and SIGTERM (the caller, told of them, finishes the log through
+it), and ends by itself when the caller is gone. Forking is only safe where the caller has
+no other thread (a lock held there would stay held in the child): :func:`available` says
+whether this process may fork one now (Linux, one thread).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterable
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import Any, Generic, TypeVar
+
+from drfctl.outputs import OutputWriteError
+
+Context = TypeVar("Context")
+_ITEM, _CALL, _STOP = 0, 1, 2
+_OK, _ERROR = 0, 1
+PIPE_BYTES = 1 << 20  # [bytes] the pipe to the child: ~30 batches of 100 cycles
+
+
+def available() -> bool:
+    """Whether a writer process may be forked now: on Linux, from a process running one
+    thread (fork copies no other thread; one holding a lock would leave it held)."""
+    return sys.platform == "linux" and threading.active_count() == 1
+
+
+def _picklable(exc: BaseException) -> BaseException:
+    """``exc`` if it survives pickling, else a RuntimeError with its type and text."""
+    import pickle
+
+    try:
+        pickle.loads(pickle.dumps(exc))
+        return exc
+    except Exception:
+        return RuntimeError(f"{type(exc).__name__}: {exc}")
+
+
+def _serve(
+    context: Any,
+    work: Callable[[Any, Any], None],
+    first: Iterable[Any],
+    items: Connection,
+    replies: Connection,
+    callers_ends: tuple[Connection, ...],
+) -> None:
+    """The child: the ``first`` items (inherited), then every item and call sent, until
+    told to stop or the caller is gone (its end of the pipe closed: end of file)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for end in callers_ends:  # so that the caller's exit closes the pipe
+        end.close()
+    with contextlib.suppress(BrokenPipeError, EOFError, ConnectionError):
+        _serve_items(context, work, first, items, replies)
+
+
+def _serve_items(
+    context: Any,
+    work: Callable[[Any, Any], None],
+    first: Iterable[Any],
+    items: Connection,
+    replies: Connection,
+) -> None:
+    error: BaseException | None = None
+    try:
+        for item in first:
+            work(context, item)
+    except BaseException as exc:
+        error = _picklable(exc)
+        replies.send((_ERROR, error))
+    while True:
+        kind, payload = items.recv()
+        if kind == _STOP:
+            return
+        if error is not None:
+            if kind == _CALL:
+                replies.send((_ERROR, error))
+            continue
+        try:
+            if kind == _ITEM:
+                work(context, payload)
+            else:
+                fn, args = payload
+                replies.send((_OK, fn(context, *args)))
+        except BaseException as exc:
+            error = _picklable(exc)
+            replies.send((_ERROR, error))
+
+
+def _widen(pipe: Connection, size: int) -> None:
+    """Ask for a pipe of ``size`` bytes (Linux allows up to /proc/sys/fs/pipe-max-size;
+    the default 64 KiB is kept if refused)."""
+    import fcntl  # Linux's, as is the writer process
+
+    with contextlib.suppress(OSError, AttributeError):
+        fcntl.fcntl(pipe.fileno(), fcntl.F_SETPIPE_SZ, size)
+
+
+class WriterProcess(Generic[Context]):
+    """Runs ``work(context, item)`` for each submitted item in a forked child, in order.
+
+    ``context``: the object the child works on (its copy, as it was at the fork);
+    ``first``: items the child does first, inherited rather than sent; ``pipe_bytes``: the
+    pipe's size asked for (a caller this far ahead of the child waits; items are pickled
+    and written on the caller's thread, no feeder thread); ``target``: the file the work
+    writes, named in the error for a child that died.
+    """
+
+    def __init__(
+        self,
+        context: Context,
+        work: Callable[[Context, Any], None],
+        first: Iterable[Any] = (),
+        pipe_bytes: int = PIPE_BYTES,
+        target: Path | None = None,
+        name: str = "drfctl-writer",
+    ) -> None:
+        fork = multiprocessing.get_context("fork")
+        self.target = target
+        items_out, self._items = fork.Pipe(duplex=False)
+        self._replies, replies_in = fork.Pipe(duplex=False)
+        _widen(self._items, pipe_bytes)
+        self._process = fork.Process(
+            target=_serve,
+            args=(context, work, list(first), items_out, replies_in, (self._items, self._replies)),
+            name=name,
+            daemon=True,
+        )
+        self._process.start()
+        items_out.close()
+        replies_in.close()
+        self._stopped = False
+
+    def _failed(self, exc: BaseException) -> None:
+        self._end(kill=True)
+        raise exc
+
+    def _died(self) -> None:
+        self._process.join()
+        code = self._process.exitcode
+        self._failed(
+            OutputWriteError(
+                self.target or Path("(log)"), f"its writer process ended (exit code {code})"
+            )
+        )
+
+    def _reply(self) -> Any:
+        """The child's next reply: its value, or its error raised."""
+        try:
+            kind, value = self._replies.recv()
+        except (EOFError, ConnectionError):  # the child is gone
+            self._died()
+        if kind == _ERROR:
+            self._failed(value)
+        return value
+
+    def _send(self, message: tuple[int, Any]) -> None:
+        try:
+            self._items.send(message)
+        except (BrokenPipeError, ConnectionError):  # the child is gone
+            self._died()
+
+    def submit(self, item: Any) -> None:
+        """Send ``item`` (waits while the pipe is full); raises a pending error."""
+        if self._stopped:
+            return
+        if self._replies.poll():  # only errors come unasked
+            self._reply()
+        self._send((_ITEM, item))
+
+    def call(self, fn: Callable[..., Any], *args: Any) -> Any:
+        """``fn(context, *args)`` in the child once every item before is done; its result
+        (pickled back). ``fn``: a module-level function or a class's, so it pickles."""
+        if self._stopped:
+            raise RuntimeError("the writer process has ended")
+        self._send((_CALL, (fn, args)))
+        return self._reply()
+
+    def wait(self) -> None:
+        """Wait until every submitted item is done; raises a pending error."""
+        self.call(_nothing)
+
+    def close(self) -> None:
+        """End the child once every item is done (no error raised here: :meth:`call`
+        first to see them)."""
+        self._end(kill=False)
+
+    def _end(self, kill: bool) -> None:
+        if self._stopped:
+            return
+        self._stopped = True
+        if not kill:
+            try:
+                self._items.send((_STOP, None))
+            except (BrokenPipeError, ConnectionError):
+                kill = True
+        if kill:
+            self._process.kill()
+        self._process.join()
+        self._items.close()
+        self._replies.close()
+
+    def kill(self) -> None:
+        """End the child now, whatever it is doing (a log given up)."""
+        self._end(kill=True)
+
+
+def _nothing(_context: Any) -> None:
+    return None
+
+
+class ForwardedWriter:
+    """An MCAP writer's calls forwarded to the real one, held by a writer process's child
+    (whose context has it as ``writer``, a :class:`~drfctl.mcapio.framing.McapWriter`):
+    what a :class:`~drfctl.mcapio.framing.McapWriter` handed over writes after the fork
+    (the summary, the end of the file), in order after the items before it."""
+
+    def __init__(self, process: WriterProcess) -> None:
+        self.process = process
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        return self.process.call(_records_call, "register_schema", (name, encoding, data))
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
+        args = (topic, message_encoding, schema_id)
+        return self.process.call(_records_call, "register_channel", args)
+
+    def add_message(
+        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
+    ) -> None:
+        args = (channel_id, log_time, data, publish_time, sequence)
+        self.process.call(_records_call, "add_message", args)
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self.process.call(_records_call, "add_metadata", (name, data))
+
+    def add_attachment(
+        self, create_time: int, log_time: int, name: str, media_type: str, data: bytes
+    ) -> None:
+        args = (create_time, log_time, name, media_type, data)
+        self.process.call(_records_call, "add_attachment", args)
+
+    def flush(self) -> None:
+        self.process.call(_records_call, "flush", ())
+
+    def finish(self) -> None:
+        """Finish the file in the child (summary, footer, closed), then end the child."""
+        try:
+            self.process.call(_close_file)
+        finally:
+            self.process.close()
+
+    def abort(self) -> None:
+        """The file given up: end the child now."""
+        self.process.kill()
+
+
+def _records_call(context: Any, name: str, args: tuple[Any, ...]) -> Any:
+    return getattr(context.writer.records, name)(*args)
+
+
+def _close_file(context: Any) -> None:
+    context.writer.close()

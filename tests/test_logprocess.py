@@ -1,0 +1,268 @@
+"""The writer process: items in order in a forked child, errors raised in the caller, and a
+run log streamed through it the same as through the writer thread."""
+
+import io
+import json
+import os
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.records import Message, Metadata
+from mcap.stream_reader import StreamReader
+
+from drfctl import outputs
+from drfctl.errors import InterruptedRunError
+from drfctl.mcapio import logprocess
+from drfctl.mcapio.cycles import CYCLE_TOPIC
+from drfctl.mcapio.framing import McapWriter, read_mcap
+from drfctl.mcapio.logprocess import WriterProcess, available
+from drfctl.mcapio.runlog import STATUS_COMPLETED, PackedRows, RunLogger
+from drfctl.mcapio.source import RunSource
+from drfctl.outputs import OutputWriteError
+from drfctl.profiles import load_scaling
+from drfctl.runner import run_logged, run_stream
+from drfctl.stream import SimulatedStream
+
+pytestmark = pytest.mark.skipif(not available(), reason="no writer process here")
+
+
+class Sink:
+    """A context for the child: what it was given, and the parent's pid at the fork."""
+
+    def __init__(self) -> None:
+        self.items: list[int] = []
+        self.pid = os.getpid()
+
+
+def _append(sink: Sink, item: int) -> None:
+    if item < 0:
+        raise OutputWriteError(Path("x.mcap"), "No space left on device")
+    sink.items.append(item)
+
+
+def _items(sink: Sink) -> list[int]:
+    return sink.items
+
+
+def _pid(sink: Sink) -> tuple[int, int]:
+    return sink.pid, os.getpid()
+
+
+def test_items_are_done_in_order_in_the_child_on_its_copy_of_the_context():
+    sink = Sink()
+    w = WriterProcess(sink, _append, first=[1, 2])
+    for i in range(3, 40):
+        w.submit(i)
+    assert w.call(_items) == list(range(1, 40))
+    parent, child = w.call(_pid)
+    assert parent == os.getpid() and child != parent
+    assert sink.items == []  # the parent's object is untouched: the child has a copy
+    w.close()
+    assert w._process.exitcode == 0
+
+
+def test_an_error_in_the_child_is_raised_in_the_caller_with_its_data():
+    w = WriterProcess(Sink(), _append)
+    w.submit(1)
+    w.submit(-1)
+    w.submit(2)  # dropped: the child stopped at its error
+    with pytest.raises(OutputWriteError) as err:
+        w.wait()
+    assert err.value.path == Path("x.mcap") and err.value.reason == "No space left on device"
+    assert str(err.value) == "x.mcap: cannot write: No space left on device"
+    assert w._process.exitcode is not None  # ended
+
+
+def test_an_error_in_an_inherited_item_is_raised_at_the_next_submit():
+    w = WriterProcess(Sink(), _append, first=[-1])
+    assert w._replies.poll(30)  # sent as it happens
+    with pytest.raises(OutputWriteError):
+        w.submit(1)
+
+
+def test_a_child_that_dies_is_a_one_line_error_naming_the_file_and_exit_code():
+    w = WriterProcess(Sink(), _append, target=Path("runs/a.mcap"))
+    w._process.kill()
+    w._process.join()
+    with pytest.raises(OutputWriteError) as err:
+        w.submit(1)  # its end of the pipe is closed
+    assert str(err.value) == "runs/a.mcap: cannot write: its writer process ended (exit code -9)"
+
+
+def test_no_writer_process_is_forked_beside_another_thread():
+    assert available()
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        assert not available()  # a fork would copy none of it, and any lock it holds
+    finally:
+        stop.set()
+        t.join()
+    assert available()
+
+
+def test_packed_rows_give_back_the_same_cycles(robot, circle):
+    params = load_scaling("paper", ["T=0.008"])
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    rows = []
+    run_stream(
+        robot,
+        stream,
+        params,
+        "drf",
+        circle.name,
+        lambda s, c: rows.append((s, c, stream.pose(s.gamma))),
+    )
+    back = PackedRows.of(rows).rows(stream)
+    assert len(back) == len(rows) > 100
+    for (s0, c0, p0), (s1, c1, p1) in zip(rows, back, strict=True):
+        assert (s1.k, s1.t, s1.gamma, s1.gamma_dot_prev, s1.override) == (
+            s0.k,
+            s0.t,
+            s0.gamma,
+            s0.gamma_dot_prev,
+            s0.override,
+        )
+        for a, b in ((s0.q, s1.q), (s0.qdot_prev, s1.qdot_prev), (s0.qddot_prev, s1.qddot_prev)):
+            assert np.array_equal(a, b)
+        assert c1[1:] == c0[1:] and c1.step.status == c0.step.status
+        floats = [(a, b) for a, b in zip(c0.step, c1.step, strict=True) if isinstance(a, float)]
+        assert len(floats) == 5
+        assert np.array_equal(*np.array(floats).T, equal_nan=True)
+        assert np.array_equal(c1.qdot, c0.qdot)
+        assert np.array_equal(p1.position, p0.position)
+        assert np.array_equal(p1.rotation, p0.rotation)
+
+
+def _records(path: Path) -> list:
+    out = []
+    for rec in StreamReader(io.BytesIO(path.read_bytes())).records:
+        if isinstance(rec, Message):
+            data = rec.data
+            if b'"solve_time_us"' in data:  # the QP's wall-clock time differs run to run
+                data = json.loads(data)
+                data.pop("solve_time_us")
+            out.append((rec.channel_id, rec.log_time, rec.sequence, data))
+        elif isinstance(rec, Metadata):
+            values = {k: v for k, v in rec.metadata.items() if k != "qp_solve_us_median"}
+            out.append((rec.name, values))
+    return out
+
+
+def _streamed(robot, task, params, path: Path, process: bool):
+    stream = SimulatedStream(robot, task, params, 0.85)
+    writer = McapWriter(path)
+    logger = RunLogger(
+        writer,
+        robot,
+        stream,
+        params,
+        "drf",
+        RunSource.of(robot, task),
+        ["x"],
+        origin_ns=1_700_000_000_000_000_000,
+        process=process,
+    )  # defer 0: streamed from the first batch
+    result = run_stream(robot, stream, params, "drf", task.name, logger)
+    forked = logger._process is not None
+    logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+    writer.commit()
+    return result, forked
+
+
+def test_a_log_streamed_by_the_writer_process_is_the_thread_s_log(robot, circle, tmp_path):
+    params = load_scaling("paper", ["T=0.008"])
+    by_thread, forked = _streamed(robot, circle, params, tmp_path / "t.mcap", False)
+    assert not forked
+    by_process, forked = _streamed(robot, circle, params, tmp_path / "p.mcap", True)
+    assert forked
+    records = _records(tmp_path / "p.mcap")
+    assert len(records) > 300
+    assert records == _records(tmp_path / "t.mcap")
+    # the tool poses and path errors came back from the child for the run's record
+    a, b = by_thread.record.tool, by_process.record.tool
+    assert np.array_equal(a.positions, b.positions) and np.array_equal(a.rotations, b.rotations)
+    assert np.array_equal(a.errors.translation_m, b.errors.translation_m)
+    assert by_thread.metrics.as_dict().keys() == by_process.metrics.as_dict().keys()
+    assert by_process.metrics.e_max_m == by_thread.metrics.e_max_m
+
+
+def test_an_in_memory_log_is_never_forked(robot, circle):
+    params = load_scaling("paper", ["T=0.008"])
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    writer = McapWriter(io.BytesIO())  # the child would fill its own copy of the buffer
+    logger = RunLogger(writer, robot, stream, params, "drf", RunSource.of(robot, circle), [])
+    run_stream(robot, stream, params, "drf", circle.name, logger)
+    assert logger._process is None and logger._thread is not None
+    logger.finish(STATUS_COMPLETED)
+    writer.close()
+
+
+def _run(robot, circle, path: Path, progress=None, T: float = 0.008):
+    params = load_scaling("paper", [f"T={T}"])
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    return run_logged(
+        robot,
+        stream,
+        params,
+        "drf",
+        circle.name,
+        path,
+        RunSource.of(robot, circle),
+        ["x"],
+        progress=progress,
+        keep_s=0.0,  # streamed from the first batch: the writer process
+    )
+
+
+def test_a_full_disk_in_the_writer_process_is_one_line_and_leaves_no_file(
+    robot, circle, tmp_path, monkeypatch
+):
+    parent = os.getpid()
+    real = outputs._write
+
+    def full_in_child(f, data):
+        if os.getpid() != parent:
+            return outputs.no_space()
+        return real(f, data)
+
+    monkeypatch.setattr(outputs, "_write", full_in_child)
+    path = tmp_path / "full.mcap"
+    with pytest.raises(OutputWriteError) as err:
+        _run(robot, circle, path)
+    assert str(err.value) == f"{path}: cannot write: No space left on device"
+    assert list(tmp_path.iterdir()) == []  # neither the placeholder nor the partial file
+
+
+def test_an_interrupted_run_is_finished_by_the_writer_process(robot, circle, tmp_path):
+    def interrupt(t, gamma, t_end):
+        if t > 0.5:  # [s] of run: at cycle 500 (T = 2 ms), 5 batches streamed
+            raise KeyboardInterrupt
+
+    path = tmp_path / "int.mcap"
+    with pytest.raises(InterruptedRunError):
+        _run(robot, circle, path, progress=interrupt, T=0.002)
+    c = read_mcap(path)
+    assert not c.truncated and c.metadata["summary"]["status"] == "interrupted"
+    cycles = [m["cycle"] for _, m in c.messages[CYCLE_TOPIC]]
+    assert cycles == list(range(len(cycles))) and len(cycles) == 500
+    assert [p.name for p in tmp_path.iterdir()] == ["int.mcap"]
+
+
+def test_the_writer_process_is_used_for_a_streamed_file_log(robot, circle, tmp_path, monkeypatch):
+    started = []
+    real = logprocess.WriterProcess.__init__
+
+    def spy(self, *args, **kwargs):
+        started.append(os.getpid())
+        real(self, *args, **kwargs)
+
+    monkeypatch.setattr(logprocess.WriterProcess, "__init__", spy)
+    result = _run(robot, circle, tmp_path / "s.mcap")
+    assert started == [os.getpid()]
+    c = read_mcap(tmp_path / "s.mcap")
+    assert c.metadata["summary"]["status"] == "completed"
+    assert len(c.messages[CYCLE_TOPIC]) == result.trace.cycles
