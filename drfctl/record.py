@@ -89,7 +89,11 @@ class RunRecord:
         cls, robot: Robot, path: CartesianPath, trace: Trace, cycles: ToolPoses | None = None
     ) -> RunRecord:
         """The record of ``trace``; ``cycles``: the poses of its N cycles, if already
-        computed (by the logger during the run), else computed here."""
+        computed (by the logger during the run), else the trace's (the scaler's kinematics)
+        or computed here."""
+        if cycles is None and trace.tool_positions is not None:
+            positions, rotations = trace.tool_positions, trace.tool_rotations
+            cycles = ToolPoses(positions, rotations, pose_errors(path, positions, rotations))
         if cycles is None or len(cycles.positions) != trace.cycles:
             return cls(trace, ToolPoses.of(robot, path, trace.q_all))
         final = ToolPoses.of(robot, path, trace.q_final[None, :])

@@ -81,6 +81,8 @@ class Trace:
     on gamma_dot of the cycle; envelope_cap [-] the look-ahead envelope's bound on gamma_dot
     (NaN for methods without it); qdddot [rad/s^3] = (qddot_k - qddot_{k-1}) / T.
     q_final [rad] and gamma_final [s] are the state after the last cycle; t_real [s] = N T.
+    tool_positions (N, 3) [m] and tool_rotations (N, 3, 3): the tool poses at q where the
+    scaler computed them in every cycle (the kinematics of its step), else None.
     """
 
     T: float
@@ -101,6 +103,8 @@ class Trace:
     q_final: np.ndarray
     gamma_final: float
     envelope_cap: np.ndarray | None = None
+    tool_positions: np.ndarray | None = None
+    tool_rotations: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         if self.envelope_cap is None:
@@ -192,7 +196,7 @@ def simulate(
     qddot_prev = np.zeros(n)
     gamma, gamma_dot_prev = 0.0, 0.0
     rows: list[tuple[float, ...]] = []
-    qs, qdots = [], []
+    qs, qdots, positions, rotations = [], [], [], []
     done = False
     end = stream.setpoint(t_end)
     final = (np.asarray(end.position), np.asarray(end.rotation))
@@ -216,6 +220,8 @@ def simulate(
         rows.append(_signals(state, cmd))
         qs.append(q)
         qdots.append(cmd.qdot)
+        positions.append(cmd.step.tool_position)
+        rotations.append(cmd.step.tool_rotation)
         q = q + cmd.qdot * T
         gamma = min(gamma + cmd.gamma_dot * T, t_end)
         qddot_prev = (cmd.qdot - qdot_prev) / T
@@ -228,6 +234,7 @@ def simulate(
     columns = dict(zip(SIGNALS, np.array(rows).T, strict=True))
     qdot_arr = np.array(qdots)
     qddot = np.diff(np.vstack([np.zeros(n), qdot_arr]), axis=0) / T
+    posed = not any(p is None for p in positions) and not any(r is None for r in rotations)
     return Trace(
         T=T,
         t_end=t_end,
@@ -236,5 +243,7 @@ def simulate(
         qddot=qddot,
         q_final=q,
         gamma_final=gamma,
+        tool_positions=np.array(positions) if posed else None,
+        tool_rotations=np.array(rotations) if posed else None,
         **columns,
     )

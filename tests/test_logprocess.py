@@ -129,7 +129,10 @@ def test_packed_rows_give_back_the_same_cycles(robot, circle):
         for a, b in ((s0.q, s1.q), (s0.qdot_prev, s1.qdot_prev), (s0.qddot_prev, s1.qddot_prev)):
             assert np.array_equal(a, b)
         assert c1[1:] == c0[1:] and c1.step.status == c0.step.status
-        floats = [(a, b) for a, b in zip(c0.step, c1.step, strict=True) if isinstance(a, float)]
+        assert c1.step.tool_position is None  # not sent: the writer computes its own
+        floats = [
+            (a, b) for a, b in zip(c0.step[:7], c1.step[:7], strict=True) if isinstance(a, float)
+        ]
         assert len(floats) == 5
         assert np.array_equal(*np.array(floats).T, equal_nan=True)
         assert np.array_equal(c1.qdot, c0.qdot)

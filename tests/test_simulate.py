@@ -186,3 +186,48 @@ def test_every_run_ends_settled_at_the_final_pose(easy_runs):
         assert np.linalg.norm(err[:3]) <= REST_POSITION_M
         assert np.linalg.norm(err[3:]) <= REST_ANGLE_RAD
         assert np.max(np.abs(tr.qddot[-1])) <= REST_QDDOT
+
+
+def test_the_trace_keeps_the_scalers_tool_poses_equal_to_the_kinematics(
+    robot, panda, easy_runs, panda_runs
+):
+    """The QP's kinematics pass gives the tool pose at each cycle's q: the trace keeps it,
+    and it is the robot's forward kinematics of q to the bit (the record takes it rather
+    than computing them again)."""
+    assert panda_runs["none"].trace.tool_positions is None  # unscaled: no kinematics pass
+    runs = [(robot, r) for r in easy_runs.values()]
+    runs += [(panda, panda_runs[m]) for m in ("drf", "fb")]
+    for model, run in runs:
+        trace = run.trace
+        positions, rotations = model.tool_poses(trace.q)
+        assert np.array_equal(trace.tool_positions, positions)
+        assert np.array_equal(trace.tool_rotations, rotations)
+        assert np.array_equal(run.record.tool.positions[:-1], positions)
+
+
+def test_a_cycle_without_the_scalers_pose_leaves_the_record_to_compute_them(
+    robot, circle, params, monkeypatch
+):
+    """A scaler that does not report the pose in some cycle (a fallback cycle, a scaler of
+    another kind): the trace has none, and the record computes every pose itself."""
+    from drfctl.record import RunRecord
+    from drfctl.scaling import make_controller
+    from drfctl.simulate import simulate
+
+    stream = SimulatedStream(robot, circle, params, 1.0)
+    controller = make_controller("fb", robot, stream, params)
+    step = controller.step
+
+    def without_pose_at_cycle_7(state):
+        cmd = step(state)
+        if state.k == 7:
+            return cmd._replace(step=cmd.step._replace(tool_position=None, tool_rotation=None))
+        return cmd
+
+    controller.step = without_pose_at_cycle_7
+    trace = simulate(robot, stream, controller, params)
+    assert trace.tool_positions is None and trace.tool_rotations is None
+    record = RunRecord.of(robot, stream.path, trace)
+    positions, rotations = robot.tool_poses(trace.q_all)
+    assert np.array_equal(record.tool.positions, positions)
+    assert np.array_equal(record.tool.rotations, rotations)

@@ -128,7 +128,18 @@ class PackedRows:
             np.array([s.qdot_prev for s in states]),
             np.array([s.qddot_prev for s in states]),
             np.array([c[1:] for c in cmds]),
-            np.array([st[1:2] + st[3:] for st in steps]),
+            np.array(
+                [
+                    (
+                        st.gamma_dot,
+                        st.solve_time_us,
+                        st.sigma_min,
+                        st.gamma_dot_cap,
+                        st.envelope_cap,
+                    )
+                    for st in steps
+                ]
+            ),
             np.array([st.qdot for st in steps]),
             [st.status for st in steps],
         )

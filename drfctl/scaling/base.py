@@ -41,7 +41,9 @@ class ScalerStep(NamedTuple):
     gamma_dot_cap [-]: the upper bound the scaler put on gamma_dot this cycle (speed override,
     saturation by u, gamma_dot_max, the end of the path), NaN where not known;
     envelope_cap [-]: the look-ahead speed envelope's upper bound on gamma_dot this cycle,
-    NaN for a scaler without one.
+    NaN for a scaler without one; tool_position (3,) [m] and tool_rotation (3, 3): the tool
+    pose at the cycle's configuration where the scaler computed it (the run's record then
+    takes it rather than computing the kinematics again), else None.
     """
 
     qdot: np.ndarray
@@ -51,6 +53,8 @@ class ScalerStep(NamedTuple):
     sigma_min: float = float("nan")  # smallest singular value of the tool Jacobian, if known
     gamma_dot_cap: float = float("nan")
     envelope_cap: float = float("nan")
+    tool_position: np.ndarray | None = None
+    tool_rotation: np.ndarray | None = None
 
 
 class Scaler(Protocol):

@@ -64,7 +64,8 @@ class QPProblem(NamedTuple):
 
     A, b: the linearised one-cycle-ahead pose error A x + b [m; rad]; objectives: each
     term's (P, c) by name; caps: each cap's bounds on v by name; sigma_min: smallest
-    singular value of the tool Jacobian; gamma_dot_cap [-]: the upper bound on v.
+    singular value of the tool Jacobian; gamma_dot_cap [-]: the upper bound on v;
+    tool_position [m], tool_rotation: the tool pose the kinematics gave (at the cycle's q).
     """
 
     P: np.ndarray
@@ -77,6 +78,8 @@ class QPProblem(NamedTuple):
     caps: dict[str, SpeedBounds]
     sigma_min: float
     gamma_dot_cap: float
+    tool_position: np.ndarray | None = None
+    tool_rotation: np.ndarray | None = None
 
 
 # active-set updates tried from the previous cycle's set (or piqp's) before falling back
@@ -330,6 +333,8 @@ class QPScaler:
             bounds.each,
             ctx.sigma_min,
             v_up,
+            ctx.tool_position,
+            ctx.tool_rotation,
         )
 
     def _anticipate(
@@ -408,5 +413,7 @@ class QPScaler:
             us,
             problem.sigma_min,
             problem.gamma_dot_cap,
-            envelope_cap=float("nan") if envelope is None else envelope.upper,
+            float("nan") if envelope is None else envelope.upper,
+            problem.tool_position,
+            problem.tool_rotation,
         )
