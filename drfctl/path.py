@@ -280,12 +280,22 @@ class OrientationSpline:
         l0, l1 = knots[pieces], knots[pieces + 1]
         with np.errstate(divide="ignore", invalid="ignore"):  # a piece that does not turn
             taus = np.minimum(np.maximum((ells - l0) / (l1 - l0), 0.0), 1.0)
-        out = np.empty((len(pieces), 3, 3))
-        held, log_of = self.rotations, self.piece_log
-        for k, (i, tau) in enumerate(zip(pieces.tolist(), taus.tolist(), strict=True)):
-            log, turns = log_of(i)
-            out[k] = held[i].dot(pin.exp3(tau * log)) if turns else held[i]
+        if not len(pieces):
+            return np.empty((0, 3, 3))
+        logs, turns = zip(*map(self.piece_log, pieces.tolist()), strict=True)
+        # tau log3 of each point at once (the same products), exp3 of each, and R_i exp3 in
+        # one stacked product (numpy's matmul: BLAS per matrix, as .dot of one alone)
+        exps = np.array([pin.exp3(arg) for arg in taus[:, None] * np.array(logs)])
+        held = self._held[pieces]
+        out = held @ exps
+        still = ~np.array(turns)
+        out[still] = held[still]  # a piece that does not turn: R_i itself
         return out
+
+    @cached_property
+    def _held(self) -> np.ndarray:
+        """The knots' rotations as one array (K, 3, 3)."""
+        return np.array(self.rotations)
 
     def _rotation(self, i: int, ell: float) -> np.ndarray:
         if not self._turns[i]:

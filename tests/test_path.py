@@ -131,6 +131,16 @@ def test_rotations_at_many_arc_lengths_are_rotation_at_each_bit_for_bit(rng):
     ells = np.append(ells, -0.0)
     got = spline.rotations_at(ells)
     np.testing.assert_array_equal(got, [spline.rotation(e) for e in ells])
+    assert spline.rotations_at(np.array([])).shape == (0, 3, 3)
+
+
+def test_rotations_at_in_one_stacked_product_are_each_points_own_to_the_bit(rng):
+    # many turning pieces of random rotations: R_i exp3(tau log_i) formed for the whole
+    # stack at once must be R_i.dot(exp3(...)) of each point alone
+    rotations = [pin.exp3(rng.normal(size=3)) for _ in range(300)]
+    spline = OrientationSpline(tuple(np.sort(rng.uniform(0, 2, 300)).tolist()), tuple(rotations))
+    ells = rng.uniform(-0.1, 2.1, 3000)
+    np.testing.assert_array_equal(spline.rotations_at(ells), [spline.rotation(e) for e in ells])
 
 
 def test_rotations_at_take_the_logs_of_the_pieces_they_fall_on_only():
