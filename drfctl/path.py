@@ -224,6 +224,15 @@ class OrientationSpline:
     ells: tuple[float, ...]
     rotations: tuple[np.ndarray, ...]
 
+    @classmethod
+    def of_stack(cls, ells: tuple[float, ...], rotations: np.ndarray) -> OrientationSpline:
+        """The spline of knots' rotations held as one array (K, 3, 3) (a recorded path's
+        thousands): its rows are the knots, and the array is kept as :attr:`_held`."""
+        stack = np.ascontiguousarray(rotations, dtype=float)
+        spline = cls(ells, tuple(stack))
+        spline.__dict__["_held"] = stack  # the cached property, set once at construction
+        return spline
+
     def _piece(self, ell: float) -> int:
         i = bisect.bisect_right(self.ells, ell) - 1
         return min(max(i, 0), len(self.ells) - 2)
@@ -239,7 +248,7 @@ class OrientationSpline:
         """R_i^T R_i+1 of every piece (K - 1, 3, 3), in one stacked product: numpy's matmul
         calls BLAS for each matrix of a stack as for one alone (the same bits), without
         a call's cost per piece (tested)."""
-        held = np.array(self.rotations)
+        held = self._held
         return np.swapaxes(held[:-1], 1, 2) @ held[1:]
 
     def piece_log(self, i: int) -> tuple[np.ndarray, bool]:

@@ -383,15 +383,15 @@ class RecordedStream(_Override):
             pts = pts + w[:, None] * t
         keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-12])
         pts = pts[keep]
-        rotation, log_rot = self.samples.rotation, self._log_rot
-        rots = [
-            rotation[k].dot(pin.exp3(sk * log_rot[k]))
-            for k, sk in zip(i[keep].tolist(), s[keep].tolist(), strict=True)
-        ]
         if len(pts) < 2:
             raise DrfctlError(f"{self.name}: the stream does not move")
+        # R_k exp3(s log_k) of every subsample: the products s log_k at once, exp3 of each,
+        # R_k exp3 in one stacked product (BLAS per matrix: the bits of R_k.dot(...) alone)
+        ks = i[keep]
+        args = s[keep][:, None] * self._log_rot[ks]
+        rots = self.samples.rotation[ks] @ np.array([pin.exp3(a) for a in args])
         curve = Polyline(pts)
-        orient = OrientationSpline(tuple(curve.knots), tuple(rots))
+        orient = OrientationSpline.of_stack(tuple(curve.knots), rots)
         return CartesianPath([Move(curve, orient, "start", "end")], self.name)
 
     @cached_property

@@ -177,3 +177,24 @@ def test_positions_are_position_at_each_arc_length_bit_for_bit(curve, rng):
     want = np.array([curve.position(e) for e in ells])
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(np.signbit(got), np.signbit(want))
+
+
+def test_a_spline_of_a_stack_is_the_spline_of_its_rows(rng):
+    rotations = np.array([pin.exp3(rng.normal(size=3)) for _ in range(50)])
+    ells = tuple(np.sort(rng.uniform(0, 1, 50)).tolist())
+    stacked = OrientationSpline.of_stack(ells, rotations)
+    rows = OrientationSpline(ells, tuple(r.copy() for r in rotations))
+    assert all(np.array_equal(a, b) for a, b in zip(stacked.rotations, rows.rotations, strict=True))
+    ell = rng.uniform(-0.1, 1.1, 500)
+    np.testing.assert_array_equal(stacked.rotations_at(ell), rows.rotations_at(ell))
+    np.testing.assert_array_equal(stacked.rotations_at(ell), [rows.rotation(e) for e in ell])
+
+
+def test_a_stacked_product_is_each_matrix_product_to_the_bit(rng):
+    # what the recorded path's knot rotations R_k exp3(s log_k) rely on: one stacked matmul
+    # gives R_k.dot(E_k) of each pair alone
+    R = np.array([pin.exp3(rng.normal(size=3)) for _ in range(2000)])
+    E = np.array([pin.exp3(rng.normal(size=3) * 1e-3) for _ in range(2000)])
+    stacked = R @ E
+    for k in range(2000):
+        assert np.array_equal(stacked[k], R[k].dot(E[k]))
