@@ -269,3 +269,11 @@ def test_the_writer_process_is_used_for_a_streamed_file_log(robot, circle, tmp_p
     c = read_mcap(tmp_path / "s.mcap")
     assert c.metadata["summary"]["status"] == "completed"
     assert len(c.messages[CYCLE_TOPIC]) == result.trace.cycles
+
+
+def test_a_call_after_the_child_ended_is_a_one_line_error():
+    w = WriterProcess(Sink(), _append, target=Path("runs/b.mcap"))
+    w.close()
+    with pytest.raises(OutputWriteError, match=r"runs/b.mcap: cannot write: its writer process"):
+        w.call(_items)
+    w.submit(1)  # dropped: nothing to send it to

@@ -1,11 +1,11 @@
-"""A writer process: work items done in order in a forked child, off the caller's cores' GIL.
+"""A writer process: work items done in order in a forked child, off the caller's GIL.
 
 The writer thread (:mod:`drfctl.mcapio.logwriter`) keeps encoding off the control loop's
 thread, but not off its interpreter: its work holds the GIL the loop needs, and slowed a
-long streamed run's loop by 20-60 %. A :class:`WriterProcess` is a child forked from the
+long streamed run's loop by 30-60 %. A :class:`WriterProcess` is a child forked from the
 caller, so it starts with the caller's objects (the logger, its robot and stream, the open
-file), and does the work on its own interpreter; the caller only sends each item (pickled,
-through a bounded queue whose feeder thread does the writes) and may ``call`` a function
+file), and does the work on its own interpreter; the caller only sends each item (pickled
+and written to a pipe on the caller's thread: no feeder thread) and may ``call`` a function
 on the child's objects and get its result back. An error in the child is kept and raised
 in the caller at its next :meth:`~WriterProcess.submit` or :meth:`~WriterProcess.call`
 (items after it are dropped); a child that dies is an error naming its exit code.
@@ -189,7 +189,7 @@ class WriterProcess(Generic[Context]):
         """``fn(context, *args)`` in the child once every item before is done; its result
         (pickled back). ``fn``: a module-level function or a class's, so it pickles."""
         if self._stopped:
-            raise RuntimeError("the writer process has ended")
+            raise OutputWriteError(self.target or Path("(log)"), "its writer process has ended")
         self._send((_CALL, (fn, args)))
         return self._reply()
 

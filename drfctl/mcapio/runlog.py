@@ -4,16 +4,17 @@ Writing: :class:`RunLogger` is the cycle hook of a logged run; it writes the met
 embedded profiles first (:class:`~drfctl.mcapio.source.RunSource`), then the cycles in
 batches, each batch's tool poses and path errors computed once (and kept for the run's
 :class:`~drfctl.record.RunRecord`). The control loop only appends its cycle to a list; the
-batches are encoded and written on a writer thread
-(:class:`~drfctl.mcapio.logwriter.WriterThread`) as the run goes, so a killed run's log
-keeps all but its last batches. A logger told to keep cycles holds them and writes them
-after the loop, where no work shares the loop's time (the writer thread's work slows a
-loop on the same cores by 8-45 %): up to ``defer_cycles`` of them (a sweep's worker, whose
-log is a memory buffer until its case ends) or those of the loop's first ``defer_s`` of
-wall time (a run log file: :data:`DEFER_S`, so a run that ends sooner is written after
-it, and a killed one loses at most that much); past them the thread takes over. Log times
-are wall-clock: the run's start (``log_time_origin_ns`` in the ``drfctl`` metadata) plus the
-run time t of the cycle; every message keeps t itself.
+batches are encoded and written as the run goes by a writer process forked for them
+(:class:`~drfctl.mcapio.logprocess.WriterProcess`, where one may be) or a writer thread
+(:class:`~drfctl.mcapio.logwriter.WriterThread`), so a killed run's log keeps all but its
+last batches. A logger told to keep cycles holds them and writes them after the loop,
+where no work shares the loop's time (a streaming writer slows a loop on the same cores:
+the thread by 30-50 %, the process by 15-25 %): up to ``defer_cycles`` of them (a sweep's
+worker, whose log is a memory buffer until its case ends) or those of the loop's first
+``defer_s`` of wall time (a run log file: :data:`DEFER_S`, so a run that ends sooner is
+written after it, and a killed one loses at most that much); past them a writer takes
+over. Log times are wall-clock: the run's start (``log_time_origin_ns`` in the ``drfctl``
+metadata) plus the run time t of the cycle; every message keeps t itself.
 
 Reading: :func:`open_run_log` rebuilds a run's inputs
 (robot, scaling, stream, method, t_end, override) from what the log embeds and its record
