@@ -12,7 +12,8 @@ around the logger measures, per run, the loop time (from the first cycle's hook 
 last one's) and the stall of every cycle on the loop thread (the time spent inside the
 logger's hook); the table prints the medians over the runs of the loop time, of its ratio to
 the unlogged loop of the same repeat, the median cycle (hook call to hook call: less
-disturbed by other load than the total), and the median and the largest per-cycle stall.
+disturbed by other load than the total), the median and the largest per-cycle stall, and
+the stalls' sum (the loop's time inside the logger: what the rest of a slowdown is not).
 What the log does after the loop (writing what is still buffered or queued, waiting for its
 thread, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
 the logged run's whole cost.
@@ -114,7 +115,8 @@ def main() -> None:
     print(
         f"{'case':<20} {'log':<7} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
         f"{'cycle median [us]':>18} "
-        f"{'stall median [us]':>18} {'stall max [ms]':>15} {'after loop [ms]':>16}"
+        f"{'stall median [us]':>18} {'stall max [ms]':>15} {'stalls [ms]':>12} "
+        f"{'after loop [ms]':>16}"
     )
     cases = [("circle", "drf", 0.85), ("pentagon", "drf", 1.0), ("circle", "drf", 8.5)]
     for task_name, method, t_end in cases:
@@ -130,6 +132,7 @@ def main() -> None:
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
         maxima: dict[str, list[float]] = {m: [] for m in modes}
+        sums: dict[str, list[float]] = {m: [] for m in modes}
         cycle_medians: dict[str, list[float]] = {m: [] for m in modes}
         finishes: dict[str, list[float]] = {m: [] for m in modes}
         cycles = 0
@@ -150,6 +153,7 @@ def main() -> None:
                     loops[mode].append(hook.loop_s)
                     medians[mode].append(statistics.median(hook.stalls))
                     maxima[mode].append(max(hook.stalls))
+                    sums[mode].append(sum(hook.stalls))
                     cycle_medians[mode].append(statistics.median(np.diff(hook.entries)))
                     finishes[mode].append(finish)
         plain = loops["none"]  # the ratio taken run by run (same repeat), then its median
@@ -162,7 +166,8 @@ def main() -> None:
                 f"{ratio:10.3f} "
                 f"{statistics.median(cycle_medians[mode]) * 1e6:18.1f} "
                 f"{statistics.median(medians[mode]) * 1e6:18.1f} "
-                f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(finishes[mode]) * 1e3:16.1f}"
+                f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(sums[mode]) * 1e3:12.1f} "
+                f"{statistics.median(finishes[mode]) * 1e3:16.1f}"
             )
     contention(args.repeat)
 
