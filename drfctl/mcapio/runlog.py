@@ -103,19 +103,18 @@ Row = tuple[CycleState, Command, Pose | None]  # a cycle, and the desired pose a
 
 @dataclass(frozen=True)
 class PackedRows:
-    """A batch of cycles as columns, for a writer process: 100 cycles pickle in ~30 us
-    this way, against ~2 ms as objects. The desired poses are not sent: the child's copy of
-    the stream computes them (the same numbers)."""
+    """A batch of cycles packed to send to a writer process: the scalars as tuples, the
+    joint vectors as one flat array each (100 cycles pickle in ~190 us this way, ~460 us
+    as arrays of rows, ~2 ms as the objects). The desired poses are not sent: the child's
+    copy of the stream computes them (the same numbers)."""
 
-    k: np.ndarray  # (N,) cycle numbers
-    state: np.ndarray  # (N, 4): t [s], gamma [s], gamma_dot_prev [-], override [-]
-    q: np.ndarray  # (N, n) [rad]
-    qdot_prev: np.ndarray  # (N, n) [rad/s]
-    qddot_prev: np.ndarray  # (N, n) [rad/s^2]
-    outer: np.ndarray  # (N, 5): u, u_f, e_gamma [s], gamma_ref [s], gamma_dot_ref
-    step: np.ndarray  # (N, 5): gamma_dot, solve_time_us, sigma_min, gamma_dot_cap, envelope_cap
-    qdot: np.ndarray  # (N, n) [rad/s]
-    status: list[str]
+    state: list[tuple[Any, ...]]  # k, t [s], gamma [s], gamma_dot_prev [-], override [-]
+    q: np.ndarray  # (N n,) [rad]
+    qdot_prev: np.ndarray  # (N n,) [rad/s]
+    qddot_prev: np.ndarray  # (N n,) [rad/s^2]
+    outer: list[tuple[Any, ...]]  # u, u_f, e_gamma [s], gamma_ref [s], gamma_dot_ref
+    step: list[tuple[Any, ...]]  # gamma_dot, status, solve_time_us, sigma_min, caps
+    qdot: np.ndarray  # (N n,) [rad/s]
 
     @classmethod
     def of(cls, rows: list[Row]) -> PackedRows:
@@ -123,39 +122,37 @@ class PackedRows:
         cmds = [r[1] for r in rows]
         steps = [c.step for c in cmds]
         return cls(
-            np.array([s.k for s in states]),
-            np.array([(s.t, s.gamma, s.gamma_dot_prev, s.override) for s in states]),
-            np.array([s.q for s in states]),
-            np.array([s.qdot_prev for s in states]),
-            np.array([s.qddot_prev for s in states]),
-            np.array([c[1:] for c in cmds]),
-            np.array(
-                [
-                    (
-                        st.gamma_dot,
-                        st.solve_time_us,
-                        st.sigma_min,
-                        st.gamma_dot_cap,
-                        st.envelope_cap,
-                    )
-                    for st in steps
-                ]
-            ),
-            np.array([st.qdot for st in steps]),
-            [st.status for st in steps],
+            [(s.k, s.t, s.gamma, s.gamma_dot_prev, s.override) for s in states],
+            np.concatenate([s.q for s in states]),
+            np.concatenate([s.qdot_prev for s in states]),
+            np.concatenate([s.qddot_prev for s in states]),
+            [c[1:] for c in cmds],
+            [
+                (
+                    p.gamma_dot,
+                    p.status,
+                    p.solve_time_us,
+                    p.sigma_min,
+                    p.gamma_dot_cap,
+                    p.envelope_cap,
+                )
+                for p in steps
+            ],
+            np.concatenate([p.qdot for p in steps]),
         )
 
     def rows(self, stream: ControllerStream) -> list[Row]:
         """The cycles again, with the desired poses from ``stream``."""
+        shape = (len(self.state), -1)
+        q, qdot_prev, qddot_prev, qdot = (
+            a.reshape(shape) for a in (self.q, self.qdot_prev, self.qddot_prev, self.qdot)
+        )
         out = []
-        for i, (k, (t, gamma, gdp, ov), outer, (gd, us, sig, cap, env)) in enumerate(
-            zip(self.k.tolist(), self.state.tolist(), self.outer.tolist(), self.step.tolist(),
-                strict=True)
-        ):  # fmt: skip
-            state = CycleState(
-                k, t, self.q[i], self.qdot_prev[i], gamma, gdp, self.qddot_prev[i], ov
-            )
-            step = ScalerStep(self.qdot[i], gd, self.status[i], us, sig, cap, env)
+        for i, ((k, t, gamma, gdp, ov), outer, (gd, status, *rest)) in enumerate(
+            zip(self.state, self.outer, self.step, strict=True)
+        ):
+            state = CycleState(k, t, q[i], qdot_prev[i], gamma, gdp, qddot_prev[i], ov)
+            step = ScalerStep(qdot[i], gd, status, *rest)
             out.append((state, Command(step, *outer), stream.pose(gamma)))
         return out
 
