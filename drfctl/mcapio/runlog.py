@@ -295,8 +295,9 @@ class RunLogger:
         """Fork the writer process; it writes the ``pending`` batches it inherits first.
 
         After a fork every page the loop writes to is copied first (copy on write): the
-        ``pending`` cycles are kept here until the loop ends (freeing them at once would
-        write to each of their pages: a 17 ms stall measured for 0.25 s of cycles)."""
+        ``pending`` cycles are kept here until the loop ends (freeing them at once writes
+        to each of their pages: the largest stall of a long run's loop was 17 ms so, 4-8 ms
+        with them kept)."""
         self.writer.flush_file()
         written, self._poses = self._poses, []  # the child's list: what it writes
         self._process = WriterProcess(
