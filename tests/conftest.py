@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import io
+
 import numpy as np
 import pytest
 
@@ -100,3 +102,46 @@ def random_box_qp(rng, n=7):
     x_l = -rng.uniform(0.1, 1.0, n)
     x_u = rng.uniform(0.1, 1.0, n)
     return QPProblem(P, c, x_l, x_u, np.zeros((6, n)), np.zeros(6), {}, {}, 1.0, x_u[-1])
+
+
+def log_records(data: bytes) -> list:
+    """An MCAP file's messages (channel, log time, sequence, data) and metadata records in
+    file order, the wall-clock QP times left out (they differ run to run): two ways of
+    writing one run's log compare equal on these."""
+    import json
+
+    from mcap.records import Message, Metadata
+    from mcap.stream_reader import StreamReader
+
+    out = []
+    for rec in StreamReader(io.BytesIO(data)).records:
+        if isinstance(rec, Message):
+            payload = rec.data
+            if b'"solve_time_us"' in payload:
+                payload = json.loads(payload)
+                payload.pop("solve_time_us")
+            out.append((rec.channel_id, rec.log_time, rec.sequence, payload))
+        elif isinstance(rec, Metadata):
+            values = {k: v for k, v in rec.metadata.items() if k != "qp_solve_us_median"}
+            out.append((rec.name, values))
+    return out
+
+
+def log_a_run(robot, task, params, writer, **options):
+    """Run ``task`` with DRF at t_end 0.85 s logged into ``writer`` by a RunLogger given
+    ``options`` (its origin fixed, so two logs of one run compare), and finish the log;
+    the run's result and the logger (the writer is left to close)."""
+    from drfctl.mcapio.runlog import STATUS_COMPLETED, RunLogger
+    from drfctl.mcapio.source import RunSource
+    from drfctl.runner import run_stream
+    from drfctl.stream import SimulatedStream
+
+    stream = SimulatedStream(robot, task, params, 0.85)
+    source = RunSource.of(robot, task)
+    logger = RunLogger(
+        writer, robot, stream, params, "drf", source, ["x"], origin_ns=1_700_000_000_000_000_000,
+        **options,
+    )  # fmt: skip
+    result = run_stream(robot, stream, params, "drf", task.name, logger)
+    logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+    return result, logger

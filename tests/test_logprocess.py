@@ -2,15 +2,13 @@
 run log streamed through it the same as through the writer thread."""
 
 import io
-import json
 import os
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.records import Message, Metadata
-from mcap.stream_reader import StreamReader
+from conftest import log_a_run, log_records
 
 from drfctl import outputs
 from drfctl.errors import InterruptedRunError
@@ -140,40 +138,11 @@ def test_packed_rows_give_back_the_same_cycles(robot, circle):
         assert np.array_equal(p1.rotation, p0.rotation)
 
 
-def _records(path: Path) -> list:
-    out = []
-    for rec in StreamReader(io.BytesIO(path.read_bytes())).records:
-        if isinstance(rec, Message):
-            data = rec.data
-            if b'"solve_time_us"' in data:  # the QP's wall-clock time differs run to run
-                data = json.loads(data)
-                data.pop("solve_time_us")
-            out.append((rec.channel_id, rec.log_time, rec.sequence, data))
-        elif isinstance(rec, Metadata):
-            values = {k: v for k, v in rec.metadata.items() if k != "qp_solve_us_median"}
-            out.append((rec.name, values))
-    return out
-
-
 def _streamed(robot, task, params, path: Path, process: bool):
-    stream = SimulatedStream(robot, task, params, 0.85)
     writer = McapWriter(path)
-    logger = RunLogger(
-        writer,
-        robot,
-        stream,
-        params,
-        "drf",
-        RunSource.of(robot, task),
-        ["x"],
-        origin_ns=1_700_000_000_000_000_000,
-        process=process,
-    )  # defer 0: streamed from the first batch
-    result = run_stream(robot, stream, params, "drf", task.name, logger)
-    forked = logger._process is not None
-    logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+    result, logger = log_a_run(robot, task, params, writer, process=process)  # streamed
     writer.commit()
-    return result, forked
+    return result, logger._process is not None
 
 
 def test_a_log_streamed_by_the_writer_process_is_the_thread_s_log(robot, circle, tmp_path):
@@ -182,9 +151,9 @@ def test_a_log_streamed_by_the_writer_process_is_the_thread_s_log(robot, circle,
     assert not forked
     by_process, forked = _streamed(robot, circle, params, tmp_path / "p.mcap", True)
     assert forked
-    records = _records(tmp_path / "p.mcap")
+    records = log_records((tmp_path / "p.mcap").read_bytes())
     assert len(records) > 300
-    assert records == _records(tmp_path / "t.mcap")
+    assert records == log_records((tmp_path / "t.mcap").read_bytes())
     # the tool poses and path errors came back from the child for the run's record
     a, b = by_thread.record.tool, by_process.record.tool
     assert np.array_equal(a.positions, b.positions) and np.array_equal(a.rotations, b.rotations)

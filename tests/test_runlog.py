@@ -12,9 +12,7 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import pytest
-from conftest import rewrite_cycles, run_rerun_mcap_check
-from mcap.records import Message, Metadata
-from mcap.stream_reader import StreamReader
+from conftest import log_a_run, log_records, rewrite_cycles, run_rerun_mcap_check
 
 from drfctl.inspection import inspect_file
 from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC
@@ -293,51 +291,22 @@ def _logged_bytes(
     robot, task, params, threaded: bool, defer_cycles: int = 30_000, defer_s: float = 0.0
 ) -> bytes:
     buffer = io.BytesIO()
-    stream = SimulatedStream(robot, task, params, 0.85)
     writer = McapWriter(buffer)
-    logger = RunLogger(
-        writer,
-        robot,
-        stream,
-        params,
-        "drf",
-        RunSource.of(robot, task),
-        ["x"],
-        origin_ns=1_700_000_000_000_000_000,
-        threaded=threaded,
-        defer_cycles=defer_cycles,
-        defer_s=defer_s,
-    )
-    result = run_stream(robot, stream, params, "drf", task.name, logger)
-    logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
+    options = {"threaded": threaded, "defer_cycles": defer_cycles, "defer_s": defer_s}
+    log_a_run(robot, task, params, writer, **options)
     writer.close()
     return buffer.getvalue()
-
-
-def _records(data: bytes) -> list:
-    out = []
-    for rec in StreamReader(io.BytesIO(data)).records:
-        if isinstance(rec, Message):
-            data = rec.data
-            if b'"solve_time_us"' in data:  # the QP's wall-clock time differs run to run
-                data = json.loads(data)
-                data.pop("solve_time_us")
-            out.append((rec.channel_id, rec.log_time, rec.sequence, data))
-        elif isinstance(rec, Metadata):
-            values = {k: v for k, v in rec.metadata.items() if k != "qp_solve_us_median"}
-            out.append((rec.name, values))
-    return out
 
 
 def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(robot, circle):
     """After the loop (the default), on the writer thread past ``defer_cycles`` (here 200
     of the run's ~320 cycles: both in one run) and inline at every batch: the same log."""
     params = load_scaling("paper", ["T=0.008"])
-    inline = _records(_logged_bytes(robot, circle, params, False))
-    after_loop = _records(_logged_bytes(robot, circle, params, True))
-    both = _records(_logged_bytes(robot, circle, params, True, defer_cycles=200))
+    inline = log_records(_logged_bytes(robot, circle, params, False))
+    after_loop = log_records(_logged_bytes(robot, circle, params, True))
+    both = log_records(_logged_bytes(robot, circle, params, True, defer_cycles=200))
     # the first batch kept by wall time (1 ns from it), the thread from the second on
-    by_time = _records(_logged_bytes(robot, circle, params, True, defer_cycles=0, defer_s=1e-9))
+    by_time = log_records(_logged_bytes(robot, circle, params, True, defer_cycles=0, defer_s=1e-9))
     assert len(inline) > 200
     assert after_loop == inline
     assert both == inline
