@@ -246,3 +246,22 @@ def test_a_call_after_the_child_ended_is_a_one_line_error():
     with pytest.raises(OutputWriteError, match=r"runs/b.mcap: cannot write: its writer process"):
         w.call(_items)
     w.submit(1)  # dropped: nothing to send it to
+
+
+def test_a_fork_that_fails_leaves_the_log_to_the_writer_thread(
+    robot, circle, tmp_path, monkeypatch
+):
+    import errno
+    import multiprocessing.context
+
+    def no_fork(self):
+        raise OSError(errno.EAGAIN, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", no_fork)
+    params = load_scaling("paper", ["T=0.008"])
+    result, logger = log_a_run(robot, circle, params, writer := McapWriter(tmp_path / "f.mcap"))
+    writer.commit()
+    assert logger._process is None and logger._thread is not None
+    c = read_mcap(tmp_path / "f.mcap")
+    assert c.metadata["summary"]["status"] == "completed"
+    assert len(c.messages[CYCLE_TOPIC]) == result.trace.cycles

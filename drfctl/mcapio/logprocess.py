@@ -143,7 +143,12 @@ class WriterProcess(Generic[Context]):
             name=name,
             daemon=True,
         )
-        self._process.start()
+        try:
+            self._process.start()
+        except OSError:  # no fork (a limit on processes, memory): nothing was started
+            for end in (items_out, replies_in, self._items, self._replies):
+                end.close()
+            raise
         items_out.close()
         replies_in.close()
         self._stopped = False

@@ -285,11 +285,14 @@ class RunLogger:
         else:  # a long run: a writer from here on, the kept cycles first
             pending, self._deferred = [*self._deferred, rows], []
             if self.process and self.writer.forkable and available():
-                self._start_process(pending)
-            else:
-                self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
-                for batch in pending:
-                    self._thread.submit(batch)
+                try:
+                    self._start_process(pending)
+                    return
+                except OSError:  # no process to be had (a limit on processes, memory)
+                    pass
+            self._thread = WriterThread(self._write_batch, QUEUE_BATCHES, "drfctl-run-log")
+            for batch in pending:
+                self._thread.submit(batch)
 
     def _start_process(self, pending: list[list[Row]]) -> None:
         """Fork the writer process; it writes the ``pending`` batches it inherits first.
@@ -300,10 +303,12 @@ class RunLogger:
         with them kept)."""
         self.writer.flush_file()
         written, self._poses = self._poses, []  # the child's list: what it writes
-        self._process = WriterProcess(
-            self, RunLogger._write_item, pending, target=self.writer.path, name="drfctl-run-log"
-        )
-        self._poses = written
+        try:
+            self._process = WriterProcess(
+                self, RunLogger._write_item, pending, target=self.writer.path, name="drfctl-run-log"
+            )
+        finally:
+            self._poses = written
         self._inherited = pending
         self.writer.hand_over(ForwardedWriter(self._process))
 
