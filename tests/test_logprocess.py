@@ -265,3 +265,53 @@ def test_a_fork_that_fails_leaves_the_log_to_the_writer_thread(
     c = read_mcap(tmp_path / "f.mcap")
     assert c.metadata["summary"]["status"] == "completed"
     assert len(c.messages[CYCLE_TOPIC]) == result.trace.cycles
+
+
+class Holder:
+    """A child's context holding a file's writer."""
+
+    def __init__(self, writer: McapWriter) -> None:
+        self.writer = writer
+
+
+def _ignore(_context: Holder, _item: object) -> None:
+    return None
+
+
+def test_every_record_of_a_handed_over_writer_is_written_by_the_child(tmp_path):
+    from drfctl.mcapio.logprocess import ForwardedWriter
+
+    schema = {"title": "t.Num", "type": "object", "properties": {"x": {"type": "number"}}}
+    path = tmp_path / "h.mcap"
+    writer = McapWriter(path)
+    writer.channel("/before", schema)
+    writer.write("/before", 1, {"x": 1.0})
+    writer.flush_file()
+    process = WriterProcess(Holder(writer), _ignore, target=path)
+    writer.hand_over(ForwardedWriter(process))
+    writer.channel("/after", schema)  # a schema and a channel registered in the child
+    writer.write("/after", 2, {"x": 2.0})
+    writer.metadata("m", {"k": "v"})
+    writer.attachment("a.txt", "text/plain", b"hello")
+    writer.flush()
+    writer.commit()
+    assert process._process.exitcode == 0  # ended with the file
+    c = read_mcap(path)
+    assert not c.truncated
+    assert [m for _, m in c.messages["/before"]] == [{"x": 1.0}]
+    assert [m for _, m in c.messages["/after"]] == [{"x": 2.0}]
+    assert c.metadata["m"] == {"k": "v"}
+    assert c.attachments["a.txt"] == b"hello"
+
+
+def test_a_handed_over_writer_given_up_ends_the_child_and_leaves_no_file(tmp_path):
+    from drfctl.mcapio.logprocess import ForwardedWriter
+
+    path = tmp_path / "g.mcap"
+    writer = McapWriter(path)
+    writer.flush_file()
+    process = WriterProcess(Holder(writer), _ignore, target=path)
+    writer.hand_over(ForwardedWriter(process))
+    writer.discard()
+    assert process._process.exitcode is not None
+    assert list(tmp_path.iterdir()) == []

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import pickle
 import signal
 import sys
 import threading
@@ -27,6 +28,8 @@ from collections.abc import Callable, Iterable
 from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import Any, Generic, TypeVar
+
+from mcap.writer import Writer
 
 from drfctl.outputs import OutputWriteError
 
@@ -44,8 +47,6 @@ def available() -> bool:
 
 def _picklable(exc: BaseException) -> BaseException:
     """``exc`` if it survives pickling, else a RuntimeError with its type and text."""
-    import pickle
-
     try:
         pickle.loads(pickle.dumps(exc))
         return exc
@@ -241,29 +242,29 @@ class ForwardedWriter:
         self.process = process
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
-        return self.process.call(_records_call, "register_schema", (name, encoding, data))
+        return self.process.call(_records_call, Writer.register_schema, (name, encoding, data))
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
         args = (topic, message_encoding, schema_id)
-        return self.process.call(_records_call, "register_channel", args)
+        return self.process.call(_records_call, Writer.register_channel, args)
 
     def add_message(
         self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
     ) -> None:
         args = (channel_id, log_time, data, publish_time, sequence)
-        self.process.call(_records_call, "add_message", args)
+        self.process.call(_records_call, Writer.add_message, args)
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
-        self.process.call(_records_call, "add_metadata", (name, data))
+        self.process.call(_records_call, Writer.add_metadata, (name, data))
 
     def add_attachment(
         self, create_time: int, log_time: int, name: str, media_type: str, data: bytes
     ) -> None:
         args = (create_time, log_time, name, media_type, data)
-        self.process.call(_records_call, "add_attachment", args)
+        self.process.call(_records_call, Writer.add_attachment, args)
 
     def flush(self) -> None:
-        self.process.call(_records_call, "flush", ())
+        self.process.call(_records_call, Writer.flush, ())
 
     def finish(self) -> None:
         """Finish the file in the child (summary, footer, closed), then end the child."""
@@ -277,8 +278,9 @@ class ForwardedWriter:
         self.process.kill()
 
 
-def _records_call(context: Any, name: str, args: tuple[Any, ...]) -> Any:
-    return getattr(context.writer.records, name)(*args)
+def _records_call(context: Any, method: Callable[..., Any], args: tuple[Any, ...]) -> Any:
+    """In the child: ``method`` (one of mcap's ``Writer``'s) on the real writer."""
+    return method(context.writer.records, *args)
 
 
 def _close_file(context: Any) -> None:
