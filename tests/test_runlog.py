@@ -139,13 +139,15 @@ def test_inspect_recomputes_the_metrics(logged):
     assert report["sample_period_s"] == pytest.approx(0.002)
 
 
-def _start_long_run(out: Path) -> subprocess.Popen:
-    # a slow task: ~10 s of simulated motion, several seconds of wall time
+def _start_long_run(out: Path, new_session: bool = False) -> subprocess.Popen:
+    # a slow task: 60 s of simulated motion, 30001 cycles, a few seconds of wall time (the
+    # signal comes well before its end)
     return subprocess.Popen(
-        [sys.executable, "-m", "drfctl.cli", "run", "--t-end", "20", "--out", str(out)],
+        [sys.executable, "-m", "drfctl.cli", "run", "--t-end", "60", "--out", str(out)],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=new_session,
     )
 
 
@@ -180,6 +182,23 @@ def test_sigterm_leaves_a_finished_log_marked_interrupted(tmp_path):
     cycles = [m["cycle"] for _, m in c.messages[CYCLE_TOPIC]]
     assert cycles == list(range(len(cycles))) and len(cycles) > 100
     assert inspect_file(out)["status"] == "interrupted"
+
+
+def test_ctrl_c_to_the_whole_group_leaves_a_finished_log_marked_interrupted(tmp_path):
+    """A terminal's Ctrl-C reaches every process of the group: the writer process (a long
+    run's log streams through it) ignores it, and the run finishes its log through it."""
+    out = tmp_path / "group.mcap"
+    proc = _start_long_run(out, new_session=True)
+    _wait_for_cycles(out, proc)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 2, err
+    assert "interrupted" in err and "Traceback" not in err
+    c = read_mcap(out)
+    assert not c.truncated and c.metadata["summary"]["status"] == "interrupted"
+    cycles = [m["cycle"] for _, m in c.messages[CYCLE_TOPIC]]
+    assert cycles == list(range(len(cycles))) and len(cycles) > 100
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["group.mcap"]
 
 
 def test_killed_writer_loses_at_most_the_last_fraction_of_a_second(tmp_path):
