@@ -23,7 +23,13 @@ from drfctl.profiles import load_scaling
 from drfctl.runner import run_logged, run_stream
 from drfctl.stream import SimulatedStream
 
-pytestmark = pytest.mark.skipif(not available(), reason="no writer process here")
+
+@pytest.fixture(autouse=True)
+def _forkable():
+    """Each test forks: skipped where no writer process may be (not Linux, or a thread left
+    running by an earlier test, such as a local Ray's)."""
+    if not available():
+        pytest.skip("no writer process may be forked here now")
 
 
 class Sink:
