@@ -26,7 +26,7 @@ from drfctl.errors import DrfctlError, RunTimeoutError
 from drfctl.params import MAX_CYCLES, ScalingParams
 from drfctl.robot import Robot
 from drfctl.rotations import angle_between
-from drfctl.scaling.base import Command, Controller, CycleState
+from drfctl.scaling.base import Command, Controller, CycleState, reported_tool_poses
 from drfctl.stream import ControllerStream
 
 CycleHook = Callable[[CycleState, Command], None]
@@ -196,7 +196,7 @@ def simulate(
     qddot_prev = np.zeros(n)
     gamma, gamma_dot_prev = 0.0, 0.0
     rows: list[tuple[float, ...]] = []
-    qs, qdots, positions, rotations = [], [], [], []
+    qs, qdots, steps = [], [], []
     done = False
     end = stream.setpoint(t_end)
     final = (np.asarray(end.position), np.asarray(end.rotation))
@@ -220,8 +220,7 @@ def simulate(
         rows.append(_signals(state, cmd))
         qs.append(q)
         qdots.append(cmd.qdot)
-        positions.append(cmd.step.tool_position)
-        rotations.append(cmd.step.tool_rotation)
+        steps.append(cmd.step)
         q = q + cmd.qdot * T
         gamma = min(gamma + cmd.gamma_dot * T, t_end)
         qddot_prev = (cmd.qdot - qdot_prev) / T
@@ -234,7 +233,7 @@ def simulate(
     columns = dict(zip(SIGNALS, np.array(rows).T, strict=True))
     qdot_arr = np.array(qdots)
     qddot = np.diff(np.vstack([np.zeros(n), qdot_arr]), axis=0) / T
-    posed = not any(p is None for p in positions) and not any(r is None for r in rotations)
+    poses = reported_tool_poses(steps) or (None, None)
     return Trace(
         T=T,
         t_end=t_end,
@@ -243,7 +242,7 @@ def simulate(
         qddot=qddot,
         q_final=q,
         gamma_final=gamma,
-        tool_positions=np.array(positions) if posed else None,
-        tool_rotations=np.array(rotations) if posed else None,
+        tool_positions=poses[0],
+        tool_rotations=poses[1],
         **columns,
     )

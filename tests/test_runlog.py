@@ -393,3 +393,19 @@ def test_a_writer_thread_error_is_raised_in_the_callers_thread_once():
     w.submit(4)  # dropped: the writer stopped at its error
     w.close()
     assert done == [1, 2]
+
+
+def test_the_writer_takes_the_tool_poses_the_scaler_reported(robot, circle, monkeypatch):
+    """A QP scaler reports the tool pose of every cycle: the log's writer computes no
+    kinematics of its own for them (the same bits; see the process's log, which does)."""
+    from drfctl.mcapio.frametree import FrameTree
+
+    def no_kinematics(self, qs):
+        raise AssertionError("the writer computed the tool poses again")
+
+    monkeypatch.setattr(FrameTree, "tool_poses", no_kinematics)
+    params = load_scaling("paper", ["T=0.008"])
+    writer = McapWriter(io.BytesIO())
+    result, _ = log_a_run(robot, circle, params, writer, defer_cycles=30_000)
+    writer.close()
+    assert result.record.tool.positions.shape == (result.trace.cycles + 1, 3)

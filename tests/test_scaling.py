@@ -307,3 +307,16 @@ def test_warm_start_gives_the_same_run_as_piqp_every_cycle(robot, circle, params
     assert cold_scaler.warm_hits == 0 and cold_scaler.piqp_solves == cold_trace.cycles
     assert warm_scaler.warm_hits + warm_scaler.piqp_solves == warm_trace.cycles
     assert warm_scaler.piqp_solves < 0.05 * warm_trace.cycles
+
+
+def test_reported_tool_poses_are_every_steps_or_none():
+    from drfctl.scaling.base import ScalerStep, reported_tool_poses
+
+    q = np.zeros(3)
+    posed = [ScalerStep(q, 1.0, "solved", 0.0, tool_position=np.full(3, float(k)),
+                        tool_rotation=np.eye(3) * k) for k in range(4)]  # fmt: skip
+    positions, rotations = reported_tool_poses(posed)
+    assert positions.shape == (4, 3) and rotations.shape == (4, 3, 3)
+    assert np.array_equal(positions[:, 0], [0, 1, 2, 3]) and rotations[2, 1, 1] == 2
+    assert reported_tool_poses([*posed, ScalerStep(q, 1.0, "fallback", 0.0)]) is None
+    assert reported_tool_poses([]) is None

@@ -74,7 +74,7 @@ from drfctl.profiles import ScalingParams
 from drfctl.record import RunRecord, ToolPoses, pose_errors
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
-from drfctl.scaling.base import Command, CycleState, ScalerStep
+from drfctl.scaling.base import Command, CycleState, ScalerStep, reported_tool_poses
 from drfctl.stream import ControllerStream, SimulatedStream
 
 TOOL_POSE_TOPIC = "/drf/tool_pose"
@@ -365,7 +365,9 @@ class RunLogger:
         qdot = np.array([c.qdot for c in cmds])
         qdot_prev = np.array([s.qdot_prev for s in states])
         qddot_prev = np.array([s.qddot_prev for s in states])
-        positions, rotations = self.tree.tool_poses(q)
+        # the scaler's own kinematics where it reported them (the same bits), else the tree's
+        reported = reported_tool_poses([c.step for c in cmds])
+        positions, rotations = reported or self.tree.tool_poses(q)
         pause()
         tool = ToolPoses(positions, rotations, pose_errors(self.stream.path, positions, rotations))
         self._poses.append(tool)

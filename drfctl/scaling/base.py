@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
@@ -55,6 +56,15 @@ class ScalerStep(NamedTuple):
     envelope_cap: float = float("nan")
     tool_position: np.ndarray | None = None
     tool_rotation: np.ndarray | None = None
+
+
+def reported_tool_poses(steps: Sequence[ScalerStep]) -> tuple[np.ndarray, np.ndarray] | None:
+    """The tool positions (N, 3) [m] and rotations (N, 3, 3) the scaler reported with each of
+    ``steps`` (the kinematics of its cycle, at the cycle's q), or None if any step lacks
+    them (then they are to be computed)."""
+    if not steps or any(s.tool_position is None or s.tool_rotation is None for s in steps):
+        return None
+    return np.array([s.tool_position for s in steps]), np.array([s.tool_rotation for s in steps])
 
 
 class Scaler(Protocol):
