@@ -18,10 +18,12 @@ from contextlib import contextmanager
 
 from drfctl import limits, linalg, nearest, plan_kernel
 from drfctl import stream as streams
+from drfctl.limits import compiled as box_compiled
 from drfctl.limits import position
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.runner import run_stream
 from drfctl.scaling import drf, envelope, make_controller, qp
+from drfctl.scaling.terms import compiled as sum_compiled
 from drfctl.scaling.terms import tracking
 from drfctl.simulate import simulate
 from drfctl.stream import SimulatedStream
@@ -31,8 +33,10 @@ KERNELS = [
     (qp, "_kernel"),
     (limits, "_intersect"),
     (position, "_braking_box"),
+    (box_compiled, "_default_box"),  # the three default limits' box in one call
     (tracking, "_residual"),
     (tracking, "_gram"),
+    (sum_compiled, "_qp_objective"),  # the default terms' sum in one call
     (envelope, "_path_accel_range"),
     (envelope, "_min_cap"),
     (envelope, "_envelope_bounds"),

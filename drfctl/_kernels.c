@@ -9,8 +9,12 @@
  *   active_set       drfctl.scaling.qp._active_set_iterations (the QP's exact solution)
  *   braking_box      drfctl.limits.position.PositionLimit.velocity_box
  *   intersect        drfctl.limits.JointBox.velocity_box (the limits' boxes intersected)
+ *   default_box      drfctl.limits.JointBox.velocity_box of the default limits (position,
+ *                    velocity, acceleration: the two above, one call)
  *   tracking_residual  drfctl.scaling.terms.tracking.Tracking.residual (after the log3s)
  *   weighted_gram    drfctl.scaling.terms.tracking.Tracking.objective_of
+ *   qp_objective     drfctl.scaling.qp.QPScaler's sum of the default terms (tracking, speed
+ *                    ratio, damping: the two above and their sum, one call)
  *   path_accel_range drfctl.scaling.envelope.SpeedEnvelope.path_accel_range
  *   min_cap          drfctl.scaling.envelope.SpeedEnvelope.min_cap
  *   envelope_bounds  drfctl.scaling.envelope.EnvelopeCap.bounds (the two above, one call)
@@ -317,6 +321,48 @@ static PyObject *py_braking_box(PyObject *self, PyObject *const *args, Py_ssize_
     Py_RETURN_NONE;
 }
 
+/* default_box(q, q_min, q_max, aT, aT2, two_a, qdot_max, qdot_prev, step, lower, upper)
+ * -> bool: JointBox.velocity_box of the default limits in one call: the position limit's
+ * braking box (braking_box above), the velocity box [-qdot_max, qdot_max] and the
+ * acceleration box [qdot_prev - step, qdot_prev + step] intersected in that order (as
+ * intersect below), and whether the box is non-empty. */
+static PyObject *py_default_box(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "default_box(q, q_min, q_max, aT, aT2, two_a, "
+                                         "qdot_max, qdot_prev, step, lower, upper)");
+        return NULL;
+    }
+    Views vs = {.got = 0};
+    static const char *names[11] = {"q",        "q_min",     "q_max", "aT",    "aT2",  "two_a",
+                                    "qdot_max", "qdot_prev", "step",  "lower", "upper"};
+    Py_ssize_t n = sizing_view(&vs, args[0], 0, 1, 1, MAX_N, "q");
+    if (n < 0) return NULL;
+    for (int i = 1; i < 11; ++i)
+        if (view(&vs, args[i], 8, n, i >= 9, names[i]) < 0) {
+            release(&vs);
+            return NULL;
+        }
+    const double *q = f64(&vs, 0), *q_min = f64(&vs, 1), *q_max = f64(&vs, 2);
+    const double *aT = f64(&vs, 3), *aT2 = f64(&vs, 4), *two_a = f64(&vs, 5);
+    const double *qdot_max = f64(&vs, 6), *qdot_prev = f64(&vs, 7), *step = f64(&vs, 8);
+    double *lower = f64(&vs, 9), *upper = f64(&vs, 10);
+    int empty = 0;
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        double room_up = np_max(q_max[i] - q[i], 0.0);
+        double room_down = np_max(q[i] - q_min[i], 0.0);
+        double hi = sqrt(aT2[i] + two_a[i] * room_up) - aT[i];
+        double lo = aT[i] - sqrt(aT2[i] + two_a[i] * room_down);
+        lo = np_max(np_max(lo, -qdot_max[i]), qdot_prev[i] - step[i]);
+        hi = np_min(np_min(hi, qdot_max[i]), qdot_prev[i] + step[i]);
+        lower[i] = lo;
+        upper[i] = hi;
+        if (lo > hi) empty = 1;
+    }
+    release(&vs);
+    return PyBool_FromLong(!empty);
+}
+
 /* intersect(lowers, uppers, lower, upper) -> bool: the element-wise largest of the tuple
  * `lowers` and smallest of `uppers` (in order, as np.maximum / np.minimum chained), and
  * whether the box is non-empty (no lower > upper). */
@@ -362,40 +408,14 @@ static int as_double(PyObject *obj, double *out) {
     return (*out == -1.0 && PyErr_Occurred()) ? -1 : 0;
 }
 
-/* tracking_residual(J, T, v_lin, ahead_position, ahead_dpos, ahead_omega, now_position,
- *                   tool_position, rot_ahead, rot_now, jdot_qdot, kappa, track_accel,
- *                   track_alpha, half_ramp, A, b):
- * the linearised one-cycle-ahead pose error A x + b of Tracking.residual, given the two
- * rotation errors (the log3s, 3 each) it takes from pinocchio; jdot_qdot may be None. */
-static PyObject *py_tracking_residual(PyObject *self, PyObject *const *args,
-                                      Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 17) {
-        PyErr_SetString(PyExc_TypeError, "tracking_residual takes 17 arguments");
-        return NULL;
-    }
-    double T, v_lin, kappa0, accel[2], half_ramp;
-    if (as_double(args[1], &T) < 0 || as_double(args[2], &v_lin) < 0 ||
-        as_double(args[11], &kappa0) < 0 || as_double(args[12], &accel[0]) < 0 ||
-        as_double(args[13], &accel[1]) < 0 || as_double(args[14], &half_ramp) < 0)
-        return NULL;
-    Views vs = {.got = 0};
-    Py_ssize_t n = sizing_view(&vs, args[0], 0, 6, 1, MAX_N, "J");
-    if (n < 0) return NULL;
-    static const char *names[7] = {"ahead_position", "ahead_dpos", "ahead_omega",
-                                   "now_position",   "tool_position", "rot_ahead", "rot_now"};
-    for (int i = 0; i < 7; ++i)
-        if (view(&vs, args[3 + i], 8, 3, 0, names[i]) < 0) goto fail;
-    int has_jdq = args[10] != Py_None;
-    if (has_jdq && view(&vs, args[10], 8, 6, 0, "jdot_qdot") < 0) goto fail;
-    int a_at = vs.got;
-    if (view(&vs, args[15], 8, 6 * (n + 1), 1, "A") < 0 ||
-        view(&vs, args[16], 8, 6, 1, "b") < 0)
-        goto fail;
-    const double *J = f64(&vs, 0), *pa = f64(&vs, 1), *dpos = f64(&vs, 2);
-    const double *omega = f64(&vs, 3), *pn = f64(&vs, 4), *p = f64(&vs, 5);
-    const double *ra = f64(&vs, 6), *rn = f64(&vs, 7);
-    double *A = f64(&vs, a_at), *b = f64(&vs, a_at + 1);
+/* The residual of Tracking.residual: A (6 x n + 1), b (6) from J (6 x n), the setpoints and
+ * the two rotation errors; jdq (Jdot qdot, 6) may be NULL; accel = {track_accel,
+ * track_alpha}. */
+static void residual_core(const double *J, Py_ssize_t n, double T, double v_lin,
+                          const double *pa, const double *dpos, const double *omega,
+                          const double *pn, const double *p, const double *ra,
+                          const double *rn, const double *jdq, double kappa0,
+                          const double accel[2], double half_ramp, double *A, double *b) {
     const Py_ssize_t m = n + 1;
     double Td[6], e_now[6];
     for (int r = 0; r < 6; ++r)
@@ -412,8 +432,7 @@ static PyObject *py_tracking_residual(PyObject *self, PyObject *const *args,
         A[r * m + n] = Td[r];
         b[r] -= Td[r] * v_lin;
     }
-    if (has_jdq) {
-        const double *jdq = f64(&vs, 8);
+    if (jdq != NULL) {
         const double half_T2 = 0.5 * T * T;
         for (int r = 0; r < 6; ++r) b[r] -= half_T2 * jdq[r];
     }
@@ -430,11 +449,78 @@ static PyObject *py_tracking_residual(PyObject *self, PyObject *const *args,
         double keep = 1.0 - kappa;
         for (int r = 0; r < 3; ++r) b[3 * part + r] -= keep * e[r];
     }
+}
+
+/* P = A^T diag(w) A, c = A^T diag(w) b for A (6 x m). */
+static void gram_core(const double *A, const double *w, const double *b, Py_ssize_t m,
+                      double *P, double *c) {
+    double WA[6 * MAX_M];
+    for (int k = 0; k < 6; ++k)
+        for (Py_ssize_t j = 0; j < m; ++j) WA[k * m + j] = w[k] * A[k * m + j];
+    for (Py_ssize_t i = 0; i < m; ++i) {
+        for (Py_ssize_t j = 0; j < m; ++j) {
+            double s = 0.0;
+            for (int k = 0; k < 6; ++k) s += A[k * m + i] * WA[k * m + j];
+            P[i * m + j] = s;
+        }
+        double s = 0.0;
+        for (int k = 0; k < 6; ++k) s += WA[k * m + i] * b[k];
+        c[i] = s;
+    }
+}
+
+/* The residual's 15 inputs (args[0 .. 15)) as views appended to vs, and its scalars:
+ * n (J's columns), or -1 with the error set and vs released. On success vs holds J, the 7
+ * vectors, then jdot_qdot if not None (*has_jdq). */
+static Py_ssize_t residual_inputs(Views *vs, PyObject *const *args, double *T, double *v_lin,
+                                  double *kappa0, double accel[2], double *half_ramp,
+                                  int *has_jdq) {
+    if (as_double(args[1], T) < 0 || as_double(args[2], v_lin) < 0 ||
+        as_double(args[11], kappa0) < 0 || as_double(args[12], &accel[0]) < 0 ||
+        as_double(args[13], &accel[1]) < 0 || as_double(args[14], half_ramp) < 0)
+        return -1;
+    Py_ssize_t n = sizing_view(vs, args[0], 0, 6, 1, MAX_N, "J");
+    if (n < 0) return -1;
+    static const char *names[7] = {"ahead_position", "ahead_dpos", "ahead_omega",
+                                   "now_position",   "tool_position", "rot_ahead", "rot_now"};
+    for (int i = 0; i < 7; ++i)
+        if (view(vs, args[3 + i], 8, 3, 0, names[i]) < 0) goto fail;
+    *has_jdq = args[10] != Py_None;
+    if (*has_jdq && view(vs, args[10], 8, 6, 0, "jdot_qdot") < 0) goto fail;
+    return n;
+fail:
+    release(vs);
+    return -1;
+}
+
+/* tracking_residual(J, T, v_lin, ahead_position, ahead_dpos, ahead_omega, now_position,
+ *                   tool_position, rot_ahead, rot_now, jdot_qdot, kappa, track_accel,
+ *                   track_alpha, half_ramp, A, b):
+ * the linearised one-cycle-ahead pose error A x + b of Tracking.residual, given the two
+ * rotation errors (the log3s, 3 each) it takes from pinocchio; jdot_qdot may be None. */
+static PyObject *py_tracking_residual(PyObject *self, PyObject *const *args,
+                                      Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 17) {
+        PyErr_SetString(PyExc_TypeError, "tracking_residual takes 17 arguments");
+        return NULL;
+    }
+    double T, v_lin, kappa0, accel[2], half_ramp;
+    int has_jdq;
+    Views vs = {.got = 0};
+    Py_ssize_t n = residual_inputs(&vs, args, &T, &v_lin, &kappa0, accel, &half_ramp, &has_jdq);
+    if (n < 0) return NULL;
+    int a_at = vs.got;
+    if (view(&vs, args[15], 8, 6 * (n + 1), 1, "A") < 0 ||
+        view(&vs, args[16], 8, 6, 1, "b") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    residual_core(f64(&vs, 0), n, T, v_lin, f64(&vs, 1), f64(&vs, 2), f64(&vs, 3), f64(&vs, 4),
+                  f64(&vs, 5), f64(&vs, 6), f64(&vs, 7), has_jdq ? f64(&vs, 8) : NULL, kappa0,
+                  accel, half_ramp, f64(&vs, a_at), f64(&vs, a_at + 1));
     release(&vs);
     Py_RETURN_NONE;
-fail:
-    release(&vs);
-    return NULL;
 }
 
 /* weighted_gram(A, w, b, P, c): P = A^T diag(w) A, c = A^T diag(w) b for A (6 x m). */
@@ -452,24 +538,63 @@ static PyObject *py_weighted_gram(PyObject *self, PyObject *const *args, Py_ssiz
         release(&vs);
         return NULL;
     }
-    const double *A = f64(&vs, 0), *w = f64(&vs, 1), *b = f64(&vs, 2);
-    double *P = f64(&vs, 3), *c = f64(&vs, 4);
-    double WA[6 * MAX_M];
-    for (int k = 0; k < 6; ++k)
-        for (Py_ssize_t j = 0; j < m; ++j) WA[k * m + j] = w[k] * A[k * m + j];
+    gram_core(f64(&vs, 0), f64(&vs, 1), f64(&vs, 2), m, f64(&vs, 3), f64(&vs, 4));
+    release(&vs);
+    Py_RETURN_NONE;
+}
+
+/* qp_objective(<the 15 inputs of tracking_residual>, w, R, u, d, qdot_prev, A, b, P, c):
+ * the QP's objective of the default terms in one call, the same bits as summing their
+ * objectives in numpy (QPScaler's generic sum): the tracking's residual (A, b) and gram
+ * (P, c), then + the speed ratio's (R at v, -R u) and + the damping's (d on the joints'
+ * diagonal, qdot_prev * -d), each sum element-wise with the zeros of the terms' arrays. */
+static PyObject *py_qp_objective(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 24) {
+        PyErr_SetString(PyExc_TypeError, "qp_objective takes 24 arguments");
+        return NULL;
+    }
+    double T, v_lin, kappa0, accel[2], half_ramp, R, u, d;
+    if (as_double(args[16], &R) < 0 || as_double(args[17], &u) < 0 ||
+        as_double(args[18], &d) < 0)
+        return NULL;
+    int has_jdq;
+    Views vs = {.got = 0};
+    Py_ssize_t n = residual_inputs(&vs, args, &T, &v_lin, &kappa0, accel, &half_ramp, &has_jdq);
+    if (n < 0) return NULL;
+    const Py_ssize_t m = n + 1;
+    int w_at = vs.got;
+    if (view(&vs, args[15], 8, 6, 0, "w") < 0 || view(&vs, args[19], 8, n, 0, "qdot_prev") < 0 ||
+        view(&vs, args[20], 8, 6 * m, 1, "A") < 0 || view(&vs, args[21], 8, 6, 1, "b") < 0 ||
+        view(&vs, args[22], 8, m * m, 1, "P") < 0 || view(&vs, args[23], 8, m, 1, "c") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    const double *w = f64(&vs, w_at), *qdot_prev = f64(&vs, w_at + 1);
+    double *A = f64(&vs, w_at + 2), *b = f64(&vs, w_at + 3);
+    double *P = f64(&vs, w_at + 4), *c = f64(&vs, w_at + 5);
+    residual_core(f64(&vs, 0), n, T, v_lin, f64(&vs, 1), f64(&vs, 2), f64(&vs, 3), f64(&vs, 4),
+                  f64(&vs, 5), f64(&vs, 6), f64(&vs, 7), has_jdq ? f64(&vs, 8) : NULL, kappa0,
+                  accel, half_ramp, A, b);
+    gram_core(A, w, b, m, P, c);
+    /* (gram + speed ratio) + damping, element by element as numpy adds the three arrays:
+     * the speed ratio's P is R at (v, v), its c -R u at v, zeros elsewhere; the damping's P
+     * is d times diag(1, .., 1, 0), its c qdot_prev * -d on the joints and 0 at v */
+    const double minus_d = -d, ratio_c = -R * u;
     for (Py_ssize_t i = 0; i < m; ++i) {
         for (Py_ssize_t j = 0; j < m; ++j) {
-            double s = 0.0;
-            for (int k = 0; k < 6; ++k) s += A[k * m + i] * WA[k * m + j];
-            P[i * m + j] = s;
+            double ratio = (i == n && j == n) ? R : 0.0;
+            double damping = d * ((i == j && i < n) ? 1.0 : 0.0);
+            P[i * m + j] = (P[i * m + j] + ratio) + damping;
         }
-        double s = 0.0;
-        for (int k = 0; k < 6; ++k) s += WA[k * m + i] * b[k];
-        c[i] = s;
+        double ratio = i == n ? ratio_c : 0.0;
+        double damping = i < n ? qdot_prev[i] * minus_d : 0.0;
+        c[i] = (c[i] + ratio) + damping;
     }
     release(&vs);
     Py_RETURN_NONE;
 }
+
 
 /* The gamma_ddot range [lo, hi] of SpeedEnvelope.path_accel_range from rows dq0, dq0 + n
  * (and ddq0's) interpolated at tau, the acceleration limits A (n): lo > hi where none. */
@@ -1078,6 +1203,10 @@ static PyMethodDef methods[] = {
      "braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper)"},
     {"intersect", (PyCFunction)(void (*)(void))py_intersect, METH_FASTCALL,
      "intersect(lowers, uppers, lower, upper) -> non-empty"},
+    {"default_box", (PyCFunction)(void (*)(void))py_default_box, METH_FASTCALL,
+     "default_box(q, q_min, q_max, aT, aT2, two_a, qdot_max, qdot_prev, step, lower, upper)"},
+    {"qp_objective", (PyCFunction)(void (*)(void))py_qp_objective, METH_FASTCALL,
+     "qp_objective(<tracking_residual's 15 inputs>, w, R, u, d, qdot_prev, A, b, P, c)"},
     {"tracking_residual", (PyCFunction)(void (*)(void))py_tracking_residual, METH_FASTCALL,
      "tracking_residual(J, T, v_lin, ahead_position, ahead_dpos, ahead_omega, now_position, "
      "tool_position, rot_ahead, rot_now, jdot_qdot, kappa, track_accel, track_alpha, "

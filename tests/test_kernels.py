@@ -22,6 +22,10 @@ def test_the_kernels_are_built():
     assert envelope._min_cap is not None and envelope._path_accel_range is not None
     assert envelope._envelope_bounds is not None
     assert plan_kernel.planner_motion is not None and stream._hermite_motion is not None
+    from drfctl.limits import compiled as box_compiled
+    from drfctl.scaling.terms import compiled as sum_compiled
+
+    assert box_compiled._default_box is not None and sum_compiled._qp_objective is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])
@@ -82,14 +86,14 @@ def test_active_set_refuses_wrong_buffers():
 
 def _numpy_box(box, *args):
     from drfctl import limits
-    from drfctl.limits import position
+    from drfctl.limits import compiled, position
 
-    saved = limits._intersect, position._braking_box
-    limits._intersect = position._braking_box = None
+    saved = limits._intersect, position._braking_box, compiled._default_box
+    limits._intersect = position._braking_box = compiled._default_box = None
     try:
         return box.velocity_box(*args)
     finally:
-        limits._intersect, position._braking_box = saved
+        limits._intersect, position._braking_box, compiled._default_box = saved
 
 
 def test_the_joint_box_gives_numpys_bits_inside_beyond_and_at_the_limits(robot):
@@ -157,6 +161,131 @@ def test_the_tracking_residual_and_its_gram_match_numpy(robot, circle, params, s
         np.testing.assert_allclose(obj.P, ref_obj.P, rtol=1e-13, atol=1e-15 * scale)
         np.testing.assert_allclose(obj.c, ref_obj.c, rtol=1e-13, atol=1e-15 * scale)
         assert math.isfinite(float(obj.c.sum()))
+
+
+def test_the_default_box_in_one_call_is_the_limits_intersected_one_by_one(robot):
+    """default_box (the three default limits and their intersection, one call) against
+    the compiled boxes intersected one by one: the same bits, inside, at and beyond the
+    limits, NaN included; an empty box (a joint beyond its limit, the acceleration box
+    apart) is left to the generic path, which resolves it."""
+    from drfctl import limits
+    from drfctl.limits import JointBox, compiled, default_limits
+
+    box = JointBox(default_limits(robot.limits))
+    lim = robot.limits
+    rng = np.random.default_rng(8)
+    span = lim.q_max - lim.q_min
+    outcomes = set()
+    for trial in range(600):
+        q = lim.q_min + rng.uniform(-0.05, 1.05, 6) * span
+        if trial % 5 == 0:
+            q[trial % 6] = (lim.q_min if trial % 2 else lim.q_max)[trial % 6]
+        qdot_prev = rng.uniform(-1.2, 1.2, 6) * lim.qdot_max
+        if trial % 17 == 0:
+            qdot_prev[trial % 6] = np.nan
+        T = float(rng.choice([0.001, 0.002, 0.008]))
+        fused = compiled.default_box(box.limits, q, qdot_prev, T)
+        boxes = box.boxes(q, qdot_prev, T)
+        lower, upper, meet = limits._intersection(boxes, 6)
+        outcomes.add(meet)
+        if not meet:
+            assert fused is None
+            continue
+        np.testing.assert_array_equal(fused.lower, lower)
+        np.testing.assert_array_equal(fused.upper, upper)
+    assert outcomes == {True, False}
+
+
+def test_the_default_box_is_for_the_default_limits_alone(robot):
+    """Other limits, another order, a subclass, a batch: no compiled box (None), so the
+    generic intersection serves them."""
+    from drfctl.limits import VelocityLimit, compiled, default_limits
+    from drfctl.robot import JointLimits
+
+    lim = robot.limits
+    limits = default_limits(lim)
+    q, qdot = robot.q_seed, np.zeros(6)
+    assert compiled.default_box(limits, q, qdot, 0.002) is not None
+
+    class Slower(VelocityLimit):
+        pass
+
+    jerk = JointLimits(**{**vars(lim), "qdddot_max": np.full(6, 500.0)})
+    for other in (
+        limits[::-1],
+        limits[:2],
+        [limits[0], Slower(lim.qdot_max), limits[2]],
+        default_limits(jerk),
+    ):
+        assert compiled.default_box(other, q, qdot, 0.002) is None
+    assert compiled.default_box(limits, np.array([q, q]), np.zeros((2, 6)), 0.002) is None
+    assert compiled.default_box(limits, q.astype(np.float32), qdot, 0.002) is None
+
+
+@pytest.mark.parametrize("second_order", [False, True])
+def test_the_default_terms_in_one_call_are_their_generic_sum_to_the_bit(
+    robot, circle, params, second_order
+):
+    """qp_objective (residual, gram and the two sums in one call) against the terms'
+    objectives summed as QPScaler sums them: A, b, P and c to the bit, far from and near a
+    singularity (the damping weight grows), at any requested u."""
+    from drfctl.scaling.terms.compiled import default_objective
+
+    rng = np.random.default_rng(21)
+    for i, (scaler, ctx) in enumerate(_contexts(robot, circle, params, second_order)):
+        sigma = (ctx.sigma_min, 0.3 * params.singular_sigma, 0.0)[i % 3]
+        ctx = ctx._replace(sigma_min=sigma, u=float(rng.uniform(-0.2, 2.5)))
+        residual, P, c = default_objective(scaler.tracking, scaler.terms, ctx)
+        ref = scaler.tracking.residual(ctx)
+        objectives = [scaler.tracking.objective_of(ref)]
+        objectives += [term.objective(ctx) for term in scaler.terms]
+        want_P = (objectives[0].P + objectives[1].P) + objectives[2].P
+        want_c = (objectives[0].c + objectives[1].c) + objectives[2].c
+        np.testing.assert_array_equal(residual.A, ref.A)
+        np.testing.assert_array_equal(residual.b, ref.b)
+        np.testing.assert_array_equal(P, want_P)
+        np.testing.assert_array_equal(c, want_c)
+    assert scaler.damping.weight(0.0) > scaler.damping.weight(1.0)
+
+
+def test_the_default_terms_in_one_call_are_for_those_terms_alone(robot, circle, params):
+    """A posture term, a subclass of a term, another order: no compiled sum (None), so the
+    generic sum serves them; a context the kernel refuses (lists) too."""
+    from drfctl.scaling.terms import Damping, Posture
+    from drfctl.scaling.terms.compiled import default_objective
+
+    scaler, ctx = next(_contexts(robot, circle, params, False))
+    ratio, damping = scaler.terms
+    assert default_objective(scaler.tracking, scaler.terms, ctx) is not None
+
+    class Stiffer(Damping):
+        pass
+
+    stiffer = Stiffer(6, 2 * params.damping, params.singular_sigma, params.singular_damping)
+    posture = Posture(params.posture_weight, params.posture_gain, robot.q_seed)
+    for terms in ([damping, ratio], [ratio], [ratio, stiffer], [ratio, damping, posture]):
+        assert default_objective(scaler.tracking, terms, ctx) is None
+    listed = ctx._replace(state=ctx.state.__class__(0, 0.0, ctx.state.q, [0.0] * 6, 0.0, 0.0))
+    assert default_objective(scaler.tracking, scaler.terms, listed) is None
+
+
+def test_the_compiled_default_sum_and_box_refuse_wrong_sizes():
+    from drfctl import _kernels as k
+
+    v3, v6 = np.zeros(3), np.zeros(6)
+    inputs = (np.zeros((6, 6)), 0.002, 0.0, *([v3] * 7), None, 0.1, 1.0, 1.0, 0.0)
+    outs = [np.empty((6, 7)), np.empty(6), np.empty((7, 7)), np.empty(7)]
+    k.qp_objective(*inputs, np.ones(6), 1.0, 1.0, 0.1, v6, *outs)  # the right sizes
+    with pytest.raises(ValueError, match="qdot_prev"):
+        k.qp_objective(*inputs, np.ones(6), 1.0, 1.0, 0.1, np.zeros(5), *outs)
+    with pytest.raises(ValueError, match="P"):
+        k.qp_objective(*inputs, np.ones(6), 1.0, 1.0, 0.1, v6, *outs[:2], np.empty(7), outs[3])
+    with pytest.raises(TypeError):
+        k.qp_objective(*inputs, np.ones(6), 1.0, "fast", 0.1, v6, *outs)
+    with pytest.raises(ValueError, match="step"):
+        k.default_box(*([v6] * 8), np.zeros(5), np.empty(6), np.empty(6))
+    with pytest.raises(ValueError, match="upper"):
+        k.default_box(*([v6] * 9), np.empty(6), np.empty(5))
 
 
 def test_the_kernels_refuse_wrong_sizes():

@@ -63,6 +63,7 @@ def test_the_qp_is_the_sum_of_its_terms_and_leaves_them_as_they_were(setup):
     for problem in problems:  # each cycle's own sum, in the terms' order
         objectives = list(problem.objectives.values())
         assert list(problem.objectives) == ["tracking", "speed_ratio", "damping"]
+        assert len(problem.objectives) == 3 and "damping" in problem.objectives
         want_P, want_c = objectives[0].P + objectives[1].P, objectives[0].c + objectives[1].c
         for obj in objectives[2:]:
             want_P, want_c = want_P + obj.P, want_c + obj.c
@@ -79,6 +80,32 @@ def test_the_qp_is_the_sum_of_its_terms_and_leaves_them_as_they_were(setup):
     np.testing.assert_array_equal(damping.c[:n], -(params.damping * states[2].qdot_prev))
     scaler.term("speed_ratio").R = 2.5 * params.R  # a term changed between cycles counts
     assert scaler.build(states[0], 1.0).objectives["speed_ratio"].P[n, n] == 2.5 * params.R
+
+
+def test_the_compiled_sum_and_box_build_the_generic_qp_to_the_bit(setup, monkeypatch):
+    """The default terms' sum and the default limits' box compiled (one call each) against
+    the generic sum and intersection: every array of the assembled QP the same bits, and
+    the compiled one's terms read back (formed when read) as the generic one's."""
+    from drfctl.limits import compiled as box_compiled
+    from drfctl.scaling import qp
+
+    robot, stream, params = setup
+    scaler = QPScaler(robot, stream, params)
+    states = list(states_along_nominal(robot, stream, n=8))
+    us = np.linspace(0.1, 1.8, len(states))
+    fused = [scaler.build(state, float(u)) for state, u in zip(states, us, strict=True)]
+    assert all(isinstance(p.objectives, qp.TermObjectives) for p in fused)
+    monkeypatch.setattr(qp, "default_objective", lambda *args: None)
+    monkeypatch.setattr(box_compiled, "_default_box", None)
+    generic = [scaler.build(state, float(u)) for state, u in zip(states, us, strict=True)]
+    assert all(isinstance(p.objectives, dict) for p in generic)
+    for a, b in zip(fused, generic, strict=True):
+        for name in ("P", "c", "x_l", "x_u", "A", "b"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+        assert list(a.objectives) == list(b.objectives)
+        for name, obj in b.objectives.items():
+            np.testing.assert_array_equal(a.objectives[name].P, obj.P)
+            np.testing.assert_array_equal(a.objectives[name].c, obj.c)
 
 
 def test_qp_solution_meets_bounds_and_kkt_conditions(setup):

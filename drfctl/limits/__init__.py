@@ -6,6 +6,7 @@ import numpy as np
 
 from drfctl.limits.acceleration import AccelerationLimit
 from drfctl.limits.base import Limit, VelocityBox
+from drfctl.limits.compiled import default_box
 from drfctl.limits.jerk import JerkLimit, JerkPositionLimit, JerkVelocityLimit
 from drfctl.limits.position import PositionLimit
 from drfctl.limits.velocity import VelocityLimit
@@ -89,6 +90,9 @@ class JointBox:
         T: float,
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
+        fused = default_box(self.limits, q, qdot_prev, T)  # the default limits, compiled
+        if fused is not None:
+            return fused
         boxes = self.boxes(q, qdot_prev, T, qddot_prev)
         lower, upper, meet = _intersection(boxes, len(q) if q.ndim == 1 else None)
         if meet:

@@ -17,6 +17,12 @@ class AccelerationLimit:
         self.qddot_max = qddot_max
         self._step: tuple[float, np.ndarray] | None = None  # (T, qddot_max T)
 
+    def step(self, T: float) -> np.ndarray:
+        """qddot_max T [rad/s]: the largest velocity change in a cycle of T [s]."""
+        if self._step is None or self._step[0] != T:
+            self._step = (T, self.qddot_max * T)
+        return self._step[1]
+
     def velocity_box(
         self,
         q: np.ndarray,
@@ -24,7 +30,5 @@ class AccelerationLimit:
         T: float,
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
-        if self._step is None or self._step[0] != T:
-            self._step = (T, self.qddot_max * T)  # [rad/s] the largest change in a cycle
-        step = self._step[1]
+        step = self.step(T)
         return VelocityBox(qdot_prev - step, qdot_prev + step)

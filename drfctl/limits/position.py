@@ -32,7 +32,7 @@ class PositionLimit:
         self.a = qddot_max
         self._per_T: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
 
-    def _constants(self, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def constants(self, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """a T [rad/s], (a T)^2 [rad^2/s^2], 2 a [rad/s^2] for the period T [s]."""
         if self._per_T is None or self._per_T[0] != T:
             aT = self.a * T
@@ -46,7 +46,7 @@ class PositionLimit:
         T: float,
         qddot_prev: np.ndarray | None = None,
     ) -> VelocityBox:
-        aT, aT2, two_a = self._constants(T)
+        aT, aT2, two_a = self.constants(T)
         if _braking_box is not None and q.ndim == 1:  # one cycle's (batches: numpy)
             lower, upper = np.empty(len(q)), np.empty(len(q))
             try:

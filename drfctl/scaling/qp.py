@@ -19,7 +19,7 @@ dead-beat tracker that, once the acceleration box binds, chatters between +-qddo
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -47,10 +47,12 @@ from drfctl.scaling.terms import (
     Damping,
     Objective,
     Posture,
+    Residual,
     SpeedRatio,
     Term,
     Tracking,
 )
+from drfctl.scaling.terms.compiled import default_objective
 from drfctl.stream import ControllerStream
 
 try:  # the compiled iterations (hatch_build.py builds them at install); numpy without
@@ -63,9 +65,10 @@ class QPProblem(NamedTuple):
     """The assembled QP: minimise 1/2 x^T P x + c^T x subject to x_l <= x <= x_u.
 
     A, b: the linearised one-cycle-ahead pose error A x + b [m; rad]; objectives: each
-    term's (P, c) by name; caps: each cap's bounds on v by name; sigma_min: smallest
-    singular value of the tool Jacobian; gamma_dot_cap [-]: the upper bound on v;
-    tool_position [m], tool_rotation: the tool pose the kinematics gave (at the cycle's q).
+    term's (P, c) by name (a :class:`TermObjectives` where the sum was compiled: formed
+    when read); caps: each cap's bounds on v by name; sigma_min: smallest singular value of
+    the tool Jacobian; gamma_dot_cap [-]: the upper bound on v; tool_position [m],
+    tool_rotation: the tool pose the kinematics gave (at the cycle's q).
     """
 
     P: np.ndarray
@@ -74,12 +77,46 @@ class QPProblem(NamedTuple):
     x_u: np.ndarray
     A: np.ndarray
     b: np.ndarray
-    objectives: dict[str, Objective]
+    objectives: Mapping[str, Objective]
     caps: dict[str, SpeedBounds]
     sigma_min: float
     gamma_dot_cap: float
     tool_position: np.ndarray | None = None
     tool_rotation: np.ndarray | None = None
+
+
+class TermObjectives(Mapping[str, Objective]):
+    """Each term's objective of one cycle by name, in the QP's order (tracking first),
+    formed from the cycle's context when first read: where the QP's P and c come from the
+    compiled sum (:func:`~drfctl.scaling.terms.compiled.default_objective`), the terms'
+    own arrays are made only for an inspection."""
+
+    __slots__ = ("_context", "_residual", "_terms", "_tracking", "_values")
+
+    def __init__(
+        self, context: CycleContext, tracking: Tracking, residual: Residual, terms: Sequence[Term]
+    ) -> None:
+        self._context = context
+        self._tracking = tracking
+        self._residual = residual
+        self._terms = tuple(terms)
+        self._values: dict[str, Objective] | None = None
+
+    def _all(self) -> dict[str, Objective]:
+        if self._values is None:
+            values = {self._tracking.name: self._tracking.objective_of(self._residual)}
+            values |= {term.name: term.objective(self._context) for term in self._terms}
+            self._values = values
+        return self._values
+
+    def __getitem__(self, name: str) -> Objective:
+        return self._all()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
 
 
 # active-set updates tried from the previous cycle's set (or piqp's) before falling back
@@ -305,15 +342,21 @@ class QPScaler:
         else:
             v_lin = state.gamma_dot_prev
         ctx = self.context(state, u, v_lin)
-        residual = self.tracking.residual(ctx)
-        objectives = {self.tracking.name: self.tracking.objective_of(residual)}
-        objectives |= {term.name: term.objective(ctx) for term in self.terms}
-        # summed in the terms' order into fresh arrays (the terms' own stay as they are)
-        first, second, *rest = objectives.values()
-        P, c = first.P + second.P, first.c + second.c
-        for obj in rest:
-            P += obj.P
-            c += obj.c
+        summed = default_objective(self.tracking, self.terms, ctx)
+        objectives: Mapping[str, Objective]
+        if summed is not None:  # the default terms, in one compiled call: the same bits
+            residual, P, c = summed
+            objectives = TermObjectives(ctx, self.tracking, residual, self.terms)
+        else:
+            residual = self.tracking.residual(ctx)
+            objectives = {self.tracking.name: self.tracking.objective_of(residual)}
+            objectives |= {term.name: term.objective(ctx) for term in self.terms}
+            # summed in the terms' order into fresh arrays (the terms' own stay as they are)
+            first, second, *rest = objectives.values()
+            P, c = first.P + second.P, first.c + second.c
+            for obj in rest:
+                P += obj.P
+                c += obj.c
         box = self.box.velocity_box(state.q, state.qdot_prev, self.T, state.qddot_prev)
         lower, upper = box.lower, box.upper
         if self.qdddot_max is not None:

@@ -60,22 +60,30 @@ class Tracking:
         self.track_alpha = track_alpha
         self.t_ramp = t_ramp
 
+    def kernel_inputs(self, ctx: CycleContext) -> tuple:
+        """The compiled residual's 15 inputs (``tracking_residual`` of drfctl/_kernels.c,
+        also the first of ``qp_objective``'s): the cycle's arrays and this term's
+        constants, with the two rotation errors log3(R_d R^T) [rad] from pinocchio."""
+        ahead, now = ctx.ahead, ctx.now
+        RT = ctx.tool_rotation.T.copy()  # contiguous: two products with it
+        return (
+            ctx.J, ctx.T, ctx.v_lin, ahead.position, ahead.dpos, ahead.omega, now.position,
+            ctx.tool_position, pin.log3(ahead.rotation.dot(RT)),
+            pin.log3(now.rotation.dot(RT)), ctx.jdot_qdot, self.kappa, self.track_accel,
+            self.track_alpha, 0.5 * self.t_ramp,
+        )  # fmt: skip
+
     def residual(self, ctx: CycleContext) -> Residual:
         n, T = ctx.n, ctx.T
         p, ahead, now = ctx.tool_position, ctx.ahead, ctx.now
-        RT = ctx.tool_rotation.T.copy()  # contiguous: two products with it below
         if _residual is not None:
             A, b = np.empty((6, n + 1)), np.empty(6)
             try:
-                _residual(
-                    ctx.J, T, ctx.v_lin, ahead.position, ahead.dpos, ahead.omega,
-                    now.position, p, pin.log3(ahead.rotation.dot(RT)),
-                    pin.log3(now.rotation.dot(RT)), ctx.jdot_qdot, self.kappa,
-                    self.track_accel, self.track_alpha, 0.5 * self.t_ramp, A, b,
-                )  # fmt: skip
+                _residual(*self.kernel_inputs(ctx), A, b)
                 return Residual(A, b)
             except KERNEL_ARGUMENT_ERRORS:  # a stream's setpoint as lists, float32: numpy
                 pass
+        RT = ctx.tool_rotation.T.copy()  # contiguous: two products with it below
         A = np.empty((6, n + 1))
         np.multiply(ctx.J, -T, out=A[:, :n])
         Td = A[:, n]
