@@ -20,6 +20,8 @@
  *   envelope_bounds  drfctl.scaling.envelope.EnvelopeCap.bounds (the two above, one call)
  *   smallest_singular_value  drfctl.linalg.smallest_singular_value
  *   window_sum       numpy's sum, for drfctl.scaling.drf.FlyWheel.value
+ *   drf_input        drfctl.scaling.drf.DelayRecovery.step's input to its scaler (the
+ *                    fly-wheel's value, the PID and u, one call)
  *   planner_motion   drfctl.planner.Planner.setpoint / .pose (the timing law, line or arc,
  *                    orientation spline; the rotation's exp3 and product stay in Python)
  *   hermite_motion   drfctl.stream.RecordedStream._setpoint / ._pose (the spline)
@@ -774,6 +776,43 @@ static PyObject *py_window_sum(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyFloat_FromDouble(total);
 }
 
+/* drf_input(pid, window, gain, t, gamma) -> (u, u_f, e_gamma): the input DRF gives its
+ * scaler (6)-(7), DelayRecovery.step's arithmetic before the scaler's step: e_gamma = t -
+ * gamma, the fly-wheel u_f = gain * window.sum() (numpy's bits, as window_sum), the PID on
+ * e_gamma and u = 1 + C + u_f. pid: float64 [K, Ki, Kd, T, integral, e_prev, started],
+ * its last three updated in place as PID.__call__ updates its own. */
+static PyObject *py_drf_input(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "drf_input(pid, window, gain, t, gamma)");
+        return NULL;
+    }
+    double gain, t, gamma;
+    if (as_double(args[2], &gain) < 0 || as_double(args[3], &t) < 0 ||
+        as_double(args[4], &gamma) < 0)
+        return NULL;
+    Views vs = {.got = 0};
+    Py_ssize_t ff = sizing_view(&vs, args[1], 0, 1, 1, -1, "window");
+    if (ff < 0) return NULL;
+    if (view(&vs, args[0], 8, 7, 1, "pid") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    const double *window = f64(&vs, 0);
+    double *pid = f64(&vs, 1);
+    const double K = pid[0], Ki = pid[1], Kd = pid[2], T = pid[3];
+    const double e = t - gamma;
+    const double u_f = gain * (0.0 + pairwise(window, ff));
+    pid[4] += e * T;
+    const double de = pid[6] != 0.0 ? (e - pid[5]) / T : 0.0;
+    pid[5] = e;
+    pid[6] = 1.0;
+    const double C = K * e + Ki * pid[4] + Kd * de;
+    const double u = 1.0 + C + u_f;
+    release(&vs);
+    return Py_BuildValue("(ddd)", u, u_f, e);
+}
+
 /* Python's bisect.bisect_right on n sorted doubles. */
 static Py_ssize_t bisect_right(const double *a, Py_ssize_t n, double x) {
     Py_ssize_t lo = 0, hi = n;
@@ -1203,6 +1242,8 @@ static PyMethodDef methods[] = {
      "braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper)"},
     {"intersect", (PyCFunction)(void (*)(void))py_intersect, METH_FASTCALL,
      "intersect(lowers, uppers, lower, upper) -> non-empty"},
+    {"drf_input", (PyCFunction)(void (*)(void))py_drf_input, METH_FASTCALL,
+     "drf_input(pid, window, gain, t, gamma) -> (u, u_f, e_gamma)"},
     {"default_box", (PyCFunction)(void (*)(void))py_default_box, METH_FASTCALL,
      "default_box(q, q_min, q_max, aT, aT2, two_a, qdot_max, qdot_prev, step, lower, upper)"},
     {"qp_objective", (PyCFunction)(void (*)(void))py_qp_objective, METH_FASTCALL,

@@ -458,13 +458,44 @@ def test_drf_with_the_compiled_window_sum_is_the_same_run(robot, circle, params)
         return run_stream(robot, stream, params, "drf", "circle").trace
 
     compiled = trace()
-    saved, drf._window_sum = drf._window_sum, None
+    saved = drf._window_sum, drf._drf_input
+    drf._drf_input = None  # the input in Python, the window's sum compiled
     try:
+        summed = trace()
+        drf._window_sum = None  # and the window's sum in numpy too
         reference = trace()
     finally:
-        drf._window_sum = saved
-    np.testing.assert_array_equal(compiled.u_f, reference.u_f)
-    np.testing.assert_array_equal(compiled.qdot, reference.qdot)
+        drf._window_sum, drf._drf_input = saved
+    for other in (summed, reference):
+        for name in ("u", "u_f", "e_gamma", "gamma_dot", "qdot"):
+            np.testing.assert_array_equal(getattr(compiled, name), getattr(other, name))
+    assert np.ptp(compiled.u_f) > 0.0 and np.ptp(compiled.e_gamma) > 0.0  # both at work
+
+
+def test_the_compiled_drf_input_is_the_pid_and_fly_wheel_step_by_step():
+    """drf_input against PID and FlyWheel.value on random errors and windows, the PID's
+    memory updated alike (the first call without a derivative)."""
+    from drfctl import _kernels
+    from drfctl.scaling import PID, FlyWheel
+
+    rng = np.random.default_rng(17)
+    for Ff in (1, 7, 125, 300):
+        ref_pid, pid = PID(3.0, 1.5, 0.2, 0.002), PID(3.0, 1.5, 0.2, 0.002)
+        fly = FlyWheel(0.7, Ff, 0.002)
+        for k in range(50):
+            fly.push(float(rng.uniform(0, 1)), float(rng.uniform(0, 2)))
+            t, gamma = 0.002 * k, float(rng.uniform(0, 0.002 * k + 1e-3))
+            e = t - gamma
+            want_u_f = fly.value()
+            want_u = 1.0 + ref_pid(e) + want_u_f
+            got = _kernels.drf_input(pid.memory, fly.window, fly.gain, t, gamma)
+            assert got == (want_u, want_u_f, e)
+            np.testing.assert_array_equal(pid.memory, ref_pid.memory)
+        assert pid.e_prev == e and pid.integral == ref_pid.integral
+    with pytest.raises(ValueError, match="pid"):
+        _kernels.drf_input(np.zeros(6), np.zeros(3), 1.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="window"):
+        _kernels.drf_input(np.zeros(7), np.zeros(0), 1.0, 0.0, 0.0)
 
 
 def test_the_envelopes_smallest_cap_gives_pythons_bits(robot, circle, params):

@@ -8,25 +8,40 @@ from drfctl.override import gamma_dot_cap
 from drfctl.scaling.base import Command, CycleState, Scaler
 from drfctl.scaling.feedforward import GAMMA_DOT_REF
 
-try:  # numpy's sum compiled (drfctl/_kernels.c): 2 us -> 0.3 us for Ff = 500
+try:  # numpy's sum compiled (drfctl/_kernels.c): 2 us -> 0.3 us for Ff = 500; and the
+    # whole input of the scaler (fly-wheel, PID, u) in one call, the same bits
+    from drfctl._kernels import drf_input as _drf_input
     from drfctl._kernels import window_sum as _window_sum
 except ImportError:  # pragma: no cover - a source tree without the build step
-    _window_sum = None
+    _window_sum = _drf_input = None
 
 
 class PID:
-    """Discrete PID on e [s]: C = K e + Ki T sum(e) + Kd (e - e_prev) / T."""
+    """Discrete PID on e [s]: C = K e + Ki T sum(e) + Kd (e - e_prev) / T.
+
+    ``memory``: [K, Ki, Kd, T, integral, e_prev, started], one float64 array, so that the
+    compiled input of :class:`DelayRecovery` (``drf_input``) works on it as this does.
+    """
 
     def __init__(self, K: float, Ki: float, Kd: float, T: float) -> None:
-        self.K, self.Ki, self.Kd, self.T = K, Ki, Kd, T
-        self.integral = 0.0
-        self.e_prev: float | None = None
+        self.memory = np.array([K, Ki, Kd, T, 0.0, 0.0, 0.0])
+
+    @property
+    def integral(self) -> float:
+        """T sum(e) [s^2] so far."""
+        return float(self.memory[4])
+
+    @property
+    def e_prev(self) -> float | None:
+        """The last e [s], None before the first call."""
+        return float(self.memory[5]) if self.memory[6] else None
 
     def __call__(self, e: float) -> float:
-        self.integral += e * self.T
-        de = 0.0 if self.e_prev is None else (e - self.e_prev) / self.T
-        self.e_prev = e
-        return self.K * e + self.Ki * self.integral + self.Kd * de
+        K, Ki, Kd, T = (float(x) for x in self.memory[:4])
+        integral = float(self.memory[4]) + e * T
+        de = 0.0 if self.memory[6] == 0.0 else (e - float(self.memory[5])) / T
+        self.memory[4:] = integral, e, 1.0
+        return K * e + Ki * integral + Kd * de
 
 
 class FlyWheel:
@@ -78,9 +93,15 @@ class DelayRecovery:
 
     def step(self, state: CycleState) -> Command:
         gamma_ref = state.t
-        e_gamma = gamma_ref - state.gamma
-        u_f = self.flywheel.value()
-        u = GAMMA_DOT_REF + self.controller(e_gamma) + u_f
+        if _drf_input is not None:  # the three lines below in one compiled call
+            flywheel = self.flywheel
+            u, u_f, e_gamma = _drf_input(
+                self.controller.memory, flywheel.window, flywheel.gain, gamma_ref, state.gamma
+            )
+        else:
+            e_gamma = gamma_ref - state.gamma
+            u_f = self.flywheel.value()
+            u = GAMMA_DOT_REF + self.controller(e_gamma) + u_f
         step = self.scaler.step(state, u)
         # the fly-wheel winds on saturation by the limits only: the speed override is a
         # known cap, and the delay it causes is the PID's to recover once it is lifted;
