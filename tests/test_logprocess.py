@@ -4,6 +4,7 @@ run log streamed through it the same as through the writer thread."""
 import io
 import os
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -65,6 +66,53 @@ def test_items_are_done_in_order_in_the_child_on_its_copy_of_the_context():
     assert sink.items == []  # the parent's object is untouched: the child has a copy
     w.close()
     assert w._process.exitcode == 0
+
+
+def _wait_for_file_then_keep(sink: Sink, item: tuple[str, bytes]) -> None:
+    """The child's work: wait (at most 20 s) for the file ``item[0]`` before the first
+    item, then keep each item's size."""
+    name, data = item
+    if not sink.items:
+        for _ in range(2000):
+            if os.path.exists(name):
+                break
+            time.sleep(0.01)
+    sink.items.append(len(data))
+
+
+def _sleep_then_keep(sink: Sink, item: tuple[float, bytes]) -> None:
+    pause, data = item
+    time.sleep(pause)
+    sink.items.append(len(data))
+
+
+def test_items_are_held_not_waited_for_while_the_child_is_behind(tmp_path):
+    """A busy child: the pipe (1 MiB) fills, and the next items are held by the caller
+    (submit returns at once) and written as the pipe takes them, in order."""
+    go = str(tmp_path / "go")
+    w = WriterProcess(Sink(), _wait_for_file_then_keep)
+    sizes = [100_000 + i for i in range(40)]  # 4 MB of items
+    for size in sizes:
+        w.submit((go, bytes(size)))
+    held = w.held_bytes
+    assert held > 2_000_000  # not taken by the pipe: held here, without waiting
+    Path(go).touch()
+    assert w.call(_items) == sizes  # every item, in order
+    assert w.held_bytes == 0
+    w.close()
+    assert w._process.exitcode == 0
+
+
+def test_past_its_backlog_the_caller_waits_for_the_child():
+    w = WriterProcess(Sink(), _sleep_then_keep, pipe_bytes=1 << 16, backlog_bytes=300_000)
+    most = 0
+    sizes = [50_000 + i for i in range(30)]
+    for i, size in enumerate(sizes):
+        w.submit((0.2 if i == 0 else 0.0, bytes(size)))
+        most = max(most, w.held_bytes)
+    assert 0 < most <= 300_000 + 60_000  # the limit, and at most the item that passed it
+    assert w.call(_items) == sizes
+    w.close()
 
 
 def test_an_error_in_the_child_is_raised_in_the_caller_with_its_data():

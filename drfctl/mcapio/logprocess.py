@@ -6,9 +6,12 @@ long streamed run's loop by 30-60 %. A :class:`WriterProcess` is a child forked 
 caller, so it starts with the caller's objects (the logger, its robot and stream, the open
 file), and does the work on its own interpreter; the caller only sends each item (pickled
 and written to a pipe on the caller's thread: no feeder thread) and may ``call`` a function
-on the child's objects and get its result back. An error in the child is kept and raised
-in the caller at its next :meth:`~WriterProcess.submit` or :meth:`~WriterProcess.call`
-(items after it are dropped); a child that dies is an error naming its exit code.
+on the child's objects and get its result back. The caller never waits for a full pipe
+while the child is behind: what the pipe does not take is held (up to
+:data:`BACKLOG_BYTES`) and written at the next item, or when a call or the end needs it.
+An error in the child is kept and raised in the caller at its next
+:meth:`~WriterProcess.submit` or :meth:`~WriterProcess.call` (items after it are
+dropped); a child that dies is an error naming its exit code.
 
 The child ignores Ctrl-C and SIGTERM (the caller, told of them, finishes the log through
 it), and ends by itself when the caller is gone. Forking is only safe where the caller has
@@ -20,10 +23,14 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
 import pickle
+import select
 import signal
+import struct
 import sys
 import threading
+from collections import deque
 from collections.abc import Callable, Iterable
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -37,6 +44,10 @@ Context = TypeVar("Context")
 _ITEM, _CALL, _STOP = 0, 1, 2
 _OK, _ERROR = 0, 1
 PIPE_BYTES = 1 << 20  # [bytes] the pipe to the child: ~30 batches of 100 cycles
+#: [bytes] items the caller holds while the pipe is full (~2000 batches of 100 cycles);
+#: past it the caller waits for the child
+BACKLOG_BYTES = 64 << 20
+_FRAME = struct.Struct("!Q")  # an item's pickled size, before it on the pipe
 
 
 def available() -> bool:
@@ -54,29 +65,98 @@ def _picklable(exc: BaseException) -> BaseException:
         return RuntimeError(f"{type(exc).__name__}: {exc}")
 
 
+class _ItemReader:
+    """The child's end of the items' pipe: framed pickles, read blocking."""
+
+    def __init__(self, fd: int) -> None:
+        self.fd = fd
+
+    def _exactly(self, size: int) -> bytes:
+        chunks = []
+        while size:
+            chunk = os.read(self.fd, min(size, PIPE_BYTES))
+            if not chunk:  # the caller's end closed: the caller is gone
+                raise EOFError
+            chunks.append(chunk)
+            size -= len(chunk)
+        return b"".join(chunks)
+
+    def recv(self) -> Any:
+        (size,) = _FRAME.unpack(self._exactly(_FRAME.size))
+        return pickle.loads(self._exactly(size))
+
+
+class _ItemWriter:
+    """The caller's end of the items' pipe: each item pickled and framed, written without
+    waiting where the pipe is full; what it does not take is held, written first at the
+    next send, and waited for only past ``limit`` held bytes or at :meth:`flush`."""
+
+    def __init__(self, fd: int, limit: int) -> None:
+        self.fd = fd
+        self.limit = limit
+        self.held = 0  # [bytes] not yet taken by the pipe
+        self._backlog: deque[memoryview] = deque()
+        os.set_blocking(fd, False)
+
+    def send(self, message: Any) -> None:
+        data = pickle.dumps(message, protocol=pickle.HIGHEST_PROTOCOL)
+        self._backlog.append(memoryview(_FRAME.pack(len(data)) + data))
+        self.held += _FRAME.size + len(data)
+        self._pump(self.limit)
+
+    def flush(self) -> None:
+        """Wait until the pipe has taken everything."""
+        self._pump(0)
+
+    def _pump(self, most: int) -> None:
+        """Write what the pipe takes now; wait for room while more than ``most`` bytes are
+        held (BrokenPipeError where the child is gone)."""
+        while self._backlog:
+            head = self._backlog[0]
+            try:
+                written = os.write(self.fd, head)
+            except BlockingIOError:
+                if self.held <= most:
+                    return
+                select.select([], [self.fd], [])
+                continue
+            self.held -= written
+            if written == len(head):
+                self._backlog.popleft()
+            else:
+                self._backlog[0] = head[written:]
+
+    def close(self) -> None:
+        self._backlog.clear()
+        os.close(self.fd)
+
+
 def _serve(
     context: Any,
     work: Callable[[Any, Any], None],
     first: Iterable[Any],
-    items: Connection,
+    items_fd: int,
     replies: Connection,
-    callers_ends: tuple[Connection, ...],
+    callers_ends: tuple[Connection | int, ...],
 ) -> None:
     """The child: the ``first`` items (inherited), then every item and call sent, until
     told to stop or the caller is gone (its end of the pipe closed: end of file)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     for end in callers_ends:  # so that the caller's exit closes the pipe
-        end.close()
+        if isinstance(end, int):
+            os.close(end)
+        else:
+            end.close()
     with contextlib.suppress(BrokenPipeError, EOFError, ConnectionError):
-        _serve_items(context, work, first, items, replies)
+        _serve_items(context, work, first, _ItemReader(items_fd), replies)
 
 
 def _serve_items(
     context: Any,
     work: Callable[[Any, Any], None],
     first: Iterable[Any],
-    items: Connection,
+    items: _ItemReader,
     replies: Connection,
 ) -> None:
     error: BaseException | None = None
@@ -105,13 +185,13 @@ def _serve_items(
             replies.send((_ERROR, error))
 
 
-def _widen(pipe: Connection, size: int) -> None:
+def _widen(fd: int, size: int) -> None:
     """Ask for a pipe of ``size`` bytes (Linux allows up to /proc/sys/fs/pipe-max-size;
     the default 64 KiB is kept if refused)."""
     import fcntl  # Linux's, as is the writer process
 
     with contextlib.suppress(OSError, AttributeError):
-        fcntl.fcntl(pipe.fileno(), fcntl.F_SETPIPE_SZ, size)
+        fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, size)
 
 
 class WriterProcess(Generic[Context]):
@@ -119,9 +199,10 @@ class WriterProcess(Generic[Context]):
 
     ``context``: the object the child works on (its copy, as it was at the fork);
     ``first``: items the child does first, inherited rather than sent; ``pipe_bytes``: the
-    pipe's size asked for (a caller this far ahead of the child waits; items are pickled
-    and written on the caller's thread, no feeder thread); ``target``: the file the work
-    writes, named in the error for a child that died.
+    pipe's size asked for; ``backlog_bytes``: what the caller holds beyond it while the
+    child is behind (a caller that far ahead waits; items are pickled and written on the
+    caller's thread, no feeder thread); ``target``: the file the work writes, named in the
+    error for a child that died.
     """
 
     def __init__(
@@ -132,26 +213,30 @@ class WriterProcess(Generic[Context]):
         pipe_bytes: int = PIPE_BYTES,
         target: Path | None = None,
         name: str = "drfctl-writer",
+        backlog_bytes: int = BACKLOG_BYTES,
     ) -> None:
         fork = multiprocessing.get_context("fork")
         self.target = target
-        items_out, self._items = fork.Pipe(duplex=False)
+        items_out, items_in = os.pipe()
         self._replies, replies_in = fork.Pipe(duplex=False)
-        _widen(self._items, pipe_bytes)
+        _widen(items_in, pipe_bytes)
         self._process = fork.Process(
             target=_serve,
-            args=(context, work, list(first), items_out, replies_in, (self._items, self._replies)),
+            args=(context, work, list(first), items_out, replies_in, (items_in, self._replies)),
             name=name,
             daemon=True,
         )
         try:
             self._process.start()
         except OSError:  # no fork (a limit on processes, memory): nothing was started
-            for end in (items_out, replies_in, self._items, self._replies):
-                end.close()
+            for fd in (items_out, items_in):
+                os.close(fd)
+            replies_in.close()
+            self._replies.close()
             raise
-        items_out.close()
+        os.close(items_out)
         replies_in.close()
+        self._items = _ItemWriter(items_in, backlog_bytes)
         self._stopped = False
 
     def _failed(self, exc: BaseException) -> None:
@@ -177,14 +262,22 @@ class WriterProcess(Generic[Context]):
             self._failed(value)
         return value
 
-    def _send(self, message: tuple[int, Any]) -> None:
+    def _send(self, message: tuple[int, Any], flush: bool = False) -> None:
         try:
             self._items.send(message)
+            if flush:
+                self._items.flush()
         except (BrokenPipeError, ConnectionError):  # the child is gone
             self._died()
 
+    @property
+    def held_bytes(self) -> int:
+        """[bytes] sent but not yet taken by the pipe (the child is behind)."""
+        return self._items.held
+
     def submit(self, item: Any) -> None:
-        """Send ``item`` (waits while the pipe is full); raises a pending error."""
+        """Send ``item`` (held here while the pipe is full, up to ``backlog_bytes``);
+        raises a pending error."""
         if self._stopped:
             return
         if self._replies.poll():  # only errors come unasked
@@ -196,7 +289,7 @@ class WriterProcess(Generic[Context]):
         (pickled back). ``fn``: a module-level function or a class's, so it pickles."""
         if self._stopped:
             raise OutputWriteError(self.target or Path("(log)"), "its writer process has ended")
-        self._send((_CALL, (fn, args)))
+        self._send((_CALL, (fn, args)), flush=True)
         return self._reply()
 
     def wait(self) -> None:
@@ -215,6 +308,7 @@ class WriterProcess(Generic[Context]):
         if not kill:
             try:
                 self._items.send((_STOP, None))
+                self._items.flush()
             except (BrokenPipeError, ConnectionError):
                 kill = True
         if kill:
