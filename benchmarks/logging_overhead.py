@@ -7,7 +7,8 @@ forked: a killed run keeps its cycles); the log streamed by the writer process f
 first batch; the same on the writer thread (which shares the loop's GIL: the way where no
 process may be forked); and the log encoded and written inline on the loop every 100
 cycles (how drfctl did it first). The long
-case (ten times the default run's t_end) shows a file log's writer at work. A timing hook
+case (30 times the default run's t_end: a loop well past DEFER_S, which a loop of ten times
+it no longer outlasts) shows a file log's writer at work. A timing hook
 around the logger measures, per run, the loop time (from the first cycle's hook call to the
 last one's) and the stall of every cycle on the loop thread (the time spent inside the
 logger's hook); the table prints the medians over the runs of the loop time, of its ratio to
@@ -17,9 +18,12 @@ the stalls' sum (the loop's time inside the logger: what the rest of a slowdown 
 What the log does after the loop (writing what is still buffered or queued, waiting for its
 thread, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
 the logged run's whole cost.
-Last, the unlogged long loop alone and beside another busy process (no log at all): one
+Then the unlogged long loop alone and beside another busy process (no log at all): one
 running pure Python (an interpreter loop, as the writer's work is) and one running numpy
 (a sort): what a writer on the other core costs the loop without sharing anything with it.
+Last, the writer process's hook in parts, without a log: the cycles kept in batches, each
+batch packed and pickled as if sent, a forked child that only sleeps (the loop's pages
+then shared with it, so that each one the loop writes first is copied), and both.
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
@@ -28,6 +32,8 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import pickle
+import signal
 import statistics
 import subprocess
 import sys
@@ -38,13 +44,22 @@ from pathlib import Path
 import numpy as np
 
 from drfctl.mcapio.framing import McapWriter
-from drfctl.mcapio.runlog import DEFER_CYCLES, DEFER_S, STATUS_COMPLETED, RunLogger
+from drfctl.mcapio.runlog import (
+    BATCH,
+    DEFER_CYCLES,
+    DEFER_S,
+    STATUS_COMPLETED,
+    PackedRows,
+    RunLogger,
+)
 from drfctl.mcapio.source import RunSource
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.record import ToolPoses
 from drfctl.runner import run_stream
 from drfctl.scaling.base import Command, CycleState
 from drfctl.stream import SimulatedStream
+
+LONG_T_END = 25.5  # [s] the long case's t_end: 12751 cycles
 
 
 class TimedHook:
@@ -118,7 +133,7 @@ def main() -> None:
         f"{'stall median [us]':>18} {'stall max [ms]':>15} {'stalls [ms]':>12} "
         f"{'after loop [ms]':>16}"
     )
-    cases = [("circle", "drf", 0.85), ("pentagon", "drf", 1.0), ("circle", "drf", 8.5)]
+    cases = [("circle", "drf", 0.85), ("pentagon", "drf", 1.0), ("circle", "drf", LONG_T_END)]
     for task_name, method, t_end in cases:
         task = load_task(task_name)
         modes = {  # logged, off the loop, cycles and wall time [s] kept, a writer process
@@ -170,6 +185,7 @@ def main() -> None:
                 f"{statistics.median(finishes[mode]) * 1e3:16.1f}"
             )
     contention(args.repeat)
+    decomposition(args.repeat)
 
 
 BUSY = {  # a process beside the loop: its code
@@ -190,17 +206,87 @@ def contention(repeat: int) -> None:
                 time.sleep(0.3)  # started and spinning
             try:
                 gc.collect()
-                hook, _ = one_run(robot, task, params, "drf", 8.5, None, False, 0, 0.0, False)
+                hook, _ = one_run(
+                    robot, task, params, "drf", LONG_T_END, None, False, 0, 0.0, False
+                )
                 loops[name].append(hook.loop_s)
             finally:
                 if busy is not None:
                     busy.kill()
                     busy.wait()
-    print("the unlogged loop (circle drf 8.5) beside another busy process:")
+    print(f"the unlogged loop (circle drf {LONG_T_END}) beside another busy process:")
     print(f"{'beside':<12} {'loop [s]':>9} {'loop/alone':>10}")
     alone = loops["alone"]
     for name, times in loops.items():
         ratio = statistics.median(a / b for a, b in zip(times, alone, strict=True))
+        print(f"{name:<12} {statistics.median(times):9.3f} {ratio:10.3f}")
+
+
+class PartHook(TimedHook):
+    """What the writer process's hook does, piece by piece, without a log: keep the cycles
+    (a batch of BATCH, then dropped), pack and pickle each batch as it is sent, and fork a
+    child that only sleeps (so that the loop's pages are shared with it, copy on write)."""
+
+    def __init__(self, pack: bool, fork: bool) -> None:
+        super().__init__(None)
+        self.rows: list = []
+        self.pack, self.fork = pack, fork
+        self.child: int | None = None
+
+    def __call__(self, state: CycleState, cmd: Command) -> None:
+        t0 = time.perf_counter()
+        self.entries.append(t0)
+        if self.fork and self.child is None and len(self.entries) == BATCH:
+            self.child = os.fork()
+            if self.child == 0:  # pragma: no cover - the child
+                time.sleep(600)
+                os._exit(0)
+        self.rows.append((state, cmd, None))
+        if len(self.rows) >= BATCH:
+            if self.pack:
+                pickle.dumps(PackedRows.of(self.rows), protocol=pickle.HIGHEST_PROTOCOL)
+            self.rows = []
+        self.stalls.append(time.perf_counter() - t0)
+
+    def end(self) -> None:
+        if self.child:
+            os.kill(self.child, signal.SIGKILL)
+            os.waitpid(self.child, 0)
+
+
+def decomposition(repeat: int) -> None:
+    """The long loop with the parts of the writer process's hook, alternating: where its
+    cost comes from (a run log file streams this way once its first DEFER_S are kept)."""
+    robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
+    parts = {  # pack, fork
+        "none": None,
+        "keep": (False, False),
+        "pack": (True, False),
+        "fork": (False, True),
+        "pack+fork": (True, True),
+    }
+    loops: dict[str, list[float]] = {name: [] for name in parts}
+    names = list(parts)
+    for i in range(repeat):
+        for name in names[i % len(names) :] + names[: i % len(names)]:
+            gc.collect()
+            if parts[name] is None:
+                hook, _ = one_run(
+                    robot, task, params, "drf", LONG_T_END, None, False, 0, 0.0, False
+                )
+            else:
+                hook = PartHook(*parts[name])
+                stream = SimulatedStream(robot, task, params, LONG_T_END)
+                try:
+                    run_stream(robot, stream, params, "drf", task.name, hook)
+                finally:
+                    hook.end()
+            loops[name].append(hook.loop_s)
+    print(f"the writer process's hook in parts, no log (circle drf {LONG_T_END}):")
+    print(f"{'hook':<12} {'loop [s]':>9} {'loop/none':>10}")
+    none = loops["none"]
+    for name, times in loops.items():
+        ratio = statistics.median(a / b for a, b in zip(times, none, strict=True))
         print(f"{name:<12} {statistics.median(times):9.3f} {ratio:10.3f}")
 
 
