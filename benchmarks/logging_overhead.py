@@ -215,11 +215,7 @@ def contention(repeat: int) -> None:
                     busy.kill()
                     busy.wait()
     print(f"the unlogged loop (circle drf {LONG_T_END}) beside another busy process:")
-    print(f"{'beside':<12} {'loop [s]':>9} {'loop/alone':>10}")
-    alone = loops["alone"]
-    for name, times in loops.items():
-        ratio = statistics.median(a / b for a, b in zip(times, alone, strict=True))
-        print(f"{name:<12} {statistics.median(times):9.3f} {ratio:10.3f}")
+    print_loops(loops, "beside", "alone")
 
 
 class PartHook(TimedHook):
@@ -283,10 +279,14 @@ def decomposition(repeat: int) -> None:
                     hook.end()
             loops[name].append(hook.loop_s)
     print(f"the writer process's hook in parts, no log (circle drf {LONG_T_END}):")
-    print(f"{'hook':<12} {'loop [s]':>9} {'loop/none':>10}")
-    none = loops["none"]
+    print_loops(loops, "hook", "none")
+
+
+def print_loops(loops: dict[str, list[float]], label: str, base: str) -> None:
+    """A table of the loops' median times [s] and their ratios to ``base``'s (run by run)."""
+    print(f"{label:<12} {'loop [s]':>9} {'loop/' + base:>10}")
     for name, times in loops.items():
-        ratio = statistics.median(a / b for a, b in zip(times, none, strict=True))
+        ratio = statistics.median(a / b for a, b in zip(times, loops[base], strict=True))
         print(f"{name:<12} {statistics.median(times):9.3f} {ratio:10.3f}")
 
 
