@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -393,6 +394,53 @@ def test_a_writer_thread_error_is_raised_in_the_callers_thread_once():
     w.submit(4)  # dropped: the writer stopped at its error
     w.close()
     assert done == [1, 2]
+
+
+def test_a_writer_thread_behind_has_its_items_held_not_waited_for():
+    """The queue full (the writer busy): submit holds the items and returns; they are
+    queued as room comes, done in order; past ``hold`` held items the caller waits."""
+    go, done = threading.Event(), []
+
+    def work(item):
+        go.wait(20.0)
+        done.append(item)
+
+    w = WriterThread(work, depth=2, hold=10)
+    for i in range(8):
+        w.submit(i)  # would wait from the fourth on without the hold: the writer is stopped
+    assert w.held >= 5
+    go.set()
+    w.wait()
+    assert done == list(range(8)) and w.held == 0
+    w.close()
+
+    done.clear()
+    w = WriterThread(lambda item: (time.sleep(0.002), done.append(item)), depth=1, hold=2)
+    most = 0
+    for i in range(30):
+        w.submit(i)
+        most = max(most, w.held)
+    w.close()
+    assert done == list(range(30)) and 0 < most <= 2
+
+
+def test_a_writer_thread_error_drops_the_held_items_too():
+    go, done = threading.Event(), []
+
+    def work(item):
+        go.wait(20.0)
+        if item == 1:
+            raise OutputWriteError(Path("x.mcap"), "No space left on device")
+        done.append(item)
+
+    w = WriterThread(work, depth=1, hold=10)
+    for i in range(6):
+        w.submit(i)
+    go.set()
+    with pytest.raises(OutputWriteError):
+        w.wait()
+    w.close()
+    assert done == [0]
 
 
 def test_the_writer_takes_the_tool_poses_the_scaler_reported(robot, circle, monkeypatch):
