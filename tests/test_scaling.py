@@ -82,15 +82,20 @@ def test_the_qp_is_the_sum_of_its_terms_and_leaves_them_as_they_were(setup):
     assert scaler.build(states[0], 1.0).objectives["speed_ratio"].P[n, n] == 2.5 * params.R
 
 
-def test_the_compiled_sum_and_box_build_the_generic_qp_to_the_bit(setup, monkeypatch):
+@pytest.mark.parametrize("robot_setup", ["setup", "panda_setup"])
+def test_the_compiled_sum_and_box_build_the_generic_qp_to_the_bit(
+    robot_setup, request, monkeypatch
+):
     """The default terms' sum and the default limits' box compiled (one call each) against
-    the generic sum and intersection: every array of the assembled QP the same bits, and
-    the compiled one's terms read back (formed when read) as the generic one's."""
+    the generic sum and intersection: every array of the assembled QP the same bits (the
+    panda's posture term added after the compiled sum), and the compiled one's terms read
+    back (formed when read) as the generic one's."""
     from drfctl.limits import compiled as box_compiled
     from drfctl.scaling import qp
 
-    robot, stream, params = setup
+    robot, stream, params = request.getfixturevalue(robot_setup)
     scaler = QPScaler(robot, stream, params)
+    assert [t.name for t in scaler.terms][2:] == (["posture"] if robot.dof > 6 else [])
     states = list(states_along_nominal(robot, stream, n=8))
     us = np.linspace(0.1, 1.8, len(states))
     fused = [scaler.build(state, float(u)) for state, u in zip(states, us, strict=True)]

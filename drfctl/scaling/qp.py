@@ -342,11 +342,16 @@ class QPScaler:
         else:
             v_lin = state.gamma_dot_prev
         ctx = self.context(state, u, v_lin)
-        summed = default_objective(self.tracking, self.terms, ctx)
+        terms = self.terms
+        summed = default_objective(self.tracking, terms[:2], ctx)
         objectives: Mapping[str, Objective]
         if summed is not None:  # the default terms, in one compiled call: the same bits
             residual, P, c = summed
-            objectives = TermObjectives(ctx, self.tracking, residual, self.terms)
+            for term in terms[2:]:  # a redundant robot's posture, say: added in turn
+                obj = term.objective(ctx)
+                P += obj.P
+                c += obj.c
+            objectives = TermObjectives(ctx, self.tracking, residual, terms)
         else:
             residual = self.tracking.residual(ctx)
             objectives = {self.tracking.name: self.tracking.objective_of(residual)}

@@ -1,12 +1,13 @@
 """The default terms' sum in one compiled call: tracking (2), speed ratio and damping.
 
 :class:`~drfctl.scaling.qp.QPScaler` sums its terms' objectives every cycle; for the terms
-FB, DRF and the envelope use on a six-joint robot (exactly :class:`Tracking`,
-:class:`SpeedRatio`, :class:`Damping`) the tracking residual, its weighted gram and the two
-sums are one call of ``qp_objective`` (drfctl/_kernels.c) that gives the same bits as the
-generic sum (tested): the residual's and the gram's own kernels, then each sum element by
-element with the zeros of the terms' arrays. Any other set of terms (a posture term, a
-term of one's own, a subclass), or arrays the kernel refuses, take the generic sum.
+FB, DRF and the envelope use (exactly :class:`Tracking`, then :class:`SpeedRatio` and
+:class:`Damping` first among the terms) the tracking residual, its weighted gram and the
+two sums are one call of ``qp_objective`` (drfctl/_kernels.c) that gives the same bits as
+the generic sum (tested): the residual's and the gram's own kernels, then each sum element
+by element with the zeros of the terms' arrays; the QP adds any further term (a redundant
+robot's posture) after them, in the generic sum's order. Any other first terms (a term of
+one's own, a subclass, another order), or arrays the kernel refuses, take the generic sum.
 """
 
 from __future__ import annotations
