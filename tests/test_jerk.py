@@ -112,3 +112,26 @@ def test_every_command_in_the_box_keeps_all_four_limits(q0, V, A, ramp, T, steps
         assert abs(jerk[0]) <= Jv[0] * (1 + TOL)
         q, v, a = q + cmd * T, cmd, acc
         assert q_min[0] - TOL <= q[0] <= q_max[0] + TOL
+
+
+def test_one_cycles_position_box_is_the_batchs_row_to_the_bit():
+    """The jerk-aware position limit of one configuration (no broadcasting) against the
+    same states as one batch (broadcast): every row the same bits, far from, near and
+    braking against either limit."""
+    rng = np.random.default_rng(9)
+    n, N, T = 7, 400, 0.002
+    q_min, q_max = -rng.uniform(1.5, 2.5, n), rng.uniform(1.5, 2.5, n)
+    limit = JerkPositionLimit(
+        q_min, q_max, np.full(n, 2.0), rng.uniform(8.0, 15.0, n), rng.uniform(3e3, 8e3, n)
+    )
+    span = q_max - q_min
+    q = q_min + span * rng.choice([0.0005, 0.01, 0.5, 0.99, 0.9995], (N, n))
+    qdot_prev = rng.uniform(-2.0, 2.0, (N, n))
+    qddot_prev = rng.uniform(-8.0, 8.0, (N, n))
+    batch = limit.velocity_box(q, qdot_prev, T, qddot_prev)
+    for i in range(N):
+        one = limit.velocity_box(q[i], qdot_prev[i], T, qddot_prev[i])
+        np.testing.assert_array_equal(one.lower, batch.lower[i])
+        np.testing.assert_array_equal(one.upper, batch.upper[i])
+    braking = batch.upper < qdot_prev + T * np.minimum(limit.A, qddot_prev + limit.J * T)
+    assert braking.any() and (~braking).any()  # both branches taken

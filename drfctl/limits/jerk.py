@@ -209,10 +209,17 @@ class JerkPositionLimit:
         bisected (BISECTIONS halvings of [lo, hi], ending on an admitted command).
         """
         limit = self.q_max if sign > 0 else -self.q_min
-        shape = np.broadcast(q, qdot_prev, lo, hi).shape
-        room = np.broadcast_to(limit - q, shape)
-        near = room <= np.broadcast_to(self._worst_travel(T), shape)
-        best = np.array(np.broadcast_to(hi, shape), dtype=float)
+        # one cycle's joints (every array of their shape) need no broadcasting: the same
+        # values without its views (a third of a redundant robot's jerk-limited box)
+        one = q.ndim == 1 and q.shape == qdot_prev.shape == lo.shape == hi.shape == limit.shape
+        shape = q.shape if one else np.broadcast(q, qdot_prev, lo, hi).shape
+
+        def spread(x: np.ndarray) -> np.ndarray:
+            return x if one and np.shape(x) == shape else np.broadcast_to(x, shape)
+
+        room = spread(limit - q)
+        near = room <= spread(self._worst_travel(T))
+        best = np.array(spread(hi), dtype=float)
         if not near.any():
             return best
         A, J = BRAKING_MARGIN * self.A, BRAKING_MARGIN * self.J
@@ -221,13 +228,13 @@ class JerkPositionLimit:
             acc = (v - prev) / T
             return q_ + v * T + stop_distance(v, acc, A_, J_) <= lim
 
-        args = [np.broadcast_to(x, shape) for x in (qdot_prev, q, limit, A, J)]
+        args = [spread(x) for x in (qdot_prev, q, limit, A, J)]
         hi_ok = admitted(best, *args)
         search = near & ~hi_ok  # braking against the limit: bisect
         if not search.any():
             return best
         prev_s, q_s, lim_s, A_s, J_s = (x[search] for x in args)
-        a = np.broadcast_to(lo, shape)[search].astype(float)
+        a = spread(lo)[search].astype(float)
         b = best[search]
         for _ in range(BISECTIONS):
             mid = 0.5 * (a + b)
