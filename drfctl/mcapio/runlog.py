@@ -85,9 +85,9 @@ JOINT_STATES_TOPIC = "/joint_states"
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
 POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
 QUEUE_BATCHES = 64  # batches queued for the writer thread (12.8 s of run at 2 ms)
-#: batches the loop holds beyond them while the writer thread is behind (~100 kB each, the
-#: cycles' arrays shared with the trace; 128 s of run at 2 ms); past them the loop waits
-HOLD_BATCHES = 640
+#: batches the loop holds beyond them while the writer thread is behind (~230 kB each,
+#: measured: ~60 MB, 51 s of run at 2 ms); past them the loop waits
+HOLD_BATCHES = 256
 #: cycles a sweep's worker keeps and writes after the loop (60 s of run at T = 2 ms, ~50 MB);
 #: past them the writer thread takes over
 DEFER_CYCLES = 30_000
