@@ -290,6 +290,16 @@ static Py_ssize_t sizing_view(Views *vs, PyObject *obj, int writable, Py_ssize_t
     return -1;
 }
 
+/* The position limit's box of joint i (braking_box below; default_box's first box). */
+static inline void braking_bounds(const double *q, const double *q_min, const double *q_max,
+                                  const double *aT, const double *aT2, const double *two_a,
+                                  Py_ssize_t i, double *lo, double *hi) {
+    double room_up = np_max(q_max[i] - q[i], 0.0);
+    double room_down = np_max(q[i] - q_min[i], 0.0);
+    *hi = sqrt(aT2[i] + two_a[i] * room_up) - aT[i];
+    *lo = aT[i] - sqrt(aT2[i] + two_a[i] * room_down);
+}
+
 /* braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper): the position limit's box
  *   upper = sqrt(aT2 + two_a max(q_max - q, 0)) - aT,
  *   lower = aT - sqrt(aT2 + two_a max(q - q_min, 0)). */
@@ -313,12 +323,8 @@ static PyObject *py_braking_box(PyObject *self, PyObject *const *args, Py_ssize_
     const double *q = f64(&vs, 0), *q_min = f64(&vs, 1), *q_max = f64(&vs, 2);
     const double *aT = f64(&vs, 3), *aT2 = f64(&vs, 4), *two_a = f64(&vs, 5);
     double *lower = f64(&vs, 6), *upper = f64(&vs, 7);
-    for (Py_ssize_t i = 0; i < n; ++i) {
-        double room_up = np_max(q_max[i] - q[i], 0.0);
-        double room_down = np_max(q[i] - q_min[i], 0.0);
-        upper[i] = sqrt(aT2[i] + two_a[i] * room_up) - aT[i];
-        lower[i] = aT[i] - sqrt(aT2[i] + two_a[i] * room_down);
-    }
+    for (Py_ssize_t i = 0; i < n; ++i)
+        braking_bounds(q, q_min, q_max, aT, aT2, two_a, i, &lower[i], &upper[i]);
     release(&vs);
     Py_RETURN_NONE;
 }
@@ -351,10 +357,8 @@ static PyObject *py_default_box(PyObject *self, PyObject *const *args, Py_ssize_
     double *lower = f64(&vs, 9), *upper = f64(&vs, 10);
     int empty = 0;
     for (Py_ssize_t i = 0; i < n; ++i) {
-        double room_up = np_max(q_max[i] - q[i], 0.0);
-        double room_down = np_max(q[i] - q_min[i], 0.0);
-        double hi = sqrt(aT2[i] + two_a[i] * room_up) - aT[i];
-        double lo = aT[i] - sqrt(aT2[i] + two_a[i] * room_down);
+        double lo, hi;
+        braking_bounds(q, q_min, q_max, aT, aT2, two_a, i, &lo, &hi);
         lo = np_max(np_max(lo, -qdot_max[i]), qdot_prev[i] - step[i]);
         hi = np_min(np_min(hi, qdot_max[i]), qdot_prev[i] + step[i]);
         lower[i] = lo;
@@ -776,20 +780,22 @@ static PyObject *py_window_sum(PyObject *self, PyObject *const *args, Py_ssize_t
     return PyFloat_FromDouble(total);
 }
 
-/* drf_input(pid, window, gain, t, gamma) -> (u, u_f, e_gamma): the input DRF gives its
- * scaler (6)-(7), DelayRecovery.step's arithmetic before the scaler's step: e_gamma = t -
- * gamma, the fly-wheel u_f = gain * window.sum() (numpy's bits, as window_sum), the PID on
- * e_gamma and u = 1 + C + u_f. pid: float64 [K, Ki, Kd, T, integral, e_prev, started],
- * its last three updated in place as PID.__call__ updates its own. */
+/* drf_input(pid, window, gain, t, gamma, gamma_dot_ref) -> (u, u_f, e_gamma): the input DRF
+ * gives its scaler (6)-(7), DelayRecovery.step's arithmetic before the scaler's step:
+ * e_gamma = t - gamma, the fly-wheel u_f = gain * window.sum() (numpy's bits, as
+ * window_sum), the PID on e_gamma and u = gamma_dot_ref + C + u_f. pid: float64 [K, Ki,
+ * Kd, T, integral, e_prev, started], its last three updated in place as PID.__call__
+ * updates its own. */
 static PyObject *py_drf_input(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "drf_input(pid, window, gain, t, gamma)");
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError,
+                        "drf_input(pid, window, gain, t, gamma, gamma_dot_ref)");
         return NULL;
     }
-    double gain, t, gamma;
+    double gain, t, gamma, ref;
     if (as_double(args[2], &gain) < 0 || as_double(args[3], &t) < 0 ||
-        as_double(args[4], &gamma) < 0)
+        as_double(args[4], &gamma) < 0 || as_double(args[5], &ref) < 0)
         return NULL;
     Views vs = {.got = 0};
     Py_ssize_t ff = sizing_view(&vs, args[1], 0, 1, 1, -1, "window");
@@ -808,7 +814,7 @@ static PyObject *py_drf_input(PyObject *self, PyObject *const *args, Py_ssize_t 
     pid[5] = e;
     pid[6] = 1.0;
     const double C = K * e + Ki * pid[4] + Kd * de;
-    const double u = 1.0 + C + u_f;
+    const double u = ref + C + u_f;
     release(&vs);
     return Py_BuildValue("(ddd)", u, u_f, e);
 }
@@ -1243,7 +1249,7 @@ static PyMethodDef methods[] = {
     {"intersect", (PyCFunction)(void (*)(void))py_intersect, METH_FASTCALL,
      "intersect(lowers, uppers, lower, upper) -> non-empty"},
     {"drf_input", (PyCFunction)(void (*)(void))py_drf_input, METH_FASTCALL,
-     "drf_input(pid, window, gain, t, gamma) -> (u, u_f, e_gamma)"},
+     "drf_input(pid, window, gain, t, gamma, gamma_dot_ref) -> (u, u_f, e_gamma)"},
     {"default_box", (PyCFunction)(void (*)(void))py_default_box, METH_FASTCALL,
      "default_box(q, q_min, q_max, aT, aT2, two_a, qdot_max, qdot_prev, step, lower, upper)"},
     {"qp_objective", (PyCFunction)(void (*)(void))py_qp_objective, METH_FASTCALL,

@@ -488,14 +488,14 @@ def test_the_compiled_drf_input_is_the_pid_and_fly_wheel_step_by_step():
             e = t - gamma
             want_u_f = fly.value()
             want_u = 1.0 + ref_pid(e) + want_u_f
-            got = _kernels.drf_input(pid.memory, fly.window, fly.gain, t, gamma)
+            got = _kernels.drf_input(pid.memory, fly.window, fly.gain, t, gamma, 1.0)
             assert got == (want_u, want_u_f, e)
             np.testing.assert_array_equal(pid.memory, ref_pid.memory)
         assert pid.e_prev == e and pid.integral == ref_pid.integral
     with pytest.raises(ValueError, match="pid"):
-        _kernels.drf_input(np.zeros(6), np.zeros(3), 1.0, 0.0, 0.0)
+        _kernels.drf_input(np.zeros(6), np.zeros(3), 1.0, 0.0, 0.0, 1.0)
     with pytest.raises(ValueError, match="window"):
-        _kernels.drf_input(np.zeros(7), np.zeros(0), 1.0, 0.0, 0.0)
+        _kernels.drf_input(np.zeros(7), np.zeros(0), 1.0, 0.0, 0.0, 1.0)
 
 
 def test_the_envelopes_smallest_cap_gives_pythons_bits(robot, circle, params):

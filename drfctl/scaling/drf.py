@@ -96,7 +96,12 @@ class DelayRecovery:
         if _drf_input is not None:  # the three lines below in one compiled call
             flywheel = self.flywheel
             u, u_f, e_gamma = _drf_input(
-                self.controller.memory, flywheel.window, flywheel.gain, gamma_ref, state.gamma
+                self.controller.memory,
+                flywheel.window,
+                flywheel.gain,
+                gamma_ref,
+                state.gamma,
+                GAMMA_DOT_REF,
             )
         else:
             e_gamma = gamma_ref - state.gamma
