@@ -347,21 +347,18 @@ class QPScaler:
         objectives: Mapping[str, Objective]
         if summed is not None:  # the default terms, in one compiled call: the same bits
             residual, P, c = summed
-            for term in terms[2:]:  # a redundant robot's posture, say: added in turn
-                obj = term.objective(ctx)
-                P += obj.P
-                c += obj.c
+            rest = [term.objective(ctx) for term in terms[2:]]  # a redundant robot's posture
             objectives = TermObjectives(ctx, self.tracking, residual, terms)
         else:
             residual = self.tracking.residual(ctx)
             objectives = {self.tracking.name: self.tracking.objective_of(residual)}
-            objectives |= {term.name: term.objective(ctx) for term in self.terms}
+            objectives |= {term.name: term.objective(ctx) for term in terms}
             # summed in the terms' order into fresh arrays (the terms' own stay as they are)
             first, second, *rest = objectives.values()
             P, c = first.P + second.P, first.c + second.c
-            for obj in rest:
-                P += obj.P
-                c += obj.c
+        for obj in rest:  # the terms after the first two, added in turn
+            P += obj.P
+            c += obj.c
         box = self.box.velocity_box(state.q, state.qdot_prev, self.T, state.qddot_prev)
         lower, upper = box.lower, box.upper
         if self.qdddot_max is not None:
