@@ -137,17 +137,15 @@ def _serve(
     first: Iterable[Any],
     items_fd: int,
     replies: Connection,
-    callers_ends: tuple[Connection | int, ...],
+    callers_items_fd: int,
+    callers_replies: Connection,
 ) -> None:
     """The child: the ``first`` items (inherited), then every item and call sent, until
     told to stop or the caller is gone (its end of the pipe closed: end of file)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    for end in callers_ends:  # so that the caller's exit closes the pipe
-        if isinstance(end, int):
-            os.close(end)
-        else:
-            end.close()
+    os.close(callers_items_fd)  # the caller's ends, so that its exit closes the pipes
+    callers_replies.close()
     with contextlib.suppress(BrokenPipeError, EOFError, ConnectionError):
         _serve_items(context, work, first, _ItemReader(items_fd), replies)
 
@@ -222,7 +220,7 @@ class WriterProcess(Generic[Context]):
         _widen(items_in, pipe_bytes)
         self._process = fork.Process(
             target=_serve,
-            args=(context, work, list(first), items_out, replies_in, (items_in, self._replies)),
+            args=(context, work, list(first), items_out, replies_in, items_in, self._replies),
             name=name,
             daemon=True,
         )
