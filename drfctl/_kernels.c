@@ -27,6 +27,8 @@
  *   hermite_motion   drfctl.stream.RecordedStream._setpoint / ._pose (the spline)
  *   nearest_segments drfctl.nearest.SegmentTree._nearest_numpy (the nearest segment of
  *                    each point: the path errors and path_miss of the metrics and run log)
+ *   pack_cycles      drfctl.mcapio.packing.PackedRows.of (a batch of the run log's cycles
+ *                    packed to send to its writer process: the same values, one buffer)
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -1241,6 +1243,167 @@ fail:
     return NULL;
 }
 
+
+/* pack_cycles(rows, n) -> (bytes, statuses) or None: a batch of the run log's cycles
+ * (rows of (CycleState, Command, None)) as float64 values, 15 + 4 n a cycle: k, t, gamma,
+ * gamma_dot_prev, override, the command's u, u_f, e_gamma, gamma_ref, gamma_dot_ref, the
+ * step's gamma_dot, solve_time_us, sigma_min, gamma_dot_cap, envelope_cap, then q,
+ * qdot_prev, qddot_prev and the step's qdot (n each); statuses: each step's status. None
+ * where a value is not of the exact type this layout restores (k an int below 2^53, each
+ * scalar a float, each vector a 1-D C-contiguous float64 array of n), or a row is not so
+ * shaped: the caller then packs the batch the generic way, which keeps every type.
+ * Command and ScalerStep are tuples (NamedTuples); drfctl.mcapio.packing checks their
+ * fields' order against the indices used here. */
+#define PACK_SCALARS 15
+static PyObject *pack_names[5]; /* CycleState's k, t, gamma, gamma_dot_prev, override */
+static PyObject *pack_vectors[3]; /* CycleState's q, qdot_prev, qddot_prev */
+
+static int pack_float(PyObject *obj, double *out) {
+    if (!PyFloat_CheckExact(obj)) return 0;
+    *out = PyFloat_AS_DOUBLE(obj);
+    return 1;
+}
+
+static int pack_vector(PyObject *obj, Py_ssize_t n, double *out) {
+    Py_buffer b;
+    if (PyObject_GetBuffer(obj, &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+        PyErr_Clear();
+        return 0;
+    }
+    const char *f = b.format ? b.format : "B";
+    if (*f == '<' || *f == '=' || *f == '@') ++f;
+    int ok = b.ndim == 1 && b.itemsize == 8 && strcmp(f, "d") == 0 && b.len == 8 * n;
+    if (ok) memcpy(out, b.buf, (size_t)(8 * n));
+    PyBuffer_Release(&b);
+    return ok;
+}
+
+/* One row into out (PACK_SCALARS + 4 n values); its status (a new reference) into
+ * *status. 1 if packed, 0 if not of the layout's types, -1 on an error. */
+static int pack_cycle(PyObject *state, PyObject *cmd, Py_ssize_t n, double *out,
+                      PyObject **status) {
+    if (!PyTuple_Check(cmd) || PyTuple_GET_SIZE(cmd) != 6) return 0;
+    PyObject *step = PyTuple_GET_ITEM(cmd, 0);
+    if (!PyTuple_Check(step) || PyTuple_GET_SIZE(step) != 9) return 0;
+    for (int i = 0; i < 5; ++i) {
+        PyObject *v = PyObject_GetAttr(state, pack_names[i]);
+        if (v == NULL) return -1;
+        int ok;
+        if (i == 0) {
+            ok = PyLong_CheckExact(v);
+            if (ok) {
+                long long k = PyLong_AsLongLong(v);
+                if (k == -1 && PyErr_Occurred()) {
+                    PyErr_Clear();
+                    ok = 0;
+                }
+                ok = ok && k > -(1LL << 53) && k < (1LL << 53);
+                out[0] = (double)k;
+            }
+        } else {
+            ok = pack_float(v, &out[i]);
+        }
+        Py_DECREF(v);
+        if (!ok) return 0;
+    }
+    for (int i = 1; i < 6; ++i)
+        if (!pack_float(PyTuple_GET_ITEM(cmd, i), &out[4 + i])) return 0;
+    if (!pack_float(PyTuple_GET_ITEM(step, 1), &out[10])) return 0;
+    for (int i = 3; i < 7; ++i)
+        if (!pack_float(PyTuple_GET_ITEM(step, i), &out[8 + i])) return 0;
+    double *vec = out + PACK_SCALARS;
+    for (int i = 0; i < 3; ++i) {
+        PyObject *v = PyObject_GetAttr(state, pack_vectors[i]);
+        if (v == NULL) return -1;
+        int ok = pack_vector(v, n, vec + i * n);
+        Py_DECREF(v);
+        if (!ok) return 0;
+    }
+    if (!pack_vector(PyTuple_GET_ITEM(step, 0), n, vec + 3 * n)) return 0;
+    PyObject *s = PyTuple_GET_ITEM(step, 2);
+    if (!PyUnicode_CheckExact(s)) return 0;
+    Py_INCREF(s);
+    *status = s;
+    return 1;
+}
+
+static int pack_row(PyObject *row, Py_ssize_t n, double *out, PyObject **status) {
+    if (!PyTuple_CheckExact(row) || PyTuple_GET_SIZE(row) != 3 ||
+        PyTuple_GET_ITEM(row, 2) != Py_None)
+        return 0;
+    return pack_cycle(PyTuple_GET_ITEM(row, 0), PyTuple_GET_ITEM(row, 1), n, out, status);
+}
+
+/* pack_into(out, i, n, state, command) -> status or None: one cycle into row i of out (a
+ * writable float64 buffer of rows of 15 + 4 n values, pack_cycles' layout); None (row i
+ * then undefined) where it is not of the layout's types. */
+static PyObject *py_pack_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "pack_into(out, i, n, state, command)");
+        return NULL;
+    }
+    Py_ssize_t i = PyLong_AsSsize_t(args[1]), n = PyLong_AsSsize_t(args[2]);
+    if ((i == -1 || n == -1) && PyErr_Occurred()) return NULL;
+    if (n < 1 || n > MAX_N) {
+        PyErr_Format(PyExc_ValueError, "n: expected 1 to %d joints", MAX_N);
+        return NULL;
+    }
+    Py_buffer b;
+    if (get_buffer(args[0], &b, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) return NULL;
+    Py_ssize_t width = PACK_SCALARS + 4 * n;
+    if (b.itemsize != 8 || i < 0 || (i + 1) * width * 8 > b.len) {
+        PyBuffer_Release(&b);
+        PyErr_SetString(PyExc_ValueError, "out: no row i of 15 + 4 n float64 values");
+        return NULL;
+    }
+    PyObject *status = NULL;
+    int got = pack_cycle(args[3], args[4], n, (double *)b.buf + i * width, &status);
+    PyBuffer_Release(&b);
+    if (got < 0) return NULL;
+    if (got == 0) Py_RETURN_NONE;
+    return status;
+}
+
+static PyObject *py_pack_cycles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 2 || !PyList_CheckExact(args[0])) {
+        PyErr_SetString(PyExc_TypeError, "pack_cycles(rows: list, n: int)");
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[1]);
+    if (n == -1 && PyErr_Occurred()) return NULL;
+    if (n < 1 || n > MAX_N) {
+        PyErr_Format(PyExc_ValueError, "n: expected 1 to %d joints", MAX_N);
+        return NULL;
+    }
+    PyObject *rows = args[0];
+    Py_ssize_t count = PyList_GET_SIZE(rows), width = PACK_SCALARS + 4 * n;
+    PyObject *data = PyBytes_FromStringAndSize(NULL, count * width * 8);
+    PyObject *statuses = PyList_New(count);
+    if (data == NULL || statuses == NULL) goto fail;
+    double *out = (double *)PyBytes_AS_STRING(data);
+    for (Py_ssize_t r = 0; r < count; ++r) {
+        PyObject *status = NULL;
+        int got = pack_row(PyList_GET_ITEM(rows, r), n, out + r * width, &status);
+        if (got < 0) goto fail;
+        if (got == 0) {
+            Py_DECREF(data);
+            Py_DECREF(statuses);
+            Py_RETURN_NONE;
+        }
+        PyList_SET_ITEM(statuses, r, status);
+    }
+    PyObject *result = PyTuple_Pack(2, data, statuses);
+    Py_DECREF(data);
+    Py_DECREF(statuses);
+    return result;
+fail:
+    Py_XDECREF(data);
+    Py_XDECREF(statuses);
+    return NULL;
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -1277,6 +1440,10 @@ static PyMethodDef methods[] = {
      "(lift, cap)"},
     {"nearest_segments", (PyCFunction)(void (*)(void))py_nearest_segments, METH_FASTCALL,
      "nearest_segments(a, seg, len2, centers, radii, sizes, points, out)"},
+    {"pack_cycles", (PyCFunction)(void (*)(void))py_pack_cycles, METH_FASTCALL,
+     "pack_cycles(rows, n) -> (bytes, statuses) or None"},
+    {"pack_into", (PyCFunction)(void (*)(void))py_pack_into, METH_FASTCALL,
+     "pack_into(out, i, n, state, command) -> status or None"},
     {NULL, NULL, 0, NULL},
 };
 
@@ -1286,4 +1453,12 @@ static struct PyModuleDef module = {
     methods,
 };
 
-PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }
+PyMODINIT_FUNC PyInit__kernels(void) {
+    const char *names[5] = {"k", "t", "gamma", "gamma_dot_prev", "override"};
+    const char *vectors[3] = {"q", "qdot_prev", "qddot_prev"};
+    for (int i = 0; i < 5; ++i)
+        if ((pack_names[i] = PyUnicode_InternFromString(names[i])) == NULL) return NULL;
+    for (int i = 0; i < 3; ++i)
+        if ((pack_vectors[i] = PyUnicode_InternFromString(vectors[i])) == NULL) return NULL;
+    return PyModule_Create(&module);
+}

@@ -1,5 +1,6 @@
-"""The writer process: items in order in a forked child, errors raised in the caller, and a
-run log streamed through it the same as through the writer thread."""
+"""The forked writer process: items in order in a forked child, errors raised in the caller,
+and a run log streamed through it the same as through the writer thread (the run logger's
+writer started afresh, which it tries first, switched off here: see test_logspawn.py)."""
 
 import io
 import os
@@ -13,11 +14,11 @@ from conftest import log_a_run, log_records
 
 from drfctl import outputs
 from drfctl.errors import InterruptedRunError
-from drfctl.mcapio import logprocess
+from drfctl.mcapio import logprocess, runlog
 from drfctl.mcapio.cycles import CYCLE_TOPIC
 from drfctl.mcapio.framing import McapWriter, read_mcap
 from drfctl.mcapio.logprocess import WriterProcess, available
-from drfctl.mcapio.runlog import STATUS_COMPLETED, PackedRows, RunLogger
+from drfctl.mcapio.runlog import STATUS_COMPLETED, RunLogger
 from drfctl.mcapio.source import RunSource
 from drfctl.outputs import OutputWriteError
 from drfctl.profiles import load_scaling
@@ -26,11 +27,12 @@ from drfctl.stream import SimulatedStream
 
 
 @pytest.fixture(autouse=True)
-def _forkable():
+def _forkable(monkeypatch):
     """Each test forks: skipped where no writer process may be (not Linux, or a thread left
-    running by an earlier test, such as a local Ray's)."""
+    running by an earlier test, such as a local Ray's); a run logger forks its writer."""
     if not available():
         pytest.skip("no writer process may be forked here now")
+    monkeypatch.setattr(runlog, "spawn_available", lambda: False)
 
 
 class Sink:
@@ -154,42 +156,6 @@ def test_no_writer_process_is_forked_beside_another_thread():
         stop.set()
         t.join()
     assert available()
-
-
-def test_packed_rows_give_back_the_same_cycles(robot, circle):
-    params = load_scaling("paper", ["T=0.008"])
-    stream = SimulatedStream(robot, circle, params, 0.85)
-    rows = []
-    run_stream(
-        robot,
-        stream,
-        params,
-        "drf",
-        circle.name,
-        lambda s, c: rows.append((s, c, stream.pose(s.gamma))),
-    )
-    back = PackedRows.of(rows).rows(stream)
-    assert len(back) == len(rows) > 100
-    for (s0, c0, p0), (s1, c1, p1) in zip(rows, back, strict=True):
-        assert (s1.k, s1.t, s1.gamma, s1.gamma_dot_prev, s1.override) == (
-            s0.k,
-            s0.t,
-            s0.gamma,
-            s0.gamma_dot_prev,
-            s0.override,
-        )
-        for a, b in ((s0.q, s1.q), (s0.qdot_prev, s1.qdot_prev), (s0.qddot_prev, s1.qddot_prev)):
-            assert np.array_equal(a, b)
-        assert c1[1:] == c0[1:] and c1.step.status == c0.step.status
-        assert c1.step.tool_position is None  # not sent: the writer computes its own
-        floats = [
-            (a, b) for a, b in zip(c0.step[:7], c1.step[:7], strict=True) if isinstance(a, float)
-        ]
-        assert len(floats) == 5
-        assert np.array_equal(*np.array(floats).T, equal_nan=True)
-        assert np.array_equal(c1.qdot, c0.qdot)
-        assert np.array_equal(p1.position, p0.position)
-        assert np.array_equal(p1.rotation, p0.rotation)
 
 
 def _streamed(robot, task, params, path: Path, process: bool):

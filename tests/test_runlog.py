@@ -157,6 +157,20 @@ def _partial(out: Path, proc: subprocess.Popen) -> Path:
     return out.with_name(f".{out.name}.partial-{proc.pid}")
 
 
+def _settled(path: Path, quiet_s: float = 0.5, timeout_s: float = 30.0) -> None:
+    """Wait until ``path`` has not grown for ``quiet_s`` [s]: a killed run's writer process
+    ends at the end of the batch it is writing."""
+    t0, size, since = time.monotonic(), -1, time.monotonic()
+    while time.monotonic() - t0 < timeout_s:
+        now = path.stat().st_size
+        if now != size:
+            size, since = now, time.monotonic()
+        elif time.monotonic() - since >= quiet_s:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"{path} still grows")
+
+
 def _wait_for_cycles(out: Path, proc: subprocess.Popen, timeout_s: float = 60.0) -> None:
     t0 = time.monotonic()
     partial = _partial(out, proc)
@@ -212,6 +226,7 @@ def test_killed_writer_loses_at_most_the_last_fraction_of_a_second(tmp_path):
     # placeholder it claimed, the cycles are in the partial file beside it
     assert out.stat().st_size == 0
     out = _partial(out, proc)
+    _settled(out)
     report = inspect_file(out)
     assert report["truncated"] and report["status"] == "unfinished"
     assert "metrics" in report, {k: v for k, v in report.items() if k != "metadata"}

@@ -36,6 +36,7 @@ from mcap.writer import CompressionType, Writer
 from drfctl import __version__, outputs
 from drfctl.errors import McapCorruptError, McapEncodingError, McapFileError, McapMessageError
 from drfctl.mcapio.channels import READ_CHECKS
+from drfctl.mcapio.journal import Journal, resume_writer
 from drfctl.mcapio.metadata import check_metadata
 from drfctl.mcapio.schema_check import decode_json, within_depth
 
@@ -79,30 +80,67 @@ class McapWriter:
         else:
             path, self._file = Path(getattr(target, "name", "(in memory)")), target
         self.path = path
-        self._writer = Writer(
-            self._file,
-            chunk_size=CHUNK_SIZE,
-            compression=CompressionType.ZSTD,
-            enable_data_crcs=True,
-        )
+        self._writer = self._mcap_writer(self._file)
         self._channels: dict[str, int] = {}
         self._remote: Any = None  # the records' writer in another process, once handed over
         self._count = 0
         self._closed = False
         self._settled = not self._owned  # renamed into place, kept or discarded
+        #: the calls made on the mcap writer, for another process to go on writing the file
+        #: (a path target's, until :meth:`end_journal`)
+        self.journal: Journal | None = Journal() if self._owned else None
         try:
-            self._writer.start(profile=PROFILE, library=f"drfctl {__version__}")
+            self._writer.start(PROFILE, f"drfctl {__version__}")
+            self._record(Writer.start, PROFILE, f"drfctl {__version__}")
         except BaseException:
             self.discard()
             raise
 
+    @staticmethod
+    def _mcap_writer(stream: Any) -> Writer:
+        return Writer(
+            stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD, enable_data_crcs=True
+        )
+
+    @classmethod
+    def resume(cls, path: Path, partial: Path, journal: Journal) -> McapWriter:
+        """In another process: the writer of ``path`` whose partial file ``partial`` (the
+        first writer's :attr:`partial_path`: it names that process) a writer made the
+        ``journal``'s calls on (and nothing since): its mcap writer rebuilt from them,
+        checked to give the file's bytes (:class:`~drfctl.mcapio.journal.JournalMismatchError`
+        if not), writing on at the file's end. Finished by :meth:`close`; never renamed
+        here (the first writer's process does it)."""
+        try:
+            f = open(partial, "r+b")  # noqa: SIM115 - kept open: the file
+        except OSError as exc:
+            raise outputs.OutputWriteError(path, exc) from None
+        try:
+            writer, stream, results = resume_writer(f, path, journal, cls._mcap_writer)
+        except BaseException:
+            f.close()
+            raise
+        self = cls.__new__(cls)
+        self._owned, self.force, self.path = True, False, path
+        self._file, self._writer = stream, writer
+        self._channels = journal.channels(results)
+        self._remote, self._count = None, journal.messages
+        self._closed, self._settled, self.journal = False, True, None
+        return self
+
+    def _record(self, method: Any, *args: Any) -> None:
+        if self.journal is not None and not self.journal.keep(method, *args):
+            self.journal = None  # past its limits
+
+    def end_journal(self) -> None:
+        """No other process is to go on writing the file: keep no more calls."""
+        self.journal = None
+
     def channel(self, topic: str, schema: dict[str, Any]) -> int:
-        schema_id = self._writer.register_schema(
-            name=schema["title"], encoding="jsonschema", data=json.dumps(schema).encode()
-        )
-        channel_id = self._writer.register_channel(
-            topic=topic, message_encoding="json", schema_id=schema_id
-        )
+        schema_args = (schema["title"], "jsonschema", json.dumps(schema).encode())
+        schema_id = self._writer.register_schema(*schema_args)
+        self._record(Writer.register_schema, *schema_args)
+        channel_id = self._writer.register_channel(topic, "json", schema_id)
+        self._record(Writer.register_channel, topic, "json", schema_id)
         self._channels[topic] = channel_id
         return channel_id
 
@@ -113,25 +151,28 @@ class McapWriter:
 
     def write_encoded(self, topic: str, t_ns: int, data: bytes, sequence: int = 0) -> None:
         """Write one message already encoded for its channel."""
-        self._writer.add_message(
-            self._channels[topic], log_time=t_ns, publish_time=t_ns, data=data, sequence=sequence
-        )
+        channel = self._channels[topic]
+        self._writer.add_message(channel, t_ns, data, t_ns, sequence)
+        if self.journal is not None:
+            self._record(Writer.add_message, channel, t_ns, data, t_ns, sequence)
         self._count += 1
         if self._count % FLUSH_EVERY == 0:
-            self._writer.flush()
+            self.flush()
 
     def metadata(self, name: str, values: dict[str, Any]) -> None:
         """Metadata record; values that are not strings are stored as JSON."""
-        self._writer.add_metadata(
-            name, {k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}
-        )
+        data = {k: v if isinstance(v, str) else json.dumps(v) for k, v in values.items()}
+        self._writer.add_metadata(name, data)
+        self._record(Writer.add_metadata, name, data)
 
     def attachment(self, name: str, media_type: str, data: bytes) -> None:
         now = time.time_ns()
         self._writer.add_attachment(now, now, name, media_type, data)
+        self._record(Writer.add_attachment, now, now, name, media_type, data)
 
     def flush(self) -> None:
         self._writer.flush()
+        self._record(Writer.flush)
 
     @property
     def records(self) -> Any:
@@ -145,17 +186,30 @@ class McapWriter:
         descriptor is inherited; an in-memory buffer would fill in the child's memory)."""
         return self._owned and not self._closed
 
+    @property
+    def partial_path(self) -> Path:
+        """The file written until it is renamed into place (a path target's)."""
+        return outputs.partial_path(self.path)
+
+    @property
+    def resumable(self) -> bool:
+        """Whether another process may go on writing this file (:meth:`resume`): a path
+        target, not handed over, whose every call is in its journal."""
+        return self.forkable and self._remote is None and self.journal is not None
+
     def flush_file(self) -> None:
         """Write the file object's buffer out (before a fork: the child then holds the only
         bytes not yet written)."""
         self._file.flush()
 
     def hand_over(self, remote: Any) -> None:
-        """From here on a forked child (which holds this writer as it was at the fork)
-        writes the records: ``remote`` has the mcap writer's methods, forwarded to it, and
-        ``abort`` (see :class:`~drfctl.mcapio.logprocess.ForwardedWriter`). The file is
-        then closed here without writing (its buffer was flushed before the fork)."""
+        """From here on another process (a forked child, which holds this writer as it was
+        at the fork, or one that resumed it) writes the records: ``remote`` has the mcap
+        writer's methods, forwarded to it, and ``abort`` (see
+        :class:`~drfctl.mcapio.logprocess.ForwardedWriter`). The file is then closed here
+        without writing (its buffer was flushed before the other process took it)."""
         self._writer = self._remote = remote
+        self.journal = None
 
     def close(self) -> None:
         """Finish the file (summary, footer); a path target stays under its partial name

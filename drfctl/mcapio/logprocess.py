@@ -56,7 +56,7 @@ def available() -> bool:
     return sys.platform == "linux" and threading.active_count() == 1
 
 
-def _picklable(exc: BaseException) -> BaseException:
+def picklable(exc: BaseException) -> BaseException:
     """``exc`` if it survives pickling, else a RuntimeError with its type and text."""
     try:
         pickle.loads(pickle.dumps(exc))
@@ -65,7 +65,7 @@ def _picklable(exc: BaseException) -> BaseException:
         return RuntimeError(f"{type(exc).__name__}: {exc}")
 
 
-class _ItemReader:
+class ItemReader:
     """The child's end of the items' pipe: framed pickles, read blocking."""
 
     def __init__(self, fd: int) -> None:
@@ -86,7 +86,7 @@ class _ItemReader:
         return pickle.loads(self._exactly(size))
 
 
-class _ItemWriter:
+class ItemWriter:
     """The caller's end of the items' pipe: each item pickled and framed, written without
     waiting where the pipe is full; what it does not take is held, written first at the
     next send, and waited for only past ``limit`` held bytes or at :meth:`flush`."""
@@ -107,6 +107,10 @@ class _ItemWriter:
     def flush(self) -> None:
         """Wait until the pipe has taken everything."""
         self._pump(0)
+
+    def pump(self) -> None:
+        """Write what the pipe takes now (waiting only past ``limit`` held bytes)."""
+        self._pump(self.limit)
 
     def _pump(self, most: int) -> None:
         """Write what the pipe takes now; wait for room while more than ``most`` bytes are
@@ -147,14 +151,14 @@ def _serve(
     os.close(callers_items_fd)  # the caller's ends, so that its exit closes the pipes
     callers_replies.close()
     with contextlib.suppress(BrokenPipeError, EOFError, ConnectionError):
-        _serve_items(context, work, first, _ItemReader(items_fd), replies)
+        serve_items(context, work, first, ItemReader(items_fd), replies)
 
 
-def _serve_items(
+def serve_items(
     context: Any,
     work: Callable[[Any, Any], None],
     first: Iterable[Any],
-    items: _ItemReader,
+    items: ItemReader,
     replies: Connection,
 ) -> None:
     error: BaseException | None = None
@@ -162,7 +166,7 @@ def _serve_items(
         for item in first:
             work(context, item)
     except BaseException as exc:
-        error = _picklable(exc)
+        error = picklable(exc)
         replies.send((_ERROR, error))
     while True:
         kind, payload = items.recv()
@@ -179,11 +183,11 @@ def _serve_items(
                 fn, args = payload
                 replies.send((_OK, fn(context, *args)))
         except BaseException as exc:
-            error = _picklable(exc)
+            error = picklable(exc)
             replies.send((_ERROR, error))
 
 
-def _widen(fd: int, size: int) -> None:
+def widen(fd: int, size: int) -> None:
     """Ask for a pipe of ``size`` bytes (Linux allows up to /proc/sys/fs/pipe-max-size;
     the default 64 KiB is kept if refused)."""
     import fcntl  # Linux's, as is the writer process
@@ -192,58 +196,32 @@ def _widen(fd: int, size: int) -> None:
         fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, size)
 
 
-class WriterProcess(Generic[Context]):
-    """Runs ``work(context, item)`` for each submitted item in a forked child, in order.
+class ChildWriter:
+    """The caller's side of a writer process, however the child was started: items sent
+    (held while the pipe is full), calls answered, errors raised, the end.
 
-    ``context``: the object the child works on (its copy, as it was at the fork);
-    ``first``: items the child does first, inherited rather than sent; ``pipe_bytes``: the
-    pipe's size asked for; ``backlog_bytes``: what the caller holds beyond it while the
-    child is behind (a caller that far ahead waits; items are pickled and written on the
-    caller's thread, no feeder thread); ``target``: the file the work writes, named in the
-    error for a child that died.
+    Subclasses start the child and say how to end and wait for it (:meth:`_kill_child`,
+    :meth:`_join_child`, returning its exit code); ``target``: the file the work writes,
+    named in the error for a child that died.
     """
 
-    def __init__(
-        self,
-        context: Context,
-        work: Callable[[Context, Any], None],
-        first: Iterable[Any] = (),
-        pipe_bytes: int = PIPE_BYTES,
-        target: Path | None = None,
-        name: str = "drfctl-writer",
-        backlog_bytes: int = BACKLOG_BYTES,
-    ) -> None:
-        fork = multiprocessing.get_context("fork")
-        self.target = target
-        items_out, items_in = os.pipe()
-        self._replies, replies_in = fork.Pipe(duplex=False)
-        _widen(items_in, pipe_bytes)
-        self._process = fork.Process(
-            target=_serve,
-            args=(context, work, list(first), items_out, replies_in, items_in, self._replies),
-            name=name,
-            daemon=True,
-        )
-        try:
-            self._process.start()
-        except OSError:  # no fork (a limit on processes, memory): nothing was started
-            for fd in (items_out, items_in):
-                os.close(fd)
-            replies_in.close()
-            self._replies.close()
-            raise
-        os.close(items_out)
-        replies_in.close()
-        self._items = _ItemWriter(items_in, backlog_bytes)
-        self._stopped = False
+    target: Path | None
+    _items: ItemWriter
+    _replies: Connection
+    _stopped: bool
+
+    def _kill_child(self) -> None:
+        raise NotImplementedError
+
+    def _join_child(self) -> int | None:
+        raise NotImplementedError
 
     def _failed(self, exc: BaseException) -> None:
         self._end(kill=True)
         raise exc
 
     def _died(self) -> None:
-        self._process.join()
-        code = self._process.exitcode
+        code = self._join_child()
         self._failed(
             OutputWriteError(
                 self.target or Path("(log)"), f"its writer process ended (exit code {code})"
@@ -310,14 +288,67 @@ class WriterProcess(Generic[Context]):
             except (BrokenPipeError, ConnectionError):
                 kill = True
         if kill:
-            self._process.kill()
-        self._process.join()
+            self._kill_child()
+        self._join_child()
         self._items.close()
         self._replies.close()
 
     def kill(self) -> None:
         """End the child now, whatever it is doing (a log given up)."""
         self._end(kill=True)
+
+
+class WriterProcess(ChildWriter, Generic[Context]):
+    """Runs ``work(context, item)`` for each submitted item in a forked child, in order.
+
+    ``context``: the object the child works on (its copy, as it was at the fork);
+    ``first``: items the child does first, inherited rather than sent; ``pipe_bytes``: the
+    pipe's size asked for; ``backlog_bytes``: what the caller holds beyond it while the
+    child is behind (a caller that far ahead waits; items are pickled and written on the
+    caller's thread, no feeder thread); ``target``: the file the work writes, named in the
+    error for a child that died.
+    """
+
+    def __init__(
+        self,
+        context: Context,
+        work: Callable[[Context, Any], None],
+        first: Iterable[Any] = (),
+        pipe_bytes: int = PIPE_BYTES,
+        target: Path | None = None,
+        name: str = "drfctl-writer",
+        backlog_bytes: int = BACKLOG_BYTES,
+    ) -> None:
+        fork = multiprocessing.get_context("fork")
+        self.target = target
+        items_out, items_in = os.pipe()
+        self._replies, replies_in = fork.Pipe(duplex=False)
+        widen(items_in, pipe_bytes)
+        self._process = fork.Process(
+            target=_serve,
+            args=(context, work, list(first), items_out, replies_in, items_in, self._replies),
+            name=name,
+            daemon=True,
+        )
+        try:
+            self._process.start()
+        except OSError:  # no fork (a limit on processes, memory): nothing was started
+            for fd in (items_out, items_in):
+                os.close(fd)
+            replies_in.close()
+            self._replies.close()
+            raise
+        os.close(items_out)
+        replies_in.close()
+        self._items = ItemWriter(items_in, backlog_bytes)
+        self._stopped = False
+
+    def _kill_child(self) -> None:
+        self._process.kill()
+
+    def _join_child(self) -> int | None:
+        self._process.join()
+        return self._process.exitcode
 
 
 def _nothing(_context: Any) -> None:
@@ -330,7 +361,7 @@ class ForwardedWriter:
     what a :class:`~drfctl.mcapio.framing.McapWriter` handed over writes after the fork
     (the summary, the end of the file), in order after the items before it."""
 
-    def __init__(self, process: WriterProcess) -> None:
+    def __init__(self, process: ChildWriter) -> None:
         self.process = process
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:

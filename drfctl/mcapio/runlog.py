@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,31 +35,33 @@ import numpy as np
 from drfctl import __version__
 from drfctl.errors import McapFileError
 from drfctl.inputs import load_input
-from drfctl.limits import JointBox, default_limits
-from drfctl.mcapio.cycles import (
-    CYCLE_SCHEMA,
-    CYCLE_TOPIC,
-    CycleBatch,
-    CycleColumns,
-    cycle_messages,
-    parse_cycles,
+from drfctl.mcapio.batchwriter import (
+    JOINT_STATES_TOPIC,
+    NOMINAL_PATH_TOPIC,
+    POSE_EVERY,
+    ROBOT_DESCRIPTION_TOPIC,
+    TF_TOPIC,
+    TOOL_POSE_TOPIC,
+    BatchWriter,
+    take_poses,
+    write_item,
 )
+from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC, CycleColumns, parse_cycles
 from drfctl.mcapio.foxglove import (
     FOXGLOVE_POSE_SCHEMA,
     FOXGLOVE_POSES_SCHEMA,
     FOXGLOVE_TRANSFORMS_SCHEMA,
     JOINT_STATE_SCHEMA,
     ROBOT_DESCRIPTION_SCHEMA,
-    foxglove_pose,
     foxglove_poses,
-    foxglove_transforms,
-    joint_state,
-    seconds_to_ns,
 )
-from drfctl.mcapio.frametree import FrameTree
 from drfctl.mcapio.framing import KIND_RUN, PROFILE, McapContents, McapWriter, Source, read_mcap
-from drfctl.mcapio.logprocess import ForwardedWriter, WriterProcess, available
+from drfctl.mcapio.journal import Journal, JournalMismatchError
+from drfctl.mcapio.logprocess import ChildWriter, ForwardedWriter, WriterProcess, available
+from drfctl.mcapio.logspawn import SpawnedWriter, WriterRefusedError
+from drfctl.mcapio.logspawn import available as spawn_available
 from drfctl.mcapio.logwriter import WriterThread
+from drfctl.mcapio.packing import PackedCycles, PackedRows, Row, pack
 from drfctl.mcapio.recording import LoadedStream
 from drfctl.mcapio.source import (
     STREAM_ATTACHMENT,
@@ -69,21 +72,28 @@ from drfctl.mcapio.source import (
 )
 from drfctl.metrics import RunMetrics
 from drfctl.override import SpeedOverride, check_samples
-from drfctl.planner import Pose
 from drfctl.profiles import ScalingParams
-from drfctl.record import RunRecord, ToolPoses, pose_errors
+from drfctl.record import RunRecord, ToolPoses
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
-from drfctl.scaling.base import Command, CycleState, ScalerStep, reported_tool_poses
+from drfctl.scaling.base import Command, CycleState
 from drfctl.stream import ControllerStream, SimulatedStream
 
-TOOL_POSE_TOPIC = "/drf/tool_pose"
-NOMINAL_PATH_TOPIC = "/drf/nominal_path"
-ROBOT_DESCRIPTION_TOPIC = "/robot_description"
-TF_TOPIC = "/tf"
-JOINT_STATES_TOPIC = "/joint_states"
+__all__ = [  # the run log's names its readers and tests take from here
+    "BATCH",
+    "JOINT_STATES_TOPIC",
+    "NOMINAL_PATH_TOPIC",
+    "POSE_EVERY",
+    "ROBOT_DESCRIPTION_TOPIC",
+    "TF_TOPIC",
+    "TOOL_POSE_TOPIC",
+    "PackedCycles",
+    "PackedRows",
+    "RunLogger",
+    "open_run_log",
+]
+
 BATCH = 100  # cycles processed and flushed together: 0.2 s at T = 2 ms
-POSE_EVERY = 5  # tool pose, frame tree, joint states: every 5th cycle (100 Hz at T = 2 ms)
 QUEUE_BATCHES = 64  # batches queued for the writer thread (12.8 s of run at 2 ms)
 #: batches the loop holds beyond them while the writer thread is behind (~230 kB each,
 #: measured: ~60 MB, 51 s of run at 2 ms); past them the loop waits
@@ -92,72 +102,19 @@ HOLD_BATCHES = 256
 #: past them the writer thread takes over
 DEFER_CYCLES = 30_000
 #: wall time [s] of a run log file's loop whose cycles are kept and written after the loop
-#: (the default run's whole loop); past it the writer thread streams them
+#: (the default run's whole loop); past it a writer process streams them
 DEFER_S = 0.25
-SLICE = 5  # cycles the writer thread writes between handing the GIL back to the loop
+#: batches sent to a writer process per batch of the loop while some wait to be sent (those
+#: kept before it, and those of its start): the backlog shrinks by two a batch
+FEED_BATCHES = 3
+#: batches a writer process started afresh may leave waiting while it starts (~1 s of
+#: loop at 55 us a cycle); past them the loop waits up to START_S [s] for it
+START_BATCHES = 200
+START_S = 30.0
 
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
 STATUS_FAILED = "failed"
-
-
-Row = tuple[CycleState, Command, Pose | None]  # a cycle, and the desired pose at its gamma
-
-
-@dataclass(frozen=True)
-class PackedRows:
-    """A batch of cycles packed to send to a writer process: the scalars as tuples, the
-    joint vectors as one flat array each (100 cycles pickle in ~190 us this way, ~460 us
-    as arrays of rows, ~2 ms as the objects). The desired poses are not sent: the child's
-    copy of the stream computes them (the same numbers)."""
-
-    state: list[tuple[Any, ...]]  # k, t [s], gamma [s], gamma_dot_prev [-], override [-]
-    q: np.ndarray  # (N n,) [rad]
-    qdot_prev: np.ndarray  # (N n,) [rad/s]
-    qddot_prev: np.ndarray  # (N n,) [rad/s^2]
-    outer: list[tuple[Any, ...]]  # u, u_f, e_gamma [s], gamma_ref [s], gamma_dot_ref
-    step: list[tuple[Any, ...]]  # gamma_dot, status, solve_time_us, sigma_min, caps
-    qdot: np.ndarray  # (N n,) [rad/s]
-
-    @classmethod
-    def of(cls, rows: list[Row]) -> PackedRows:
-        states = [r[0] for r in rows]
-        cmds = [r[1] for r in rows]
-        steps = [c.step for c in cmds]
-        return cls(
-            [(s.k, s.t, s.gamma, s.gamma_dot_prev, s.override) for s in states],
-            np.concatenate([s.q for s in states]),
-            np.concatenate([s.qdot_prev for s in states]),
-            np.concatenate([s.qddot_prev for s in states]),
-            [c[1:] for c in cmds],
-            [
-                (
-                    p.gamma_dot,
-                    p.status,
-                    p.solve_time_us,
-                    p.sigma_min,
-                    p.gamma_dot_cap,
-                    p.envelope_cap,
-                )
-                for p in steps
-            ],
-            np.concatenate([p.qdot for p in steps]),
-        )
-
-    def rows(self, stream: ControllerStream) -> list[Row]:
-        """The cycles again, with the desired poses from ``stream``."""
-        shape = (len(self.state), -1)
-        q, qdot_prev, qddot_prev, qdot = (
-            a.reshape(shape) for a in (self.q, self.qdot_prev, self.qddot_prev, self.qdot)
-        )
-        out = []
-        for i, ((k, t, gamma, gdp, ov), outer, (gd, status, *rest)) in enumerate(
-            zip(self.state, self.outer, self.step, strict=True)
-        ):
-            state = CycleState(k, t, q[i], qdot_prev[i], gamma, gdp, qddot_prev[i], ov)
-            step = ScalerStep(qdot[i], gd, status, *rest)
-            out.append((state, Command(step, *outer), stream.pose(gamma)))
-        return out
 
 
 @dataclass(frozen=True)
@@ -190,24 +147,23 @@ class RunLogger:
         defer_cycles: int = 0,
         defer_s: float = 0.0,
         process: bool = True,
+        spawn: bool = True,
     ) -> None:
         """``origin_ns``: the wall-clock time [ns since the epoch] of the first cycle's log
         time (now if None); ``threaded``: keep the first ``defer_cycles`` cycles, and all
         those handed over within ``defer_s`` [s] of wall time from the first batch, for
-        after the loop (both 0: none, the log streams) and hand the rest to a writer thread
+        after the loop (both 0: none, the log streams) and hand the rest to a writer
         (False: encode and write on the caller's thread at every batch, as drfctl did
-        first; the same file every way); ``process``: the rest goes to a writer process
-        forked then instead, where one may be (a file log, on Linux, from a process with
-        one thread: :func:`~drfctl.mcapio.logprocess.available`), so that its work does
-        not hold the loop's GIL."""
+        first; the same file every way); ``process``: the writer is a process where one
+        may be (a file log), else a thread; ``spawn``: that process is a new interpreter
+        (:class:`~drfctl.mcapio.logspawn.SpawnedWriter`) where it can be, else (or where it
+        refuses) forked (:class:`~drfctl.mcapio.logprocess.WriterProcess`, from a process
+        with one thread: :func:`~drfctl.mcapio.logprocess.available`)."""
         self.writer = writer
         self.robot = robot
         self.stream = stream
-        self.T = params.T
-        self.singular_sigma = params.singular_sigma
+        self.params = params
         self.origin_ns = time.time_ns() if origin_ns is None else origin_ns
-        self.box = JointBox(default_limits(robot.limits))
-        self.tree = FrameTree.of(robot)
         self._rows: list[Row] = []
         self._poses: list[ToolPoses] = []
         writer.channel(CYCLE_TOPIC, CYCLE_SCHEMA)
@@ -216,6 +172,8 @@ class RunLogger:
         writer.channel(ROBOT_DESCRIPTION_TOPIC, ROBOT_DESCRIPTION_SCHEMA)
         writer.channel(TF_TOPIC, FOXGLOVE_TRANSFORMS_SCHEMA)
         writer.channel(JOINT_STATES_TOPIC, JOINT_STATE_SCHEMA)
+        self.encoder = BatchWriter(writer, robot, stream, params, self.origin_ns)
+        tree = self.encoder.tree
         writer.metadata(
             PROFILE,
             {
@@ -229,7 +187,7 @@ class RunLogger:
                 "stream": source.stream_name or "simulated",
                 "joint_names": json.dumps(robot.joint_names),
                 "log_time_origin_ns": str(self.origin_ns),
-                "frame_root": self.tree.root,
+                "frame_root": tree.root,
             },
         )
         source.write(writer)
@@ -247,7 +205,7 @@ class RunLogger:
         sps = [stream.setpoint(float(g)) for g in gammas]
         positions = [sp.position.tolist() for sp in sps]
         quats = quaternions_xyzw(np.array([sp.rotation for sp in sps]))
-        t0, root = self.origin_ns, self.tree.root
+        t0, root = self.origin_ns, tree.root
         writer.write(NOMINAL_PATH_TOPIC, t0, foxglove_poses(t0, root, positions, quats))
         urdf = robot.urdf_bytes.decode("utf-8", errors="replace")
         writer.write(ROBOT_DESCRIPTION_TOPIC, t0, {"data": urdf})
@@ -260,14 +218,22 @@ class RunLogger:
         self._deferred: list[list[Row]] = []
         self._thread: WriterThread | None = None
         self.process = process
-        self._process: WriterProcess[RunLogger] | None = None
-        self._inherited: list[list[Row]] = []  # the batches the writer process inherited
+        self.spawn = process and spawn
+        if not (threaded and self.spawn):
+            writer.end_journal()  # no other interpreter will go on writing the file
+        self._starting: SpawnedWriter | None = None  # a writer process not yet ready
+        self._process: ChildWriter | None = None  # the writer process at work
+        self._unsent: deque[list[Row]] = deque()  # batches for it, not yet sent
+        self._inherited: list[list[Row]] = []  # the batches a forked writer inherited
+        #: why the writer process started afresh did not take the log (then forked)
+        self.refused: str | None = None
+        self.streamed_from: int | None = None  # the first cycle a writer process was sent
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         # the desired pose now, while the stream has it at hand from the controller's query
         # (a writer process computes its own: it is not sent)
-        pose = self.stream.pose(state.gamma) if self._process is None else None
-        self._rows.append((state, cmd, pose))
+        streaming = self._process is not None or self._starting is not None
+        self._rows.append((state, cmd, None if streaming else self.stream.pose(state.gamma)))
         if len(self._rows) >= BATCH:
             self._hand_over()
 
@@ -278,28 +244,68 @@ class RunLogger:
         if not rows:
             return
         if not self.threaded:
-            self._write_batch(rows)
-        elif self._process is not None:
-            self._process.submit(PackedRows.of(rows))
+            self.encoder.write(rows)
+        elif self._process is not None or self._starting is not None:
+            self._unsent.append(rows)
+            self._feed()
         elif self._thread is not None:
             self._thread.submit(rows)
         elif self._keep(len(rows)):
             self._deferred.append(rows)
         else:  # a long run: a writer from here on, the kept cycles first
             pending, self._deferred = [*self._deferred, rows], []
-            if self.process and self.writer.forkable and available():
+            if self.spawn and self.writer.resumable and spawn_available():
                 try:
-                    self._start_process(pending)
+                    self._spawn(pending)
                     return
                 except OSError:  # no process to be had (a limit on processes, memory)
                     pass
-            self._thread = WriterThread(
-                self._write_batch, QUEUE_BATCHES, "drfctl-run-log", hold=HOLD_BATCHES
-            )
-            for batch in pending:
-                self._thread.submit(batch)
+            self._start_writer(pending)
 
-    def _start_process(self, pending: list[list[Row]]) -> None:
+    def _spawn(self, pending: list[list[Row]]) -> None:
+        """Start the writer process afresh; the ``pending`` batches wait until it is ready."""
+        journal = self.writer.journal
+        assert journal is not None  # resumable
+        self.writer.flush_file()  # the file's bytes all written: the child compares them
+        state = pending[0][0][0]
+        gammas = [state.gamma, pending[-1][-1][0].gamma, self.stream.t_end]
+        limits = self.robot.limits
+        init = SpawnInit(
+            path=self.writer.path,
+            partial=self.writer.partial_path,
+            journal=journal,
+            origin_ns=self.origin_ns,
+            T=self.params.T,
+            singular_sigma=self.params.singular_sigma,
+            joint_names=list(self.robot.joint_names),
+            limits=[limits.q_min, limits.q_max, limits.qdot_max, limits.qddot_max],
+            jerk=limits.qdddot_max,
+            gammas=gammas,
+            poses=[tuple(self.stream.pose(g)) for g in gammas],
+            q=state.q.copy(),
+            tool=self.encoder.tree.tool_poses(state.q[None]),
+        )
+        self._starting = SpawnedWriter(resume_batches, init, target=self.writer.path)
+        self._unsent.extend(pending)
+
+    def _start_writer(self, pending: list[list[Row]]) -> None:
+        """A forked writer process, else the writer thread, for the ``pending`` batches
+        first and every later one."""
+        self.writer.end_journal()
+        if self.process and self.writer.forkable and available():
+            try:
+                self._fork(pending)
+                return
+            except OSError:  # no process to be had (a limit on processes, memory)
+                pass
+        self.encoder.pause = _yield_gil
+        self._thread = WriterThread(
+            self.encoder.write, QUEUE_BATCHES, "drfctl-run-log", hold=HOLD_BATCHES
+        )
+        for batch in pending:
+            self._thread.submit(batch)
+
+    def _fork(self, pending: list[list[Row]]) -> None:
         """Fork the writer process; it writes the ``pending`` batches it inherits first.
 
         After a fork every page the loop writes to is copied first (copy on write): the
@@ -307,24 +313,48 @@ class RunLogger:
         to each of their pages: the largest stall of a long run's loop was 17 ms so, 4-8 ms
         with them kept)."""
         self.writer.flush_file()
-        written, self._poses = self._poses, []  # the child's list: what it writes
+        encoder = self.encoder
+        written, encoder.poses = encoder.poses, []  # the child's list: what it writes
         try:
             self._process = WriterProcess(
-                self, RunLogger._write_item, pending, target=self.writer.path, name="drfctl-run-log"
+                encoder, write_item, pending, target=self.writer.path, name="drfctl-run-log"
             )
         finally:
-            self._poses = written
+            encoder.poses = written
         self._inherited = pending
+        self.streamed_from = pending[0][0][0].k
         self.writer.hand_over(ForwardedWriter(self._process))
 
-    def _write_item(self, item: list[Row] | PackedRows) -> None:
-        """In the writer process: a batch inherited at the fork, or one sent since."""
-        self._write_batch(item.rows(self.stream) if isinstance(item, PackedRows) else item)
-
-    def _take_poses(self) -> list[ToolPoses]:
-        """In the writer process: the tool poses of the batches written since last asked."""
-        poses, self._poses = self._poses, []
-        return poses
+    def _feed(self, most: int = FEED_BATCHES) -> None:
+        """Send the writer process up to ``most`` waiting batches, in order; a process
+        started afresh is first asked whether it is ready (handed the file then), and if it
+        refused, the batches go to a forked process or the thread instead."""
+        starting = self._starting
+        if starting is not None:
+            try:
+                ready = starting.ready()
+                if not ready and len(self._unsent) > START_BATCHES:
+                    ready = starting.ready(START_S)
+                    if not ready:
+                        starting.kill()
+                        raise WriterRefusedError(f"it was not ready after {START_S:g} s")
+            except WriterRefusedError as exc:
+                self.refused = exc.reason
+                self._starting = None
+                pending = list(self._unsent)
+                self._unsent.clear()
+                self._start_writer(pending)
+                return
+            if not ready:
+                return
+            self._starting, self._process = None, starting
+            self.writer.hand_over(ForwardedWriter(starting))
+        assert self._process is not None
+        if self.streamed_from is None and self._unsent:
+            self.streamed_from = self._unsent[0][0][0].k
+        dof = self.robot.dof
+        for _ in range(min(most, len(self._unsent))):
+            self._process.submit(pack(self._unsent.popleft(), dof))
 
     def _keep(self, rows: int) -> bool:
         """Whether a batch of ``rows`` cycles is kept for after the loop."""
@@ -340,79 +370,36 @@ class RunLogger:
     def _drain(self) -> None:
         """Write what is buffered and wait until it is written (errors raised here)."""
         self._hand_over()
+        starting = self._starting
+        if starting is not None:
+            try:
+                ready = starting.ready()
+            except WriterRefusedError as exc:
+                self.refused, ready = exc.reason, False
+            if not ready:  # the loop is over before it was: the rest is written here
+                starting.kill()
+                self._starting = None
+                self._deferred.extend(self._unsent)
+                self._unsent.clear()
+                self.writer.end_journal()
+        if self._starting is not None or self._process is not None:
+            self._feed(len(self._unsent))
         deferred, self._deferred = self._deferred, []
         for batch in deferred:
-            self._write_batch(batch)
+            self.encoder.write(batch)
         if self._thread is not None:
             self._thread.wait()
         if self._process is not None:
-            self._poses.extend(self._process.call(RunLogger._take_poses))
+            self._poses.extend(self._process.call(take_poses))
             self._inherited = []
 
     def tool_poses(self) -> ToolPoses | None:
         """Write what is buffered; the tool poses and errors of every cycle seen (None
         before the first)."""
         self._drain()
-        return ToolPoses.concat(self._poses) if self._poses else None
-
-    def _pause(self) -> None:
-        """On the writer thread: hand the GIL back to the control loop (``time.sleep(0)``
-        releases it), so the loop waits for one step of the batch at most."""
-        if self._thread is not None:
-            time.sleep(0)
-
-    def _write_batch(self, rows: list[Row]) -> None:
-        """Encode and write a batch: its tool poses, path errors, messages computed once for
-        the batch (vectorised), with a pause between steps and every SLICE cycles written."""
-        T, pause = self.T, self._pause
-        states, cmds, sps = (list(x) for x in zip(*rows, strict=True))
-        q = np.array([s.q for s in states])
-        qdot = np.array([c.qdot for c in cmds])
-        qdot_prev = np.array([s.qdot_prev for s in states])
-        qddot_prev = np.array([s.qddot_prev for s in states])
-        # the scaler's own kinematics where it reported them (the same bits), else the tree's
-        reported = reported_tool_poses([c.step for c in cmds])
-        positions, rotations = reported or self.tree.tool_poses(q)
-        pause()
-        tool = ToolPoses(positions, rotations, pose_errors(self.stream.path, positions, rotations))
-        self._poses.append(tool)
-        pause()
-        qddot = (qdot - qdot_prev) / T
-        batch = CycleBatch(
-            states=states,
-            cmds=cmds,
-            setpoints=sps,
-            q=q,
-            qdot=qdot,
-            qddot=qddot,
-            qdddot=(qddot - qddot_prev) / T,
-            tool=tool,
-            tool_quat=quaternions_xyzw(tool.rotations),
-            desired_quat=quaternions_xyzw(np.array([sp.rotation for sp in sps])),
-            active=self.box.active(qdot, q, qdot_prev, T, qddot_prev=qddot_prev),
-            singular_sigma=self.singular_sigma,
-        )
-        pause()
-        messages = cycle_messages(batch)
-        pause()
-        root, names, write = self.tree.root, self.robot.joint_names, self.writer.write
-        shown = [i for i, s in enumerate(states) if s.k % POSE_EVERY == 0]
-        frames = dict(zip(shown, self.tree.transforms(q[shown]), strict=True))
-        pause()
-        for i, (state, message) in enumerate(zip(states, messages, strict=True)):
-            t_ns = self.origin_ns + seconds_to_ns(state.t)
-            write(CYCLE_TOPIC, t_ns, message, sequence=state.k)
-            if i in frames:
-                pose = foxglove_pose(
-                    t_ns, root, tool.positions[i].tolist(), batch.tool_quat[i].tolist()
-                )
-                write(TOOL_POSE_TOPIC, t_ns, pose, sequence=state.k)
-                write(TF_TOPIC, t_ns, foxglove_transforms(t_ns, frames[i]), sequence=state.k)
-                joints = joint_state(t_ns, names, q[i], qdot[i])
-                write(JOINT_STATES_TOPIC, t_ns, joints, sequence=state.k)
-            if i % SLICE == SLICE - 1:
-                pause()
-        self.writer.flush()
+        poses = [*self._poses, *self.encoder.take_poses()]
+        self._poses = poses
+        return ToolPoses.concat(poses) if poses else None
 
     def finish(
         self,
@@ -432,6 +419,79 @@ class RunLogger:
         if q_final is not None:
             summary["q_final"] = q_final.tolist()
         self.writer.metadata("summary", summary)
+
+
+def _yield_gil() -> None:
+    """On the writer thread: hand the GIL back to the control loop (``time.sleep(0)``
+    releases it), so the loop waits for one step of a batch at most."""
+    time.sleep(0)
+
+
+@dataclass(frozen=True)
+class SpawnInit:
+    """What a run log's writer process started afresh is given: the log's file and the
+    journal of its header (from which it rebuilds the run's robot, scaling and stream as a
+    reader would), and values of the run's own to check what it rebuilt against: T [s],
+    singular_sigma, the joint names and limits, the desired poses at ``gammas`` [s], the
+    tool pose (positions (1, 3) [m], rotations (1, 3, 3)) at ``q`` [rad]."""
+
+    path: Path
+    partial: Path  # the file being written: ``path``'s partial name in the run's process
+    journal: Journal
+    origin_ns: int
+    T: float
+    singular_sigma: float
+    joint_names: list[str]
+    limits: list[np.ndarray]  # q_min, q_max [rad], qdot_max [rad/s], qddot_max [rad/s^2]
+    jerk: np.ndarray | None  # qdddot_max [rad/s^3]
+    gammas: list[float]
+    poses: list[tuple[np.ndarray, np.ndarray]]
+    q: np.ndarray
+    tool: tuple[np.ndarray, np.ndarray]
+
+
+def _same(a: Any, b: Any) -> bool:
+    """Equal to the bit (arrays, or sequences of them, NaN equal to NaN)."""
+    if a is None or b is None:
+        return a is b
+    if isinstance(a, list | tuple):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    x, y = np.asarray(a), np.asarray(b)
+    return x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+def resume_batches(init: SpawnInit) -> tuple[BatchWriter, Any]:
+    """In a writer process started afresh: the run's inputs rebuilt from the log's header
+    (the journal's metadata and attachments, as :func:`open_run_log` reads them), checked
+    against the run's own values, and a batch writer going on with the file. Raises
+    WriterRefusedError where they differ (the run's stream or robot is not the one the log
+    embeds), or the file is not what the journal wrote."""
+    metadata, attachments = init.journal.embedded()
+    contents = McapContents(init.path, metadata=metadata, attachments=attachments)
+    inputs = run_inputs(contents)
+    robot, params, stream = inputs.robot, inputs.params, inputs.stream
+    lim = robot.limits
+    checks = {
+        "T": (params.T, init.T),
+        "singular_sigma": (params.singular_sigma, init.singular_sigma),
+        "joint limits": ([lim.q_min, lim.q_max, lim.qdot_max, lim.qddot_max], init.limits),
+        "jerk limit": (lim.qdddot_max, init.jerk),
+        "desired poses": ([tuple(stream.pose(g)) for g in init.gammas], init.poses),
+    }
+    if robot.joint_names != init.joint_names:
+        raise WriterRefusedError("the rebuilt robot's joints differ from the run's")
+    for name, (rebuilt, run) in checks.items():
+        if not _same(rebuilt, run):
+            raise WriterRefusedError(f"the rebuilt {name} differ from the run's")
+    try:
+        writer = McapWriter.resume(init.path, init.partial, init.journal)
+    except JournalMismatchError as exc:
+        raise WriterRefusedError(str(exc)) from None
+    encoder = BatchWriter(writer, robot, stream, params, init.origin_ns)
+    if not _same(encoder.tree.tool_poses(init.q[None]), init.tool):
+        writer.close()
+        raise WriterRefusedError("the rebuilt robot's tool pose differs from the run's")
+    return encoder, write_item
 
 
 @dataclass(frozen=True)
@@ -499,13 +559,23 @@ def _override(contents: McapContents) -> SpeedOverride | None:
     return check_samples(source, rows, name=ov.get("name", ""))
 
 
-def open_run_log(source: Source, contents: McapContents | None = None) -> LoggedRun:
-    """Open a run log (a path or its bytes; ``contents`` if already read): its robot,
-    scaling, stream and override rebuilt from the embedded profiles, its cycles parsed."""
-    contents = contents or read_mcap(source)
+@dataclass(frozen=True)
+class RunInputs:
+    """A run log's inputs rebuilt from what it embeds (see :class:`LoggedRun`)."""
+
+    header: RunHeader
+    robot: Robot
+    params: ScalingParams
+    stream: ControllerStream
+    override: SpeedOverride | None
+    source: RunSource
+    loaded: LoadedStream | None
+
+
+def run_inputs(contents: McapContents) -> RunInputs:
+    """The robot, scaling, stream and override of a run log, rebuilt from its embedded
+    profiles (its ``metadata`` and ``attachments``)."""
     path = contents.path
-    if contents.kind != KIND_RUN:
-        raise McapFileError(path, "not a drfctl run log")
     header = _header(contents)
     override = _override(contents)
     robot = embedded_robot(contents)
@@ -532,6 +602,18 @@ def open_run_log(source: Source, contents: McapContents | None = None) -> Logged
         task = embedded_task(contents)
         stream = SimulatedStream(robot, task, params, header.t_end, override)
         run_source = RunSource.of(robot, task)
+    return RunInputs(header, robot, params, stream, override, run_source, loaded)
+
+
+def open_run_log(source: Source, contents: McapContents | None = None) -> LoggedRun:
+    """Open a run log (a path or its bytes; ``contents`` if already read): its robot,
+    scaling, stream and override rebuilt from the embedded profiles, its cycles parsed."""
+    contents = contents or read_mcap(source)
+    path = contents.path
+    if contents.kind != KIND_RUN:
+        raise McapFileError(path, "not a drfctl run log")
+    inputs = run_inputs(contents)
+    header, robot, params, stream = inputs.header, inputs.robot, inputs.params, inputs.stream
     messages = [m for _, m in contents.messages.get(CYCLE_TOPIC, [])]
     cycles = parse_cycles(str(path), messages) if messages else None
     record = None
@@ -546,9 +628,9 @@ def open_run_log(source: Source, contents: McapContents | None = None) -> Logged
         robot,
         params,
         stream,
-        override,
-        run_source,
-        loaded,
+        inputs.override,
+        inputs.source,
+        inputs.loaded,
         cycles,
         record,
         status,
