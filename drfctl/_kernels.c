@@ -1334,37 +1334,6 @@ static int pack_row(PyObject *row, Py_ssize_t n, double *out, PyObject **status)
     return pack_cycle(PyTuple_GET_ITEM(row, 0), PyTuple_GET_ITEM(row, 1), n, out, status);
 }
 
-/* pack_into(out, i, n, state, command) -> status or None: one cycle into row i of out (a
- * writable float64 buffer of rows of 15 + 4 n values, pack_cycles' layout); None (row i
- * then undefined) where it is not of the layout's types. */
-static PyObject *py_pack_into(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
-    (void)self;
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "pack_into(out, i, n, state, command)");
-        return NULL;
-    }
-    Py_ssize_t i = PyLong_AsSsize_t(args[1]), n = PyLong_AsSsize_t(args[2]);
-    if ((i == -1 || n == -1) && PyErr_Occurred()) return NULL;
-    if (n < 1 || n > MAX_N) {
-        PyErr_Format(PyExc_ValueError, "n: expected 1 to %d joints", MAX_N);
-        return NULL;
-    }
-    Py_buffer b;
-    if (get_buffer(args[0], &b, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0) return NULL;
-    Py_ssize_t width = PACK_SCALARS + 4 * n;
-    if (b.itemsize != 8 || i < 0 || (i + 1) * width * 8 > b.len) {
-        PyBuffer_Release(&b);
-        PyErr_SetString(PyExc_ValueError, "out: no row i of 15 + 4 n float64 values");
-        return NULL;
-    }
-    PyObject *status = NULL;
-    int got = pack_cycle(args[3], args[4], n, (double *)b.buf + i * width, &status);
-    PyBuffer_Release(&b);
-    if (got < 0) return NULL;
-    if (got == 0) Py_RETURN_NONE;
-    return status;
-}
-
 static PyObject *py_pack_cycles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     if (nargs != 2 || !PyList_CheckExact(args[0])) {
@@ -1442,8 +1411,6 @@ static PyMethodDef methods[] = {
      "nearest_segments(a, seg, len2, centers, radii, sizes, points, out)"},
     {"pack_cycles", (PyCFunction)(void (*)(void))py_pack_cycles, METH_FASTCALL,
      "pack_cycles(rows, n) -> (bytes, statuses) or None"},
-    {"pack_into", (PyCFunction)(void (*)(void))py_pack_into, METH_FASTCALL,
-     "pack_into(out, i, n, state, command) -> status or None"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -125,7 +125,7 @@ def test_a_log_streamed_by_a_new_interpreter_is_the_thread_s_log(
     by_process, logger = log_a_run(robot, circle, params, w := McapWriter(tmp_path / "p.mcap"))
     w.commit()
     assert isinstance(logger._process, SpawnedWriter) and logger.refused is None
-    assert logger.streamed_from is not None
+    assert 0 < logger.streaming_from < by_process.trace.cycles
     records = log_records((tmp_path / "p.mcap").read_bytes())
     assert len(records) > 600
     assert records == log_records((tmp_path / "t.mcap").read_bytes())

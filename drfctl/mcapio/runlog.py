@@ -227,7 +227,9 @@ class RunLogger:
         self._inherited: list[list[Row]] = []  # the batches a forked writer inherited
         #: why the writer process started afresh did not take the log (then forked)
         self.refused: str | None = None
-        self.streamed_from: int | None = None  # the first cycle a writer process was sent
+        #: the first cycle the loop ran with a writer process at work (the cycles before it
+        #: were kept for it); None if none took the log
+        self.streaming_from: int | None = None
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         # the desired pose now, while the stream has it at hand from the controller's query
@@ -322,7 +324,7 @@ class RunLogger:
         finally:
             encoder.poses = written
         self._inherited = pending
-        self.streamed_from = pending[0][0][0].k
+        self.streaming_from = pending[-1][-1][0].k + 1
         self.writer.hand_over(ForwardedWriter(self._process))
 
     def _feed(self, most: int = FEED_BATCHES) -> None:
@@ -349,9 +351,8 @@ class RunLogger:
                 return
             self._starting, self._process = None, starting
             self.writer.hand_over(ForwardedWriter(starting))
+            self.streaming_from = self._unsent[-1][-1][0].k + 1
         assert self._process is not None
-        if self.streamed_from is None and self._unsent:
-            self.streamed_from = self._unsent[0][0][0].k
         dof = self.robot.dof
         for _ in range(min(most, len(self._unsent))):
             self._process.submit(pack(self._unsent.popleft(), dof))
