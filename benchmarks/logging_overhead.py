@@ -2,13 +2,16 @@
 
 Each case runs REPEAT times, alternating (the order turned by one each repeat): no log; the
 log kept and written after the loop (a sweep case's way); a run log file's way (the cycles
-of the loop's first DEFER_S of wall time kept for after the loop, then the writer process
-forked: a killed run keeps its cycles); the log streamed by the writer process from the
-first batch; the same on the writer thread (which shares the loop's GIL: the way where no
-process may be forked); and the log encoded and written inline on the loop every 100
-cycles (how drfctl did it first). The long
-case (30 times the default run's t_end: a loop well past DEFER_S, which a loop of ten times
-it no longer outlasts) shows a file log's writer at work. A timing hook
+of the loop's first DEFER_S of wall time kept, then a writer process started afresh: a new
+interpreter, which builds its inputs from the log's header and takes the log once ready,
+~0.5 s later; a killed run keeps its cycles); the log streamed from the first batch by the
+writer process started afresh ("spawn"), by a forked one ("fork", the way where no
+interpreter can be started) and by the writer thread (which shares the loop's GIL: the way
+where no process may be had); and the log encoded and written inline on the loop every 100
+cycles (how drfctl did it first). The long case (100 s of motion, 50001 cycles: a loop of
+~3 s, of which a writer process started afresh streams all but the first ~0.8 s) shows the
+writers at work; the "from" column says from which cycle the loop ran with a writer process
+at work (the median over the runs; the cycles before were kept for it). A timing hook
 around the logger measures, per run, the loop time (from the first cycle's hook call to the
 last one's) and the stall of every cycle on the loop thread (the time spent inside the
 logger's hook); the table prints the medians over the runs of the loop time, of its ratio to
@@ -16,14 +19,15 @@ the unlogged loop of the same repeat, the median cycle (hook call to hook call: 
 disturbed by other load than the total), the median and the largest per-cycle stall, and
 the stalls' sum (the loop's time inside the logger: what the rest of a slowdown is not).
 What the log does after the loop (writing what is still buffered or queued, waiting for its
-thread, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
+writer, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
 the logged run's whole cost.
-Then the unlogged long loop alone and beside another busy process (no log at all): one
-running pure Python (an interpreter loop, as the writer's work is) and one running numpy
-(a sort): what a writer on the other core costs the loop without sharing anything with it.
-Last, the writer process's hook in parts, without a log: the cycles kept in batches, each
-batch packed and pickled as if sent, a forked child that only sleeps (the loop's pages
-then shared with it, so that each one the loop writes first is copied), and both.
+Then the unlogged loop (circle drf PARTS_T_END) alone and beside another busy process (no
+log at all): one running pure Python (an interpreter loop, as the writer's work is) and one
+running numpy (a sort): what a writer on the other core costs the loop without sharing
+anything with it. Last, the writer process's hook in parts, without a log: the cycles kept
+in batches, each batch packed and pickled as if sent, a forked child that only sleeps (the
+loop's pages then shared with it, so that each one the loop writes first is copied), both,
+and a new interpreter that reads every packed batch from its pipe and drops it.
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
@@ -44,14 +48,9 @@ from pathlib import Path
 import numpy as np
 
 from drfctl.mcapio.framing import McapWriter
-from drfctl.mcapio.runlog import (
-    BATCH,
-    DEFER_CYCLES,
-    DEFER_S,
-    STATUS_COMPLETED,
-    PackedRows,
-    RunLogger,
-)
+from drfctl.mcapio.logprocess import ItemWriter
+from drfctl.mcapio.packing import pack
+from drfctl.mcapio.runlog import BATCH, DEFER_CYCLES, DEFER_S, STATUS_COMPLETED, RunLogger
 from drfctl.mcapio.source import RunSource
 from drfctl.profiles import load_robot, load_scaling, load_task
 from drfctl.record import ToolPoses
@@ -59,7 +58,8 @@ from drfctl.runner import run_stream
 from drfctl.scaling.base import Command, CycleState
 from drfctl.stream import SimulatedStream
 
-LONG_T_END = 25.5  # [s] the long case's t_end: 12751 cycles
+LONG_T_END = 100.0  # [s] the long case's t_end: 50001 cycles
+PARTS_T_END = 25.5  # [s] the contention and parts cases' t_end: 12751 cycles
 
 
 class TimedHook:
@@ -90,9 +90,9 @@ class TimedHook:
         return self.entries[-1] - self.entries[0]
 
 
-def one_run(
-    robot, task, params, method, t_end, log: Path | None, threaded, defer, defer_s, process
-):
+def one_run(robot, task, params, method, t_end, log: Path | None, threaded, defer, defer_s, kind):
+    """One run, logged (its writer ``kind``: "spawn", "fork" or "thread") or not (``log``
+    None)."""
     stream = SimulatedStream(robot, task, params, t_end)
     if log is None:
         hook = TimedHook(None)
@@ -111,7 +111,8 @@ def one_run(
         threaded=threaded,
         defer_cycles=defer,
         defer_s=defer_s,
-        process=process,
+        process=kind != "thread",
+        spawn=kind == "spawn",
     )
     hook = TimedHook(logger)
     result = run_stream(robot, stream, params, method, task.name, hook)
@@ -131,18 +132,19 @@ def main() -> None:
         f"{'case':<20} {'log':<7} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
         f"{'cycle median [us]':>18} "
         f"{'stall median [us]':>18} {'stall max [ms]':>15} {'stalls [ms]':>12} "
-        f"{'after loop [ms]':>16}"
+        f"{'after loop [ms]':>16} {'from':>6}"
     )
     cases = [("circle", "drf", 0.85), ("pentagon", "drf", 1.0), ("circle", "drf", LONG_T_END)]
     for task_name, method, t_end in cases:
         task = load_task(task_name)
-        modes = {  # logged, off the loop, cycles and wall time [s] kept, a writer process
-            "none": (False, False, 0, 0.0, False),
-            "after": (True, True, DEFER_CYCLES, 0.0, False),
-            "file": (True, True, 0, DEFER_S, True),
-            "process": (True, True, 0, 0.0, True),
-            "thread": (True, True, 0, 0.0, False),
-            "inline": (True, False, 0, 0.0, False),
+        modes = {  # logged, off the loop, cycles and wall time [s] kept, the writer
+            "none": (False, False, 0, 0.0, "thread"),
+            "after": (True, True, DEFER_CYCLES, 0.0, "thread"),
+            "file": (True, True, 0, DEFER_S, "spawn"),
+            "spawn": (True, True, 0, 0.0, "spawn"),
+            "fork": (True, True, 0, 0.0, "fork"),
+            "thread": (True, True, 0, 0.0, "thread"),
+            "inline": (True, False, 0, 0.0, "thread"),
         }
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
@@ -150,6 +152,7 @@ def main() -> None:
         sums: dict[str, list[float]] = {m: [] for m in modes}
         cycle_medians: dict[str, list[float]] = {m: [] for m in modes}
         finishes: dict[str, list[float]] = {m: [] for m in modes}
+        froms: dict[str, list[int]] = {m: [] for m in modes}
         cycles = 0
         with tempfile.TemporaryDirectory() as tmp:
             names = list(modes)
@@ -158,12 +161,14 @@ def main() -> None:
                 # (a run after a logged one was measured slower: its garbage, its writes);
                 # and a collection before each run
                 for mode in names[i % len(names) :] + names[: i % len(names)]:
-                    logged, threaded, defer, defer_s, process = modes[mode]
+                    logged, threaded, defer, defer_s, kind = modes[mode]
                     gc.collect()
                     log = Path(tmp) / f"{mode}{i}.mcap" if logged else None
                     hook, finish = one_run(
-                        robot, task, params, method, t_end, log, threaded, defer, defer_s, process
+                        robot, task, params, method, t_end, log, threaded, defer, defer_s, kind
                     )
+                    if hook.inner is not None and hook.inner.streaming_from is not None:
+                        froms[mode].append(hook.inner.streaming_from)
                     cycles = len(hook.entries)
                     loops[mode].append(hook.loop_s)
                     medians[mode].append(statistics.median(hook.stalls))
@@ -182,7 +187,8 @@ def main() -> None:
                 f"{statistics.median(cycle_medians[mode]) * 1e6:18.1f} "
                 f"{statistics.median(medians[mode]) * 1e6:18.1f} "
                 f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(sums[mode]) * 1e3:12.1f} "
-                f"{statistics.median(finishes[mode]) * 1e3:16.1f}"
+                f"{statistics.median(finishes[mode]) * 1e3:16.1f} "
+                f"{statistics.median(froms[mode]) if froms[mode] else '-':>6}"
             )
     contention(args.repeat)
     decomposition(args.repeat)
@@ -207,59 +213,86 @@ def contention(repeat: int) -> None:
             try:
                 gc.collect()
                 hook, _ = one_run(
-                    robot, task, params, "drf", LONG_T_END, None, False, 0, 0.0, False
+                    robot, task, params, "drf", PARTS_T_END, None, False, 0, 0.0, "thread"
                 )
                 loops[name].append(hook.loop_s)
             finally:
                 if busy is not None:
                     busy.kill()
                     busy.wait()
-    print(f"the unlogged loop (circle drf {LONG_T_END}) beside another busy process:")
+    print(f"the unlogged loop (circle drf {PARTS_T_END}) beside another busy process:")
     print_loops(loops, "beside", "alone")
 
 
-class PartHook(TimedHook):
-    """What the writer process's hook does, piece by piece, without a log: keep the cycles
-    (a batch of BATCH, then dropped), pack and pickle each batch as it is sent, and fork a
-    child that only sleeps (so that the loop's pages are shared with it, copy on write)."""
+#: a new interpreter that reads its pipe and drops what it reads
+READER = "import os, sys\nfd = int(sys.argv[1])\nwhile os.read(fd, 1 << 20):\n    pass\n"
 
-    def __init__(self, pack: bool, fork: bool) -> None:
+
+class PartHook(TimedHook):
+    """What a writer process's hook does, piece by piece, without a log: keep the cycles (a
+    batch of BATCH, then dropped), pack and pickle each batch (as it is sent), and start a
+    child at the first batch: one forked that only sleeps (so that the loop's pages are
+    shared with it, copy on write), or a new interpreter that is sent each packed batch
+    (pickled and written to its pipe as a writer process's are) and drops it."""
+
+    def __init__(self, pack: bool, child: str | None, dof: int) -> None:
         super().__init__(None)
         self.rows: list = []
-        self.pack, self.fork = pack, fork
-        self.child: int | None = None
+        self.pack, self.child, self.dof = pack, child, dof
+        self.pid: int | None = None
+        self.spawned: subprocess.Popen | None = None
+        self.pipe: ItemWriter | None = None
+
+    def _start(self) -> None:
+        if self.child == "fork":
+            self.pid = os.fork()
+            if self.pid == 0:  # pragma: no cover - the child
+                time.sleep(600)
+                os._exit(0)
+        else:
+            read, write = os.pipe()
+            self.spawned = subprocess.Popen(
+                [sys.executable, "-c", READER, str(read)], pass_fds=(read,)
+            )
+            os.close(read)
+            self.pipe = ItemWriter(write, 64 << 20)
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         t0 = time.perf_counter()
         self.entries.append(t0)
-        if self.fork and self.child is None and len(self.entries) == BATCH:
-            self.child = os.fork()
-            if self.child == 0:  # pragma: no cover - the child
-                time.sleep(600)
-                os._exit(0)
+        if self.child and self.pid is None and self.spawned is None and len(self.entries) == BATCH:
+            self._start()
         self.rows.append((state, cmd, None))
         if len(self.rows) >= BATCH:
-            if self.pack:
-                pickle.dumps(PackedRows.of(self.rows), protocol=pickle.HIGHEST_PROTOCOL)
+            if self.pipe is not None:
+                self.pipe.send(pack(self.rows, self.dof))
+            elif self.pack:
+                pickle.dumps(pack(self.rows, self.dof), protocol=pickle.HIGHEST_PROTOCOL)
             self.rows = []
         self.stalls.append(time.perf_counter() - t0)
 
     def end(self) -> None:
-        if self.child:
-            os.kill(self.child, signal.SIGKILL)
-            os.waitpid(self.child, 0)
+        if self.pid:
+            os.kill(self.pid, signal.SIGKILL)
+            os.waitpid(self.pid, 0)
+        if self.pipe is not None:
+            self.pipe.flush()
+            self.pipe.close()
+        if self.spawned is not None:
+            self.spawned.wait()
 
 
 def decomposition(repeat: int) -> None:
-    """The long loop with the parts of the writer process's hook, alternating: where its
-    cost comes from (a run log file streams this way once its first DEFER_S are kept)."""
+    """The loop with the parts of a writer process's hook, alternating: where its cost
+    comes from (a run log file streams this way once its first DEFER_S are kept)."""
     robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
-    parts = {  # pack, fork
+    parts = {  # pack, child
         "none": None,
-        "keep": (False, False),
-        "pack": (True, False),
-        "fork": (False, True),
-        "pack+fork": (True, True),
+        "keep": (False, None),
+        "pack": (True, None),
+        "fork": (False, "fork"),
+        "pack+fork": (True, "fork"),
+        "pack+spawn": (True, "spawn"),
     }
     loops: dict[str, list[float]] = {name: [] for name in parts}
     names = list(parts)
@@ -268,17 +301,17 @@ def decomposition(repeat: int) -> None:
             gc.collect()
             if parts[name] is None:
                 hook, _ = one_run(
-                    robot, task, params, "drf", LONG_T_END, None, False, 0, 0.0, False
+                    robot, task, params, "drf", PARTS_T_END, None, False, 0, 0.0, "thread"
                 )
             else:
-                hook = PartHook(*parts[name])
-                stream = SimulatedStream(robot, task, params, LONG_T_END)
+                hook = PartHook(*parts[name], robot.dof)
+                stream = SimulatedStream(robot, task, params, PARTS_T_END)
                 try:
                     run_stream(robot, stream, params, "drf", task.name, hook)
                 finally:
                     hook.end()
             loops[name].append(hook.loop_s)
-    print(f"the writer process's hook in parts, no log (circle drf {LONG_T_END}):")
+    print(f"the writer process's hook in parts, no log (circle drf {PARTS_T_END}):")
     print_loops(loops, "hook", "none")
 
 
