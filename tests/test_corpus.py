@@ -132,6 +132,32 @@ def test_make_corpus_writes_exactly_the_tracked_corpus(tmp_path):
     assert not stale, f"run python tests/data/make_corpus.py: {stale} differ"
 
 
+def _round_off_equal(a: object, b: object, tol: float = 1e-12) -> bool:
+    """Whether two decoded messages are the same structure, their strings, integers and
+    booleans equal and their floats within ``tol`` (relative, or absolute near zero)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return abs(a - b) <= tol * max(1.0, abs(a), abs(b))
+    if type(a) is not type(b):
+        return False
+    if isinstance(a, dict):
+        return a.keys() == b.keys() and all(_round_off_equal(a[k], b[k], tol) for k in a)
+    if isinstance(a, list | tuple):
+        pairs = zip(a, b, strict=True) if len(a) == len(b) else None
+        return pairs is not None and all(_round_off_equal(x, y, tol) for x, y in pairs)
+    return a == b
+
+
+def test_round_off_equal_tells_last_bits_from_a_change():
+    msg = {"sample": 3, "q": [0.7611203596183337, -0.585583185534915], "status": "ok"}
+    ulp = {"sample": 3, "q": [0.7611203596183338, -0.5855831855349148], "status": "ok"}
+    assert _round_off_equal([(0, msg)], [(0, ulp)])
+    assert not _round_off_equal(msg, {**msg, "q": [0.7611203596, -0.585583185534915]})
+    assert not _round_off_equal(msg, {**msg, "sample": 4})
+    assert not _round_off_equal(msg, {**msg, "status": "late"})
+    assert not _round_off_equal(msg, {**msg, "q": msg["q"][:1]})
+    assert not _round_off_equal(msg, {**msg, "sample": 3.0})
+
+
 def test_a_shipped_recording_is_what_record_writes_today(tmp_path, capsys):
     from drfctl.mcapio.framing import read_mcap
 
@@ -142,7 +168,11 @@ def test_a_shipped_recording_is_what_record_writes_today(tmp_path, capsys):
     a, b = read_mcap(shipped), read_mcap(out)
     assert a.messages.keys() == b.messages.keys() and a.attachments == b.attachments
     for topic in a.messages:
-        assert a.messages[topic] == b.messages[topic], (
+        # the same messages, their numbers to round-off: another machine or library build
+        # moves the IK's last bits (one ulp of q on an AMD EPYC host, with numpy 2.4.5 or
+        # 2.4.6 and pin 4.0.0 or 4.1.0), which is not a stale recording; a changed planner,
+        # stream or schema is
+        assert _round_off_equal(a.messages[topic], b.messages[topic]), (
             f"{shipped} is stale ({topic}): regenerate recordings/ with drfctl record (README)"
         )
     for name in a.metadata:
