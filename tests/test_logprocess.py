@@ -121,8 +121,8 @@ def test_an_error_in_the_child_is_raised_in_the_caller_with_its_data():
     w = WriterProcess(Sink(), _append)
     w.submit(1)
     w.submit(-1)
-    w.submit(2)  # dropped: the child stopped at its error
-    with pytest.raises(OutputWriteError) as err:
+    with pytest.raises(OutputWriteError) as err:  # at the next submit or at the wait
+        w.submit(2)  # dropped: the child stopped at its error
         w.wait()
     assert err.value.path == Path("x.mcap") and err.value.reason == "No space left on device"
     assert str(err.value) == "x.mcap: cannot write: No space left on device"

@@ -80,8 +80,8 @@ def test_an_error_in_the_child_is_raised_in_the_caller_with_its_data():
     w = SpawnedWriter(_start, 1)
     assert w.ready(30)
     w.submit(-1)
-    w.submit(2)  # dropped
-    with pytest.raises(OutputWriteError) as err:
+    with pytest.raises(OutputWriteError) as err:  # at the next submit or at the wait
+        w.submit(2)  # dropped
         w.wait()
     assert err.value.path == Path("x.mcap") and err.value.reason == "No space left on device"
 
@@ -113,6 +113,7 @@ def streams_at_once(monkeypatch):
     """The loop waits for the writer process at its second batch (else a short run's loop
     ends before the new interpreter is ready, and its log is written after it)."""
     monkeypatch.setattr(runlog, "START_BATCHES", 0)
+    monkeypatch.setattr(runlog, "START_S", 30.0)
 
 
 def test_a_log_streamed_by_a_new_interpreter_is_the_thread_s_log(
@@ -177,6 +178,21 @@ def test_a_loop_that_ends_before_the_writer_is_ready_is_written_after_it(
     assert child._child.poll() is not None  # ended, not left behind
     c = read_mcap(tmp_path / "s.mcap")
     assert [m["cycle"] for _, m in c.messages[CYCLE_TOPIC]] == list(range(result.trace.cycles))
+
+
+def test_a_writer_not_ready_when_too_many_batches_wait_is_given_up(
+    robot, circle, tmp_path, monkeypatch
+):
+    """Past START_BATCHES waiting batches the loop does not wait for the new interpreter
+    (START_S 0 by default): the log goes to a fork or the thread, every cycle in it."""
+    monkeypatch.setattr(runlog, "START_BATCHES", 1)
+    params = load_scaling("paper")
+    result, logger = log_a_run(robot, circle, params, w := McapWriter(tmp_path / "g.mcap"))
+    w.commit()
+    assert logger.refused == "it was not ready when 2 batches waited"
+    assert logger._starting is None and not isinstance(logger._process, SpawnedWriter)
+    cycles = [m["cycle"] for _, m in read_mcap(tmp_path / "g.mcap").messages[CYCLE_TOPIC]]
+    assert cycles == list(range(result.trace.cycles))
 
 
 def test_no_interpreter_to_start_leaves_the_log_to_a_fork_or_the_thread(

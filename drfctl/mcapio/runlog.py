@@ -107,10 +107,12 @@ DEFER_S = 0.25
 #: batches sent to a writer process per batch of the loop while some wait to be sent (those
 #: kept before it, and those of its start): the backlog shrinks by two a batch
 FEED_BATCHES = 3
-#: batches a writer process started afresh may leave waiting while it starts (~1 s of
-#: loop at 55 us a cycle); past them the loop waits up to START_S [s] for it
+#: batches a writer process started afresh may leave waiting while it starts (~1.1-1.5 s of
+#: loop at 55-75 us a cycle, 3-4 x its usual start); past them the loop waits START_S [s]
+#: more for it, none by default (no stall on the loop: a start that slow means a loaded
+#: machine), and then gives it up for a forked writer or the thread
 START_BATCHES = 200
-START_S = 30.0
+START_S = 0.0
 
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
@@ -339,7 +341,9 @@ class RunLogger:
                     ready = starting.ready(START_S)
                     if not ready:
                         starting.kill()
-                        raise WriterRefusedError(f"it was not ready after {START_S:g} s")
+                        raise WriterRefusedError(
+                            f"it was not ready when {len(self._unsent)} batches waited"
+                        )
             except WriterRefusedError as exc:
                 self.refused = exc.reason
                 self._starting = None
