@@ -9,9 +9,10 @@ writer process started afresh ("spawn"), by a forked one ("fork", the way where 
 interpreter can be started) and by the writer thread (which shares the loop's GIL: the way
 where no process may be had); and the log encoded and written inline on the loop every 100
 cycles (how drfctl did it first). The long case (100 s of motion, 50001 cycles: a loop of
-~3 s, of which a writer process started afresh streams all but the first ~0.8 s) shows the
-writers at work; the "from" column says from which cycle the loop ran with a writer process
-at work (the median over the runs; the cycles before were kept for it). A timing hook
+3.4-3.7 s, of which a writer process started afresh streams all but the first ~8000 cycles,
+~0.5 s) shows the writers at work; the "from" column says from which cycle the loop ran
+with a writer process at work (the median over the runs; the cycles before were kept for
+it). A timing hook
 around the logger measures, per run, the loop time (from the first cycle's hook call to the
 last one's) and the stall of every cycle on the loop thread (the time spent inside the
 logger's hook); the table prints the medians over the runs of the loop time, of its ratio to
