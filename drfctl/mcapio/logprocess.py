@@ -21,6 +21,7 @@ whether this process may fork one now (Linux, one thread).
 
 from __future__ import annotations
 
+import abc
 import contextlib
 import multiprocessing
 import os
@@ -196,7 +197,7 @@ def widen(fd: int, size: int) -> None:
         fcntl.fcntl(fd, fcntl.F_SETPIPE_SZ, size)
 
 
-class ChildWriter:
+class ChildWriter(abc.ABC):
     """The caller's side of a writer process, however the child was started: items sent
     (held while the pipe is full), calls answered, errors raised, the end.
 
@@ -210,11 +211,13 @@ class ChildWriter:
     _replies: Connection
     _stopped: bool
 
+    @abc.abstractmethod
     def _kill_child(self) -> None:
-        raise NotImplementedError
+        """Kill the child (SIGKILL); nothing if it has ended."""
 
+    @abc.abstractmethod
     def _join_child(self) -> int | None:
-        raise NotImplementedError
+        """Wait for the child to end; its exit code."""
 
     def _failed(self, exc: BaseException) -> None:
         self._end(kill=True)
