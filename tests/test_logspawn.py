@@ -230,3 +230,35 @@ def test_an_interrupted_run_is_finished_by_the_new_interpreter(
     cycles = [m["cycle"] for _, m in c.messages[CYCLE_TOPIC]]
     assert cycles == list(range(500))
     assert [p.name for p in tmp_path.iterdir()] == ["int.mcap"]
+
+
+def test_a_ctrl_c_during_a_hand_over_loses_no_batch(
+    robot, circle, tmp_path, monkeypatch, streams_at_once
+):
+    """A signal that arrives while a batch is between the loop's list and the writer (here:
+    while it is packed to send) takes effect once the batch is handed over, so that the
+    interrupted log's cycles run on without a gap."""
+    import signal
+
+    real, calls = runlog.pack, []
+
+    def pack_then_interrupted(rows, n):
+        calls.append(len(rows))
+        if len(calls) == 3:
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(rows, n)
+
+    monkeypatch.setattr(runlog, "pack", pack_then_interrupted)
+    params = load_scaling("paper")
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    writer = McapWriter(tmp_path / "c.mcap")
+    logger = runlog.RunLogger(writer, robot, stream, params, "drf", RunSource.of(robot, circle), [])
+    from drfctl.runner import run_stream
+
+    with pytest.raises(KeyboardInterrupt):
+        run_stream(robot, stream, params, "drf", circle.name, logger)
+    logger.finish(runlog.STATUS_INTERRUPTED, error="interrupted by signal")
+    writer.commit()
+    assert isinstance(logger._process, SpawnedWriter) and len(calls) >= 3
+    cycles = [m["cycle"] for _, m in read_mcap(tmp_path / "c.mcap").messages[CYCLE_TOPIC]]
+    assert cycles == list(range(len(cycles))) and len(cycles) >= 300

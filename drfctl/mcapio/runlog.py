@@ -24,8 +24,11 @@ from the logged cycles, for replay, view, inspect and paper alike.
 from __future__ import annotations
 
 import json
+import signal
 import time
 from collections import deque
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -114,9 +117,27 @@ FEED_BATCHES = 3
 START_BATCHES = 200
 START_S = 0.0
 
+#: the signals a run turns into KeyboardInterrupt (Ctrl-C, and SIGTERM in run_logged)
+INTERRUPTS = {signal.SIGINT, signal.SIGTERM}
+
 STATUS_COMPLETED = "completed"
 STATUS_INTERRUPTED = "interrupted"
 STATUS_FAILED = "failed"
+
+
+@contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Ctrl-C and SIGTERM held back (blocked for this thread) until the block ends: a
+    KeyboardInterrupt raised inside a hand-over would lose the batch it had taken from the
+    loop's list and not yet given to its writer."""
+    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 @dataclass(frozen=True)
@@ -239,7 +260,8 @@ class RunLogger:
         streaming = self._process is not None or self._starting is not None
         self._rows.append((state, cmd, None if streaming else self.stream.pose(state.gamma)))
         if len(self._rows) >= BATCH:
-            self._hand_over()
+            with _signals_deferred():
+                self._hand_over()
 
     on_cycle = __call__
 
