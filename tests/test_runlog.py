@@ -472,3 +472,49 @@ def test_the_writer_takes_the_tool_poses_the_scaler_reported(robot, circle, monk
     result, _ = log_a_run(robot, circle, params, writer, defer_cycles=30_000)
     writer.close()
     assert result.record.tool.positions.shape == (result.trace.cycles + 1, 3)
+
+
+def test_signals_deferred_raises_each_held_signal_once_after_the_block():
+    """Within the block a SIGINT and a SIGTERM (twice) run no handler, even with another
+    thread waiting; after it each handler runs once, in the order the signals came, and
+    the handlers are those of before the block."""
+    from drfctl.mcapio.runlog import _signals_deferred
+
+    seen: list[tuple[str, int]] = []
+    done = threading.Event()
+    waiting = threading.Thread(target=done.wait, daemon=True)
+    waiting.start()
+    handlers = {
+        s: (lambda signum, frame, s=s: seen.append(("after", signum)))
+        for s in (signal.SIGINT, signal.SIGTERM)
+    }
+    previous = {s: signal.signal(s, h) for s, h in handlers.items()}
+    try:
+        with _signals_deferred():
+            for s in (signal.SIGTERM, signal.SIGINT, signal.SIGTERM):
+                os.kill(os.getpid(), s)
+                time.sleep(0.01)  # a handler would run here
+            seen.append(("inside", 0))
+        time.sleep(0.01)
+        assert seen == [("inside", 0), ("after", signal.SIGTERM), ("after", signal.SIGINT)]
+        assert all(signal.getsignal(s) is h for s, h in handlers.items())
+    finally:
+        done.set()
+        for s, h in previous.items():
+            signal.signal(s, h)
+
+
+def test_signals_deferred_keeps_ctrl_c_a_keyboard_interrupt_and_ignored_signals_ignored():
+    from drfctl.mcapio.runlog import _signals_deferred
+
+    previous, reached = signal.signal(signal.SIGTERM, signal.SIG_IGN), False
+    try:
+        with pytest.raises(KeyboardInterrupt), _signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGTERM)  # ignored before, and after
+            time.sleep(0.01)
+            reached = True
+        assert reached
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        signal.signal(signal.SIGTERM, previous)

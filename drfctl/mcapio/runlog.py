@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import signal
+import threading
 import time
 from collections import deque
 from collections.abc import Iterator
@@ -127,17 +128,35 @@ STATUS_FAILED = "failed"
 
 @contextmanager
 def _signals_deferred() -> Iterator[None]:
-    """Ctrl-C and SIGTERM held back (blocked for this thread) until the block ends: a
-    KeyboardInterrupt raised inside a hand-over would lose the batch it had taken from the
-    loop's list and not yet given to its writer."""
-    if not hasattr(signal, "pthread_sigmask"):  # not POSIX
+    """Ctrl-C and SIGTERM held back until the block ends, then raised again (so that their
+    own handlers run, once each, in the order they came): a KeyboardInterrupt raised inside
+    a hand-over would lose the batch it had taken from the loop's list and not yet given to
+    its writer. Outside the main thread (where Python runs no signal handler): nothing.
+
+    Not a blocked signal mask: a signal sent to the process is then taken by any other
+    thread (numpy's BLAS has some), and Python still runs its handler in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.pthread_sigmask(signal.SIG_BLOCK, INTERRUPTS)
+    held: list[int] = []
+
+    def hold(signum: int, frame: object) -> None:
+        if signum not in held:
+            held.append(signum)
+
+    previous = {}
+    for signum in INTERRUPTS:
+        handler = signal.getsignal(signum)
+        # None: a handler set outside Python, which signal.signal could not put back
+        if handler is not None and handler is not signal.SIG_IGN:
+            previous[signum] = signal.signal(signum, hold)
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+        for signum in held:
+            signal.raise_signal(signum)
 
 
 @dataclass(frozen=True)
