@@ -245,7 +245,7 @@ def test_a_ctrl_c_during_a_hand_over_loses_no_batch(
     done = threading.Event()
     waiting = threading.Thread(target=done.wait, daemon=True)
     waiting.start()
-    request.addfinalizer(done.set)
+    request.addfinalizer(lambda: (done.set(), waiting.join()))
 
     real, calls = runlog.pack, []
 

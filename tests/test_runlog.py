@@ -500,6 +500,7 @@ def test_signals_deferred_raises_each_held_signal_once_after_the_block():
         assert all(signal.getsignal(s) is h for s, h in handlers.items())
     finally:
         done.set()
+        waiting.join()
         for s, h in previous.items():
             signal.signal(s, h)
 
