@@ -519,3 +519,22 @@ def test_signals_deferred_keeps_ctrl_c_a_keyboard_interrupt_and_ignored_signals_
         assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
     finally:
         signal.signal(signal.SIGTERM, previous)
+
+
+def test_signals_deferred_loses_no_later_signal_when_an_earlier_one_raises():
+    """A held Ctrl-C raises KeyboardInterrupt after the block; a SIGTERM that came after it
+    still reaches its own handler (as it would have without the block)."""
+    from drfctl.mcapio.runlog import _signals_deferred
+
+    seen: list[int] = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
+    try:
+        with pytest.raises(KeyboardInterrupt), _signals_deferred():
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)
+            assert seen == []
+        time.sleep(0.01)
+        assert seen == [signal.SIGTERM]
+    finally:
+        signal.signal(signal.SIGTERM, previous)

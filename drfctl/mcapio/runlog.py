@@ -24,6 +24,7 @@ from the logged cycles, for replay, view, inspect and paper alike.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import threading
 import time
@@ -155,8 +156,13 @@ def _signals_deferred() -> Iterator[None]:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
-        for signum in held:
-            signal.raise_signal(signum)
+        for i, signum in enumerate(held):
+            try:
+                signal.raise_signal(signum)  # its handler runs here
+            except BaseException:
+                for later in held[i + 1 :]:  # their handlers run at the next check
+                    os.kill(os.getpid(), later)
+                raise
 
 
 @dataclass(frozen=True)
