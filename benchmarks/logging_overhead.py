@@ -9,16 +9,18 @@ writer process started afresh ("spawn"), by a forked one ("fork", the way where 
 interpreter can be started) and by the writer thread (which shares the loop's GIL: the way
 where no process may be had); and the log encoded and written inline on the loop every 100
 cycles (how drfctl did it first). The long case (100 s of motion, 50001 cycles: a loop of
-3.4-3.7 s, of which a writer process started afresh streams all but the first ~8000 cycles,
-~0.5 s) shows the writers at work; the "from" column says from which cycle the loop ran
-with a writer process at work (the median over the runs; the cycles before were kept for
-it). A timing hook
-around the logger measures, per run, the loop time (from the first cycle's hook call to the
-last one's) and the stall of every cycle on the loop thread (the time spent inside the
-logger's hook); the table prints the medians over the runs of the loop time, of its ratio to
-the unlogged loop of the same repeat, the median cycle (hook call to hook call: less
-disturbed by other load than the total), the median and the largest per-cycle stall, and
-the stalls' sum (the loop's time inside the logger: what the rest of a slowdown is not).
+3.4-4.4 s, of which a writer process started afresh streams all but the first ~8000 cycles,
+~0.5 s) shows the writers at work, and the kept case (40 s of motion, 20001 cycles, all kept
+for after the loop: a long sweep case's way) what keeping them costs, with the garbage
+collector disabled during the run ("no gc") and without; the "from" column says from which
+cycle the loop ran with a writer process at work (the median over the runs; the cycles
+before were kept for it). A timing hook around the logger measures, per run, the loop time
+(from the first cycle's hook call to the last one's) and the stall of every cycle on the
+loop thread (the time spent inside the logger's hook); the table prints the medians over the
+runs of the loop time, of its ratio to the unlogged loop of the same repeat, the median
+cycle (hook call to hook call: less disturbed by other load than the total), the median and
+the largest per-cycle stall, and the stalls' sum (the loop's time inside the logger: what
+the rest of a slowdown is not).
 What the log does after the loop (writing what is still buffered or queued, waiting for its
 writer, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
 the logged run's whole cost.
@@ -60,6 +62,9 @@ from drfctl.scaling.base import Command, CycleState
 from drfctl.stream import SimulatedStream
 
 LONG_T_END = 100.0  # [s] the long case's t_end: 50001 cycles
+KEPT_T_END = 40.0  # [s] the kept case's t_end: 20001 cycles, all kept (a sweep case's way)
+#: the kept case's modes: those of the garbage collector's share in its cost among them
+KEPT_MODES = ("none", "after", "none, no gc", "after, no gc")
 PARTS_T_END = 25.5  # [s] the contention and parts cases' t_end: 12751 cycles
 
 
@@ -130,23 +135,32 @@ def main() -> None:
     robot, params = load_robot("er3a-c60"), load_scaling("paper")
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
     print(
-        f"{'case':<20} {'log':<7} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
+        f"{'case':<20} {'log':<12} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
         f"{'cycle median [us]':>18} "
         f"{'stall median [us]':>18} {'stall max [ms]':>15} {'stalls [ms]':>12} "
         f"{'after loop [ms]':>16} {'from':>6}"
     )
-    cases = [("circle", "drf", 0.85), ("pentagon", "drf", 1.0), ("circle", "drf", LONG_T_END)]
-    for task_name, method, t_end in cases:
+    every = ("none", "after", "file", "spawn", "fork", "thread", "inline")
+    cases = [
+        ("circle", "drf", 0.85, every),
+        ("pentagon", "drf", 1.0, every),
+        ("circle", "drf", KEPT_T_END, KEPT_MODES),
+        ("circle", "drf", LONG_T_END, every),
+    ]
+    all_modes = {  # logged, off the loop, cycles and wall time [s] kept, the writer, gc off
+        "none": (False, False, 0, 0.0, "thread", False),
+        "after": (True, True, DEFER_CYCLES, 0.0, "thread", False),
+        "file": (True, True, 0, DEFER_S, "spawn", False),
+        "spawn": (True, True, 0, 0.0, "spawn", False),
+        "fork": (True, True, 0, 0.0, "fork", False),
+        "thread": (True, True, 0, 0.0, "thread", False),
+        "inline": (True, False, 0, 0.0, "thread", False),
+        "none, no gc": (False, False, 0, 0.0, "thread", True),
+        "after, no gc": (True, True, DEFER_CYCLES, 0.0, "thread", True),
+    }
+    for task_name, method, t_end, case_modes in cases:
         task = load_task(task_name)
-        modes = {  # logged, off the loop, cycles and wall time [s] kept, the writer
-            "none": (False, False, 0, 0.0, "thread"),
-            "after": (True, True, DEFER_CYCLES, 0.0, "thread"),
-            "file": (True, True, 0, DEFER_S, "spawn"),
-            "spawn": (True, True, 0, 0.0, "spawn"),
-            "fork": (True, True, 0, 0.0, "fork"),
-            "thread": (True, True, 0, 0.0, "thread"),
-            "inline": (True, False, 0, 0.0, "thread"),
-        }
+        modes = {m: all_modes[m] for m in case_modes}
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
         maxima: dict[str, list[float]] = {m: [] for m in modes}
@@ -162,12 +176,17 @@ def main() -> None:
                 # (a run after a logged one was measured slower: its garbage, its writes);
                 # and a collection before each run
                 for mode in names[i % len(names) :] + names[: i % len(names)]:
-                    logged, threaded, defer, defer_s, kind = modes[mode]
+                    logged, threaded, defer, defer_s, kind, gc_off = modes[mode]
                     gc.collect()
-                    log = Path(tmp) / f"{mode}{i}.mcap" if logged else None
-                    hook, finish = one_run(
-                        robot, task, params, method, t_end, log, threaded, defer, defer_s, kind
-                    )
+                    log = Path(tmp) / f"{names.index(mode)}-{i}.mcap" if logged else None
+                    if gc_off:
+                        gc.disable()
+                    try:
+                        hook, finish = one_run(
+                            robot, task, params, method, t_end, log, threaded, defer, defer_s, kind
+                        )
+                    finally:
+                        gc.enable()
                     if hook.inner is not None and hook.inner.streaming_from is not None:
                         froms[mode].append(hook.inner.streaming_from)
                     cycles = len(hook.entries)
@@ -182,7 +201,7 @@ def main() -> None:
             loop = statistics.median(loops[mode])
             ratio = statistics.median(a / b for a, b in zip(loops[mode], plain, strict=True))
             print(
-                f"{task_name + ' ' + method + ' ' + str(t_end):<20} {mode:<7} {cycles:>6} "
+                f"{task_name + ' ' + method + ' ' + str(t_end):<20} {mode:<12} {cycles:>6} "
                 f"{loop:9.3f} "
                 f"{ratio:10.3f} "
                 f"{statistics.median(cycle_medians[mode]) * 1e6:18.1f} "
