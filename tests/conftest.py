@@ -48,6 +48,21 @@ def circle_path(circle):
 
 
 @pytest.fixture
+def another_thread():
+    """A thread waiting for the test's whole length (as numpy's BLAS threads do: a signal
+    sent to the process may be handed to it), joined at the end (a thread left running
+    makes the next test's fork unavailable)."""
+    import threading
+
+    done = threading.Event()
+    waiting = threading.Thread(target=done.wait, daemon=True)
+    waiting.start()
+    yield waiting
+    done.set()
+    waiting.join()
+
+
+@pytest.fixture
 def rng():
     return np.random.default_rng(7)
 

@@ -233,19 +233,13 @@ def test_an_interrupted_run_is_finished_by_the_new_interpreter(
 
 
 def test_a_ctrl_c_during_a_hand_over_loses_no_batch(
-    robot, circle, tmp_path, monkeypatch, request, streams_at_once
+    robot, circle, tmp_path, monkeypatch, another_thread, streams_at_once
 ):
     """A signal that arrives while a batch is between the loop's list and the writer (here:
     while it is packed to send) takes effect once the batch is handed over, so that the
     interrupted log's cycles run on without a gap; also with another thread waiting (as
     numpy's BLAS threads do), which a blocked signal mask would hand the signal to."""
     import signal
-    import threading
-
-    done = threading.Event()
-    waiting = threading.Thread(target=done.wait, daemon=True)
-    waiting.start()
-    request.addfinalizer(lambda: (done.set(), waiting.join()))
 
     real, calls = runlog.pack, []
 

@@ -474,16 +474,13 @@ def test_the_writer_takes_the_tool_poses_the_scaler_reported(robot, circle, monk
     assert result.record.tool.positions.shape == (result.trace.cycles + 1, 3)
 
 
-def test_signals_deferred_raises_each_held_signal_once_after_the_block():
+def test_signals_deferred_raises_each_held_signal_once_after_the_block(another_thread):
     """Within the block a SIGINT and a SIGTERM (twice) run no handler, even with another
     thread waiting; after it each handler runs once, in the order the signals came, and
     the handlers are those of before the block."""
     from drfctl.mcapio.runlog import _signals_deferred
 
     seen: list[tuple[str, int]] = []
-    done = threading.Event()
-    waiting = threading.Thread(target=done.wait, daemon=True)
-    waiting.start()
     handlers = {
         s: (lambda signum, frame, s=s: seen.append(("after", signum)))
         for s in (signal.SIGINT, signal.SIGTERM)
@@ -499,8 +496,6 @@ def test_signals_deferred_raises_each_held_signal_once_after_the_block():
         assert seen == [("inside", 0), ("after", signal.SIGTERM), ("after", signal.SIGINT)]
         assert all(signal.getsignal(s) is h for s, h in handlers.items())
     finally:
-        done.set()
-        waiting.join()
         for s, h in previous.items():
             signal.signal(s, h)
 
