@@ -84,6 +84,11 @@ from drfctl.rotations import quaternions_xyzw
 from drfctl.scaling.base import Command, CycleState
 from drfctl.stream import ControllerStream, SimulatedStream
 
+try:  # the signal module's C functions, without its enum wrappers (see _signals_deferred)
+    import _signal
+except ImportError:  # an interpreter without it
+    _signal = signal  # type: ignore[assignment]
+
 __all__ = [  # the run log's names its readers and tests take from here
     "BATCH",
     "JOINT_STATES_TOPIC",
@@ -135,7 +140,11 @@ def _signals_deferred() -> Iterator[None]:
     its writer. Outside the main thread (where Python runs no signal handler): nothing.
 
     Not a blocked signal mask: a signal sent to the process is then taken by any other
-    thread (numpy's BLAS has some), and Python still runs its handler in the main thread."""
+    thread (numpy's BLAS has some), and Python still runs its handler in the main thread.
+    The handlers are swapped with ``_signal``'s own functions, which :mod:`signal` wraps to
+    turn handlers into enums (by raising and catching a ValueError for a Python handler):
+    a hand-over's swap took 27 us so, 5.7 us this way, and ~85 us of a kept hand-over's
+    cycle in the loop (its code cold), ~10 us this way."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -147,18 +156,18 @@ def _signals_deferred() -> Iterator[None]:
 
     previous = {}
     for signum in INTERRUPTS:
-        handler = signal.getsignal(signum)
+        handler = _signal.getsignal(signum)
         # None: a handler set outside Python, which signal.signal could not put back
-        if handler is not None and handler is not signal.SIG_IGN:
-            previous[signum] = signal.signal(signum, hold)
+        if handler is not None and handler != _signal.SIG_IGN:
+            previous[signum] = _signal.signal(signum, hold)
     try:
         yield
     finally:
         for signum, handler in previous.items():
-            signal.signal(signum, handler)
+            _signal.signal(signum, handler)
         for i, signum in enumerate(held):
             try:
-                signal.raise_signal(signum)  # its handler runs here
+                _signal.raise_signal(signum)  # its handler runs here
             except BaseException:
                 for later in held[i + 1 :]:  # their handlers run at the next check
                     os.kill(os.getpid(), later)
