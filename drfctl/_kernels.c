@@ -1244,14 +1244,19 @@ fail:
 }
 
 
-/* pack_cycles(rows, n) -> (bytes, statuses) or None: a batch of the run log's cycles
- * (rows of (CycleState, Command, None)) as float64 values, 15 + 4 n a cycle: k, t, gamma,
- * gamma_dot_prev, override, the command's u, u_f, e_gamma, gamma_ref, gamma_dot_ref, the
- * step's gamma_dot, solve_time_us, sigma_min, gamma_dot_cap, envelope_cap, then q,
- * qdot_prev, qddot_prev and the step's qdot (n each); statuses: each step's status. None
- * where a value is not of the exact type this layout restores (k an int below 2^53, each
- * scalar a float, each vector a 1-D C-contiguous float64 array of n), or a row is not so
- * shaped: the caller then packs the batch the generic way, which keeps every type.
+/* pack_cycles(rows, n[, poses]) -> (bytes, statuses, pose_bytes, reported) or None: a batch of the
+ * run log's cycles (rows of (CycleState, Command, pose)) as float64 values, 15 + 4 n a
+ * cycle: k, t, gamma, gamma_dot_prev, override, the command's u, u_f, e_gamma, gamma_ref,
+ * gamma_dot_ref, the step's gamma_dot, solve_time_us, sigma_min, gamma_dot_cap,
+ * envelope_cap, then q, qdot_prev, qddot_prev and the step's qdot (n each); statuses: each
+ * step's status. Without ``poses`` each row's pose is None, pose_bytes None and reported
+ * False; with it each pose is a (position, rotation) tuple, packed into pose_bytes, 24 a
+ * cycle: the position (3) and the rotation matrix's rows (3 x 3), then the tool's that the
+ * step reported (its tool_position and tool_rotation; zeros where it reported none), and
+ * reported is whether every step reported them. None where a value is not of the
+ * exact type this layout restores (k an int below 2^53, each scalar a float, each vector a
+ * C-contiguous float64 array of n, a position of 3, a rotation of 3 x 3), or a row is not
+ * so shaped: the caller then packs the batch the generic way, which keeps every type.
  * Command and ScalerStep are tuples (NamedTuples); drfctl.mcapio.packing checks their
  * fields' order against the indices used here. */
 #define PACK_SCALARS 15
@@ -1264,7 +1269,9 @@ static int pack_float(PyObject *obj, double *out) {
     return 1;
 }
 
-static int pack_vector(PyObject *obj, Py_ssize_t n, double *out) {
+/* obj's n float64 values into out if it is a C-contiguous float64 array of shape (n,), or
+ * (rows, n / rows) where rows > 0: 1 if so, else 0 */
+static int pack_array(PyObject *obj, Py_ssize_t n, Py_ssize_t rows, double *out) {
     Py_buffer b;
     if (PyObject_GetBuffer(obj, &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
         PyErr_Clear();
@@ -1272,10 +1279,18 @@ static int pack_vector(PyObject *obj, Py_ssize_t n, double *out) {
     }
     const char *f = b.format ? b.format : "B";
     if (*f == '<' || *f == '=' || *f == '@') ++f;
-    int ok = b.ndim == 1 && b.itemsize == 8 && strcmp(f, "d") == 0 && b.len == 8 * n;
+    int ok = b.itemsize == 8 && strcmp(f, "d") == 0 && b.len == 8 * n;
+    if (rows > 0)
+        ok = ok && b.ndim == 2 && b.shape[0] == rows && b.shape[1] == n / rows;
+    else
+        ok = ok && b.ndim == 1;
     if (ok) memcpy(out, b.buf, (size_t)(8 * n));
     PyBuffer_Release(&b);
     return ok;
+}
+
+static int pack_vector(PyObject *obj, Py_ssize_t n, double *out) {
+    return pack_array(obj, n, 0, out);
 }
 
 /* One row into out (PACK_SCALARS + 4 n values); its status (a new reference) into
@@ -1327,17 +1342,42 @@ static int pack_cycle(PyObject *state, PyObject *cmd, Py_ssize_t n, double *out,
     return 1;
 }
 
-static int pack_row(PyObject *row, Py_ssize_t n, double *out, PyObject **status) {
-    if (!PyTuple_CheckExact(row) || PyTuple_GET_SIZE(row) != 3 ||
-        PyTuple_GET_ITEM(row, 2) != Py_None)
-        return 0;
+/* A position (3) and a rotation (3 x 3) into out: 1 if so shaped, else 0 */
+static int pack_pose(PyObject *position, PyObject *rotation, double *out) {
+    return pack_array(position, 3, 0, out) && pack_array(rotation, 9, 3, out + 3);
+}
+
+/* One row into out, its status into *status and, where pose is not NULL, its desired pose
+ * and the step's tool pose into pose (*reported cleared if the step reported none) */
+static int pack_row(PyObject *row, Py_ssize_t n, double *out, PyObject **status,
+                    double *pose, int *reported) {
+    if (!PyTuple_CheckExact(row) || PyTuple_GET_SIZE(row) != 3) return 0;
+    PyObject *p = PyTuple_GET_ITEM(row, 2);
+    if (pose == NULL) {
+        if (p != Py_None) return 0;
+    } else {
+        if (!PyTuple_Check(p) || PyTuple_GET_SIZE(p) != 2 ||
+            !pack_pose(PyTuple_GET_ITEM(p, 0), PyTuple_GET_ITEM(p, 1), pose))
+            return 0;
+        PyObject *cmd = PyTuple_GET_ITEM(row, 1);
+        if (!PyTuple_Check(cmd) || PyTuple_GET_SIZE(cmd) != 6) return 0;
+        PyObject *step = PyTuple_GET_ITEM(cmd, 0);
+        if (!PyTuple_Check(step) || PyTuple_GET_SIZE(step) != 9) return 0;
+        PyObject *position = PyTuple_GET_ITEM(step, 7), *rotation = PyTuple_GET_ITEM(step, 8);
+        if (position == Py_None || rotation == Py_None) {
+            memset(pose + 12, 0, 12 * sizeof(double));
+            *reported = 0;
+        } else if (!pack_pose(position, rotation, pose + 12)) {
+            return 0;
+        }
+    }
     return pack_cycle(PyTuple_GET_ITEM(row, 0), PyTuple_GET_ITEM(row, 1), n, out, status);
 }
 
 static PyObject *py_pack_cycles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
-    if (nargs != 2 || !PyList_CheckExact(args[0])) {
-        PyErr_SetString(PyExc_TypeError, "pack_cycles(rows: list, n: int)");
+    if (nargs < 2 || nargs > 3 || !PyList_CheckExact(args[0])) {
+        PyErr_SetString(PyExc_TypeError, "pack_cycles(rows: list, n: int, poses: bool = False)");
         return NULL;
     }
     Py_ssize_t n = PyLong_AsSsize_t(args[1]);
@@ -1346,30 +1386,40 @@ static PyObject *py_pack_cycles(PyObject *self, PyObject *const *args, Py_ssize_
         PyErr_Format(PyExc_ValueError, "n: expected 1 to %d joints", MAX_N);
         return NULL;
     }
+    int with_poses = nargs == 3 ? PyObject_IsTrue(args[2]) : 0;
+    if (with_poses < 0) return NULL;
     PyObject *rows = args[0];
     Py_ssize_t count = PyList_GET_SIZE(rows), width = PACK_SCALARS + 4 * n;
     PyObject *data = PyBytes_FromStringAndSize(NULL, count * width * 8);
     PyObject *statuses = PyList_New(count);
-    if (data == NULL || statuses == NULL) goto fail;
+    PyObject *poses = with_poses ? PyBytes_FromStringAndSize(NULL, count * 24 * 8) : Py_None;
+    if (!with_poses) Py_INCREF(poses);
+    if (data == NULL || statuses == NULL || poses == NULL) goto fail;
     double *out = (double *)PyBytes_AS_STRING(data);
+    double *pose_out = with_poses ? (double *)PyBytes_AS_STRING(poses) : NULL;
+    int reported = with_poses;
     for (Py_ssize_t r = 0; r < count; ++r) {
         PyObject *status = NULL;
-        int got = pack_row(PyList_GET_ITEM(rows, r), n, out + r * width, &status);
+        int got = pack_row(PyList_GET_ITEM(rows, r), n, out + r * width, &status,
+                           pose_out == NULL ? NULL : pose_out + r * 24, &reported);
         if (got < 0) goto fail;
         if (got == 0) {
             Py_DECREF(data);
             Py_DECREF(statuses);
+            Py_DECREF(poses);
             Py_RETURN_NONE;
         }
         PyList_SET_ITEM(statuses, r, status);
     }
-    PyObject *result = PyTuple_Pack(2, data, statuses);
+    PyObject *result = Py_BuildValue("(OOON)", data, statuses, poses, PyBool_FromLong(reported));
     Py_DECREF(data);
     Py_DECREF(statuses);
+    Py_DECREF(poses);
     return result;
 fail:
     Py_XDECREF(data);
     Py_XDECREF(statuses);
+    Py_XDECREF(poses);
     return NULL;
 }
 
@@ -1410,7 +1460,7 @@ static PyMethodDef methods[] = {
     {"nearest_segments", (PyCFunction)(void (*)(void))py_nearest_segments, METH_FASTCALL,
      "nearest_segments(a, seg, len2, centers, radii, sizes, points, out)"},
     {"pack_cycles", (PyCFunction)(void (*)(void))py_pack_cycles, METH_FASTCALL,
-     "pack_cycles(rows, n) -> (bytes, statuses) or None"},
+     "pack_cycles(rows, n[, poses]) -> (bytes, statuses, pose_bytes, reported) or None"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -20,12 +20,11 @@ from drfctl.mcapio.cycles import CYCLE_TOPIC, CycleBatch, cycle_messages
 from drfctl.mcapio.foxglove import foxglove_pose, foxglove_transforms, joint_state, seconds_to_ns
 from drfctl.mcapio.frametree import FrameTree
 from drfctl.mcapio.framing import McapWriter
-from drfctl.mcapio.packing import PackedCycles, PackedRows, Row
+from drfctl.mcapio.packing import Batch, BatchColumns, columns
 from drfctl.profiles import ScalingParams
 from drfctl.record import ToolPoses, pose_errors
 from drfctl.robot import Robot
 from drfctl.rotations import quaternions_xyzw
-from drfctl.scaling.base import reported_tool_poses
 from drfctl.stream import ControllerStream
 
 TOOL_POSE_TOPIC = "/drf/tool_pose"
@@ -67,72 +66,68 @@ class BatchWriter:
         self.tree = FrameTree.of(robot)
         self.poses: list[ToolPoses] = []  # each batch's, in order
 
-    def write_item(self, item: list[Row] | PackedRows | PackedCycles) -> None:
-        """A batch of rows, or one packed to send (a writer process's items)."""
-        self.write(item if isinstance(item, list) else item.rows())
+    def write_item(self, item: Batch) -> None:
+        """A batch in any form: rows, or packed (kept, or a writer process's items)."""
+        self.write(columns(item))
 
     def take_poses(self) -> list[ToolPoses]:
         """The tool poses of the batches written since last asked."""
         poses, self.poses = self.poses, []
         return poses
 
-    def write(self, rows: list[Row]) -> None:
+    def write(self, cols: BatchColumns) -> None:
         """Encode and write a batch: its tool poses, path errors, messages computed once for
         the batch (vectorised), with a pause between steps and every SLICE cycles written;
-        a row without its desired pose has it from the stream."""
-        T, pause, pose = self.T, self.pause, self.stream.pose
-        states, cmds, sps = (list(x) for x in zip(*rows, strict=True))
-        sps = [pose(s.gamma) if sp is None else sp for s, sp in zip(states, sps, strict=True)]
-        q = np.array([s.q for s in states])
-        qdot = np.array([c.qdot for c in cmds])
-        qdot_prev = np.array([s.qdot_prev for s in states])
-        qddot_prev = np.array([s.qddot_prev for s in states])
+        a batch without its desired poses has them from the stream."""
+        T, pause = self.T, self.pause
+        desired = cols.desired
+        if desired is None:
+            sps = [self.stream.pose(g) for g in cols.gamma]
+            desired = np.array([sp.position for sp in sps]), np.array([sp.rotation for sp in sps])
+        q, qdot, qddot_prev = cols.q, cols.qdot, cols.qddot_prev
         # the scaler's own kinematics where it reported them (the same bits), else the tree's
-        reported = reported_tool_poses([c.step for c in cmds])
-        positions, rotations = reported or self.tree.tool_poses(q)
+        positions, rotations = cols.reported or self.tree.tool_poses(q)
         pause()
         tool = ToolPoses(positions, rotations, pose_errors(self.stream.path, positions, rotations))
         self.poses.append(tool)
         pause()
-        qddot = (qdot - qdot_prev) / T
+        qddot = (qdot - cols.qdot_prev) / T
         batch = CycleBatch(
-            states=states,
-            cmds=cmds,
-            setpoints=sps,
-            q=q,
-            qdot=qdot,
+            columns=cols,
             qddot=qddot,
             qdddot=(qddot - qddot_prev) / T,
+            desired_positions=desired[0],
             tool=tool,
             tool_quat=quaternions_xyzw(tool.rotations),
-            desired_quat=quaternions_xyzw(np.array([sp.rotation for sp in sps])),
-            active=self.box.active(qdot, q, qdot_prev, T, qddot_prev=qddot_prev),
+            desired_quat=quaternions_xyzw(desired[1]),
+            active=self.box.active(qdot, q, cols.qdot_prev, T, qddot_prev=qddot_prev),
             singular_sigma=self.singular_sigma,
         )
         pause()
         messages = cycle_messages(batch)
         pause()
         root, names, write = self.tree.root, self.robot.joint_names, self.writer.write
-        shown = [i for i, s in enumerate(states) if s.k % POSE_EVERY == 0]
+        shown = [i for i, k in enumerate(cols.k) if k % POSE_EVERY == 0]
         frames = dict(zip(shown, self.tree.transforms(q[shown]), strict=True))
         pause()
-        for i, (state, message) in enumerate(zip(states, messages, strict=True)):
-            t_ns = self.origin_ns + seconds_to_ns(state.t)
-            write(CYCLE_TOPIC, t_ns, message, sequence=state.k)
+        origin_ns = self.origin_ns
+        for i, (k, t, message) in enumerate(zip(cols.k, cols.t, messages, strict=True)):
+            t_ns = origin_ns + seconds_to_ns(t)
+            write(CYCLE_TOPIC, t_ns, message, sequence=k)
             if i in frames:
                 pose_msg = foxglove_pose(
                     t_ns, root, tool.positions[i].tolist(), batch.tool_quat[i].tolist()
                 )
-                write(TOOL_POSE_TOPIC, t_ns, pose_msg, sequence=state.k)
-                write(TF_TOPIC, t_ns, foxglove_transforms(t_ns, frames[i]), sequence=state.k)
+                write(TOOL_POSE_TOPIC, t_ns, pose_msg, sequence=k)
+                write(TF_TOPIC, t_ns, foxglove_transforms(t_ns, frames[i]), sequence=k)
                 joints = joint_state(t_ns, names, q[i], qdot[i])
-                write(JOINT_STATES_TOPIC, t_ns, joints, sequence=state.k)
+                write(JOINT_STATES_TOPIC, t_ns, joints, sequence=k)
             if i % SLICE == SLICE - 1:
                 pause()
         self.writer.flush()
 
 
-def write_item(writer: BatchWriter, item: list[Row] | PackedRows | PackedCycles) -> None:
+def write_item(writer: BatchWriter, item: Batch) -> None:
     """A writer process's work: one item (see :meth:`BatchWriter.write_item`)."""
     writer.write_item(item)
 

@@ -19,10 +19,9 @@ import numpy as np
 
 from drfctl.errors import McapFileError, McapMessageError
 from drfctl.mcapio.foxglove import BOOLS, JSON_SCHEMA, NUM, POSE, VECN
+from drfctl.mcapio.packing import BatchColumns
 from drfctl.mcapio.schema_check import Check, compile_schema
-from drfctl.planner import Pose
 from drfctl.record import ToolPoses
-from drfctl.scaling.base import Command, CycleState
 from drfctl.simulate import Trace
 
 CYCLE_TOPIC = "/drf/cycle"
@@ -35,18 +34,16 @@ VECTOR_KEYS = ("q", "qdot", "qddot", "qdddot")  # one value per joint
 class CycleBatch(NamedTuple):
     """A batch of cycles about to be written, with what is computed for all of them at once.
 
-    Per cycle i: states[i], cmds[i], setpoints[i] (the desired pose x_d(gamma)); arrays with
-    one row per cycle: qddot [rad/s^2], qdddot [rad/s^3], tool poses and errors, tool_quat
-    and desired_quat (x, y, z, w), active (per limit name, the joints on a bound).
+    ``columns``: the cycles' values (per cycle i: columns.k[i], ...); arrays with one row per
+    cycle: qddot [rad/s^2], qdddot [rad/s^3], the desired positions x_d(gamma) [m], tool
+    poses and errors, tool_quat and desired_quat (x, y, z, w), active (per limit name, the
+    joints on a bound).
     """
 
-    states: list[CycleState]
-    cmds: list[Command]
-    setpoints: list[Pose]
-    q: np.ndarray
-    qdot: np.ndarray
+    columns: BatchColumns
     qddot: np.ndarray
     qdddot: np.ndarray
+    desired_positions: np.ndarray
     tool: ToolPoses
     tool_quat: np.ndarray
     desired_quat: np.ndarray
@@ -81,19 +78,19 @@ def _num(description: str) -> dict[str, Any]:
 
 
 FIELDS: tuple[Field, ...] = (
-    Field("cycle", {"type": "integer"}, lambda b, i: b.states[i].k),
-    Field("t", _num("run time [s]"), lambda b, i: b.states[i].t),
-    Field("gamma", _num("path parameter, nominal time [s]"), lambda b, i: b.states[i].gamma),
-    Field("gamma_ref", _num("reference of gamma [s]"), lambda b, i: b.cmds[i].gamma_ref),
-    Field("gamma_dot", _num("commanded scaling variable [-]"), lambda b, i: b.cmds[i].gamma_dot),
-    Field("gamma_dot_ref", NUM, lambda b, i: b.cmds[i].gamma_dot_ref),
-    Field("u", _num("input to the scaler, eq. (6)"), lambda b, i: b.cmds[i].u),
-    Field("u_f", _num("saturation fly-wheel term, eq. (7)"), lambda b, i: b.cmds[i].u_f),
-    Field("e_gamma", _num("gamma_ref - gamma [s]"), lambda b, i: b.cmds[i].e_gamma),
+    Field("cycle", {"type": "integer"}, lambda b, i: b.columns.k[i]),
+    Field("t", _num("run time [s]"), lambda b, i: b.columns.t[i]),
+    Field("gamma", _num("path parameter, nominal time [s]"), lambda b, i: b.columns.gamma[i]),
+    Field("gamma_ref", _num("reference of gamma [s]"), lambda b, i: b.columns.gamma_ref[i]),
+    Field("gamma_dot", _num("commanded scaling variable [-]"), lambda b, i: b.columns.gamma_dot[i]),
+    Field("gamma_dot_ref", NUM, lambda b, i: b.columns.gamma_dot_ref[i]),
+    Field("u", _num("input to the scaler, eq. (6)"), lambda b, i: b.columns.u[i]),
+    Field("u_f", _num("saturation fly-wheel term, eq. (7)"), lambda b, i: b.columns.u_f[i]),
+    Field("e_gamma", _num("gamma_ref - gamma [s]"), lambda b, i: b.columns.e_gamma[i]),
     Field(
         "override",
         _num("speed override of the safety system: allowed fraction of nominal speed [-]"),
-        lambda b, i: b.states[i].override,
+        lambda b, i: b.columns.override[i],
         missing=1.0,
     ),
     Field(
@@ -102,20 +99,20 @@ FIELDS: tuple[Field, ...] = (
             "upper bound on gamma_dot the scaler applied (override, u, gamma_dot_max, end "
             "of path) [-]; absent where the method has none"
         ),
-        lambda b, i: _finite_or_omit(b.cmds[i].step.gamma_dot_cap),
+        lambda b, i: _finite_or_omit(b.columns.gamma_dot_cap[i]),
         missing=math.nan,
     ),
     Field(
         "envelope_cap",
         _num("bound on gamma_dot from the look-ahead envelope [-]; absent without one"),
-        lambda b, i: _finite_or_omit(b.cmds[i].step.envelope_cap),
+        lambda b, i: _finite_or_omit(b.columns.envelope_cap[i]),
         missing=math.nan,
     ),
-    Field("q", {**VECN, "description": "joint positions [rad]"}, lambda b, i: b.q[i]),
+    Field("q", {**VECN, "description": "joint positions [rad]"}, lambda b, i: b.columns.q[i]),
     Field(
         "qdot",
         {**VECN, "description": "commanded joint velocities [rad/s]"},
-        lambda b, i: b.qdot[i],
+        lambda b, i: b.columns.qdot[i],
     ),
     Field(
         "qddot",
@@ -136,7 +133,7 @@ FIELDS: tuple[Field, ...] = (
     Field(
         "desired_pose",
         {**POSE, "description": "x_d(gamma)"},
-        lambda b, i: _pose(b.setpoints[i].position, b.desired_quat[i]),
+        lambda b, i: _pose(b.desired_positions[i], b.desired_quat[i]),
     ),
     Field(
         "e_translation_m",
@@ -158,23 +155,23 @@ FIELDS: tuple[Field, ...] = (
         lambda b, i: {name: mask[i] for name, mask in b.active.items()},
         missing={},
     ),
-    Field("qp_status", {"type": "string"}, lambda b, i: b.cmds[i].step.status, missing=""),
+    Field("qp_status", {"type": "string"}, lambda b, i: b.columns.status[i], missing=""),
     Field(
         "solve_time_us",
         _num("QP solve time [us]"),
-        lambda b, i: b.cmds[i].step.solve_time_us,
+        lambda b, i: b.columns.solve_time_us[i],
         missing=math.nan,
     ),
     Field(
         "sigma_min",
         _num("smallest singular value of the tool Jacobian; absent where not computed"),
-        lambda b, i: _finite_or_omit(b.cmds[i].step.sigma_min),
+        lambda b, i: _finite_or_omit(b.columns.sigma_min[i]),
         missing=math.nan,
     ),
     Field(
         "near_singular",
         {"type": "boolean", "description": "sigma_min below singular_sigma: extra damping"},
-        lambda b, i: bool(b.cmds[i].step.sigma_min < b.singular_sigma),
+        lambda b, i: bool(b.columns.sigma_min[i] < b.singular_sigma),
         missing=False,
     ),
 )
@@ -193,7 +190,7 @@ CYCLE_SCHEMA: dict[str, Any] = {
 def cycle_messages(batch: CycleBatch) -> list[dict[str, Any]]:
     """The cycle messages of a batch, in order."""
     out = []
-    for i in range(len(batch.states)):
+    for i in range(len(batch.columns.k)):
         msg = {}
         for f in FIELDS:
             value = f.value(batch, i)

@@ -1,25 +1,28 @@
-"""A batch of the run log's cycles packed to send to its writer process.
+"""A batch of the run log's cycles: the rows the loop hands over, packed, and in columns.
 
 The control loop hands its logger each cycle as a row (the cycle's state, its command, and
-the desired pose or None); a writer process is sent each batch of rows packed (pickled and
+the desired pose or None). A writer process is sent each batch of rows packed (pickled and
 written to a pipe on the loop's thread), so the packing is what a streamed log costs the
-loop. :func:`pack` packs the rows with the compiled ``pack_cycles`` into one float64 buffer
+loop; a long run's batches kept for after the loop are packed too, so that the loop's
+garbage collector does not walk their objects (five a cycle) at each of its passes.
+:func:`pack` packs the rows with the compiled ``pack_cycles`` into one float64 buffer
 (:class:`PackedCycles`, ~0.3 us a cycle) where every value is of the type that layout
 restores exactly (an int k, float scalars, float64 joint vectors), else field by field
-(:class:`PackedRows`, every type kept, ~3 us a cycle with its pickling). Either gives the
-rows back without the desired poses (they are not sent: the writer computes them from its
-copy of the stream, the same numbers).
+(:class:`PackedRows`, every type kept, ~3 us a cycle with its pickling); a batch to send
+drops its desired poses (the writer computes them from its copy of the stream, the same
+numbers), a kept one (:func:`keep`) packs them too. The writer encodes every form from its
+:class:`BatchColumns`, which give each value of the rows exactly (value and type).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 from drfctl.planner import Pose
-from drfctl.scaling.base import Command, CycleState, ScalerStep
+from drfctl.scaling.base import Command, CycleState, ScalerStep, reported_tool_poses
 
 Row = tuple[CycleState, Command, Pose | None]  # a cycle, and the desired pose at its gamma
 
@@ -44,6 +47,70 @@ except ImportError:  # not compiled: every batch packed field by field
     _pack_cycles = None
 if Command._fields != _COMMAND or ScalerStep._fields != _STEP:  # the kernel's layout
     _pack_cycles = None
+
+
+class BatchColumns(NamedTuple):
+    """A batch of cycles column by column, what its messages are encoded from: per cycle (a
+    list, each value as the row had it) the state's k, t [s], gamma [s], override [-], the
+    command's u, u_f, e_gamma [s], gamma_ref [s], gamma_dot_ref [-], the step's gamma_dot
+    [-], status, solve_time_us [us], sigma_min, gamma_dot_cap and envelope_cap; (N, n)
+    arrays q [rad], qdot_prev [rad/s], qddot_prev [rad/s^2] and the step's qdot [rad/s];
+    the desired poses (positions (N, 3) [m], rotations (N, 3, 3)) where every row had its
+    own, else None; the tool poses the scaler reported (the same), else None."""
+
+    k: list[Any]
+    t: list[Any]
+    gamma: list[Any]
+    override: list[Any]
+    u: list[Any]
+    u_f: list[Any]
+    e_gamma: list[Any]
+    gamma_ref: list[Any]
+    gamma_dot_ref: list[Any]
+    gamma_dot: list[Any]
+    status: list[Any]
+    solve_time_us: list[Any]
+    sigma_min: list[Any]
+    gamma_dot_cap: list[Any]
+    envelope_cap: list[Any]
+    q: np.ndarray
+    qdot_prev: np.ndarray
+    qddot_prev: np.ndarray
+    qdot: np.ndarray
+    desired: tuple[np.ndarray, np.ndarray] | None
+    reported: tuple[np.ndarray, np.ndarray] | None
+
+    @classmethod
+    def of(cls, rows: list[Row]) -> BatchColumns:
+        """The columns of a batch of rows."""
+        states, cmds, poses = zip(*rows, strict=True)
+        steps = [c.step for c in cmds]
+        desired = None
+        if all(p is not None for p in poses):
+            desired = (np.array([p.position for p in poses]), np.array([p.rotation for p in poses]))
+        return cls(
+            [s.k for s in states],
+            [s.t for s in states],
+            [s.gamma for s in states],
+            [s.override for s in states],
+            [c.u for c in cmds],
+            [c.u_f for c in cmds],
+            [c.e_gamma for c in cmds],
+            [c.gamma_ref for c in cmds],
+            [c.gamma_dot_ref for c in cmds],
+            [p.gamma_dot for p in steps],
+            [p.status for p in steps],
+            [p.solve_time_us for p in steps],
+            [p.sigma_min for p in steps],
+            [p.gamma_dot_cap for p in steps],
+            [p.envelope_cap for p in steps],
+            np.array([s.q for s in states]),
+            np.array([s.qdot_prev for s in states]),
+            np.array([s.qddot_prev for s in states]),
+            np.array([p.qdot for p in steps]),
+            desired,
+            reported_tool_poses(steps),
+        )
 
 
 @dataclass(frozen=True)
@@ -85,20 +152,32 @@ class PackedRows:
             np.concatenate([p.qdot for p in steps]),
         )
 
-    def rows(self) -> list[Row]:
-        """The cycles again (the desired poses None)."""
-        shape = (len(self.state), -1)
+    def __len__(self) -> int:
+        return len(self.state)
+
+    def first(self) -> tuple[int, float, np.ndarray]:
+        """The first cycle's k, gamma [s] and q [rad]."""
+        k, _, gamma, *_ = self.state[0]
+        return k, gamma, self.q[: len(self.q) // len(self)].copy()
+
+    def last(self) -> tuple[int, float]:
+        """The last cycle's k and gamma [s]."""
+        k, _, gamma, *_ = self.state[-1]
+        return k, gamma
+
+    def columns(self) -> BatchColumns:
+        """The cycles' columns (the desired poses None)."""
+        shape = (len(self), -1)
+        k, t, gamma, _, override = (list(c) for c in zip(*self.state, strict=True))
+        outer = [list(c) for c in zip(*self.outer, strict=True)]
+        gd, status, solve, sigma, cap, env = (list(c) for c in zip(*self.step, strict=True))
         q, qdot_prev, qddot_prev, qdot = (
             a.reshape(shape) for a in (self.q, self.qdot_prev, self.qddot_prev, self.qdot)
         )
-        out = []
-        for i, ((k, t, gamma, gdp, ov), outer, (gd, status, *rest)) in enumerate(
-            zip(self.state, self.outer, self.step, strict=True)
-        ):
-            state = CycleState(k, t, q[i], qdot_prev[i], gamma, gdp, qddot_prev[i], ov)
-            step = ScalerStep(qdot[i], gd, status, *rest)
-            out.append((state, Command(step, *outer), None))
-        return out
+        return BatchColumns(
+            k, t, gamma, override, *outer, gd, status, solve, sigma, cap, env,
+            q, qdot_prev, qddot_prev, qdot, None, None,
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -107,33 +186,95 @@ class PackedCycles:
     gamma [s], gamma_dot_prev, override, u, u_f, e_gamma [s], gamma_ref [s], gamma_dot_ref,
     gamma_dot, solve_time_us [us], sigma_min, gamma_dot_cap, envelope_cap, then q [rad],
     qdot_prev [rad/s], qddot_prev [rad/s^2], qdot [rad/s] (n each); ``statuses``: each
-    step's status text."""
+    step's status text; ``poses``: the desired poses and those of the tool the scaler
+    reported, 24 values a cycle (each a position [m] and its rotation matrix's rows), or
+    None (a batch sent: the writer computes them); ``reported``: whether every step
+    reported its tool pose (else its values are zeros)."""
 
     data: bytes
     statuses: list[str]
+    poses: bytes | None = None
+    reported: bool = False
 
-    def rows(self) -> list[Row]:
-        """The cycles again (the same values and types; the desired poses None)."""
-        a = np.frombuffer(self.data, dtype=np.float64).reshape(len(self.statuses), -1).copy()
+    def __len__(self) -> int:
+        return len(self.statuses)
+
+    def _values(self) -> np.ndarray:
+        return np.frombuffer(self.data, dtype=np.float64).reshape(len(self), -1)
+
+    def first(self) -> tuple[int, float, np.ndarray]:
+        """The first cycle's k, gamma [s] and q [rad]."""
+        row = self._values()[0]
+        n = (len(row) - SCALARS) // 4
+        return int(row[0]), float(row[2]), row[SCALARS : SCALARS + n].copy()
+
+    def last(self) -> tuple[int, float]:
+        """The last cycle's k and gamma [s]."""
+        row = self._values()[-1]
+        return int(row[0]), float(row[2])
+
+    def columns(self) -> BatchColumns:
+        """The cycles' columns: the same values and types as the rows'."""
+        a = self._values()
         n = (a.shape[1] - SCALARS) // 4
-        scalars = a[:, :SCALARS].tolist()
+        scalars = a[:, :SCALARS].T.tolist()
+        k = a[:, 0].astype(np.int64).tolist()
+        t, gamma, _, override, u, u_f, e, g_ref, gd_ref, gd, solve, sigma, cap, env = scalars[1:]
         q, qdot_prev, qddot_prev, qdot = (
-            a[:, SCALARS + i * n : SCALARS + (i + 1) * n] for i in range(4)
+            a[:, SCALARS + i * n : SCALARS + (i + 1) * n].copy() for i in range(4)
         )
-        out = []
-        for i, (s, status) in enumerate(zip(scalars, self.statuses, strict=True)):
-            k, t, gamma, gdp, ov, u, u_f, e, g_ref, gd_ref, gd, solve, sigma, cap, env = s
-            state = CycleState(int(k), t, q[i], qdot_prev[i], gamma, gdp, qddot_prev[i], ov)
-            step = ScalerStep(qdot[i], gd, status, solve, sigma, cap, env)
-            out.append((state, Command(step, u, u_f, e, g_ref, gd_ref), None))
-        return out
+        desired = reported = None
+        if self.poses is not None:
+            p = np.frombuffer(self.poses, dtype=np.float64).reshape(len(self), 2, 12)
+            desired = (p[:, 0, :3].copy(), p[:, 0, 3:].reshape(-1, 3, 3).copy())
+            if self.reported:
+                reported = (p[:, 1, :3].copy(), p[:, 1, 3:].reshape(-1, 3, 3).copy())
+        return BatchColumns(
+            k, t, gamma, override, u, u_f, e, g_ref, gd_ref, gd, list(self.statuses), solve,
+            sigma, cap, env, q, qdot_prev, qddot_prev, qdot, desired, reported,
+        )  # fmt: skip
+
+
+Batch = list[Row] | PackedRows | PackedCycles  # a batch of cycles in any of its forms
+
+
+def columns(batch: Batch) -> BatchColumns:
+    """The columns of a batch in any form."""
+    return BatchColumns.of(batch) if isinstance(batch, list) else batch.columns()
+
+
+def first(batch: Batch) -> tuple[int, float, np.ndarray]:
+    """The first cycle's k, gamma [s] and q [rad] (a copy) of a batch in any form."""
+    if isinstance(batch, list):
+        state = batch[0][0]
+        return state.k, state.gamma, state.q.copy()
+    return batch.first()
+
+
+def last(batch: Batch) -> tuple[int, float]:
+    """The last cycle's k and gamma [s] of a batch in any form."""
+    if isinstance(batch, list):
+        state = batch[-1][0]
+        return state.k, state.gamma
+    return batch.last()
 
 
 def pack(rows: list[Row], n: int) -> PackedCycles | PackedRows:
-    """``rows`` (of a robot of ``n`` joints) packed to send: in one buffer where the
-    compiled packer takes them, else field by field."""
+    """``rows`` (of a robot of ``n`` joints, without their desired poses) packed to send: in
+    one buffer where the compiled packer takes them, else field by field."""
     if _pack_cycles is not None:
         packed = _pack_cycles(rows, n)
         if packed is not None:
             return PackedCycles(*packed)
     return PackedRows.of(rows)
+
+
+def keep(rows: list[Row], n: int) -> PackedCycles | list[Row]:
+    """``rows`` (of a robot of ``n`` joints, with their desired poses) to keep for after the
+    loop: in one buffer with their poses (and the tool poses their steps reported) where the
+    compiled packer takes them, else as they are."""
+    if _pack_cycles is not None:
+        packed = _pack_cycles(rows, n, True)
+        if packed is not None:
+            return PackedCycles(*packed)
+    return rows

@@ -66,7 +66,7 @@ from drfctl.mcapio.logprocess import ChildWriter, ForwardedWriter, WriterProcess
 from drfctl.mcapio.logspawn import SpawnedWriter, WriterRefusedError
 from drfctl.mcapio.logspawn import available as spawn_available
 from drfctl.mcapio.logwriter import WriterThread
-from drfctl.mcapio.packing import PackedCycles, PackedRows, Row, pack
+from drfctl.mcapio.packing import Batch, PackedCycles, PackedRows, Row, first, keep, last, pack
 from drfctl.mcapio.recording import LoadedStream
 from drfctl.mcapio.source import (
     STREAM_ATTACHMENT,
@@ -272,7 +272,8 @@ class RunLogger:
         self.defer_s = defer_s
         self.clock = time.monotonic  # [s], for defer_s
         self._first_batch_s: float | None = None  # the clock at the first hand-over
-        self._deferred: list[list[Row]] = []
+        self._deferred: list[Batch] = []  # kept for after the loop
+        self._kept = 0  # the cycles in them
         self._thread: WriterThread | None = None
         self.process = process
         self.spawn = process and spawn
@@ -280,8 +281,8 @@ class RunLogger:
             writer.end_journal()  # no other interpreter will go on writing the file
         self._starting: SpawnedWriter | None = None  # a writer process not yet ready
         self._process: ChildWriter | None = None  # the writer process at work
-        self._unsent: deque[list[Row]] = deque()  # batches for it, not yet sent
-        self._inherited: list[list[Row]] = []  # the batches a forked writer inherited
+        self._unsent: deque[Batch] = deque()  # batches for it, not yet sent
+        self._inherited: list[Batch] = []  # the batches a forked writer inherited
         #: why the writer process started afresh did not take the log (then forked)
         self.refused: str | None = None
         #: the first cycle the loop ran with a writer process at work (the cycles before it
@@ -304,16 +305,17 @@ class RunLogger:
         if not rows:
             return
         if not self.threaded:
-            self.encoder.write(rows)
+            self.encoder.write_item(rows)
         elif self._process is not None or self._starting is not None:
             self._unsent.append(rows)
             self._feed()
         elif self._thread is not None:
             self._thread.submit(rows)
         elif self._keep(len(rows)):
-            self._deferred.append(rows)
+            self._deferred.append(keep(rows, self.robot.dof))  # packed: no objects for the gc
+            self._kept += len(rows)
         else:  # a long run: a writer from here on, the kept cycles first
-            pending, self._deferred = [*self._deferred, rows], []
+            pending, self._deferred, self._kept = [*self._deferred, rows], [], 0
             if self.spawn and self.writer.resumable and spawn_available():
                 try:
                     self._spawn(pending)
@@ -322,13 +324,13 @@ class RunLogger:
                     pass
             self._start_writer(pending)
 
-    def _spawn(self, pending: list[list[Row]]) -> None:
+    def _spawn(self, pending: list[Batch]) -> None:
         """Start the writer process afresh; the ``pending`` batches wait until it is ready."""
         journal = self.writer.journal
         assert journal is not None  # resumable
         self.writer.flush_file()  # the file's bytes all written: the child compares them
-        state = pending[0][0][0]
-        gammas = [state.gamma, pending[-1][-1][0].gamma, self.stream.t_end]
+        _, gamma, q = first(pending[0])
+        gammas = [gamma, last(pending[-1])[1], self.stream.t_end]
         limits = self.robot.limits
         init = SpawnInit(
             path=self.writer.path,
@@ -342,13 +344,13 @@ class RunLogger:
             jerk=limits.qdddot_max,
             gammas=gammas,
             poses=[tuple(self.stream.pose(g)) for g in gammas],
-            q=state.q.copy(),
-            tool=self.encoder.tree.tool_poses(state.q[None]),
+            q=q,
+            tool=self.encoder.tree.tool_poses(q[None]),
         )
         self._starting = SpawnedWriter(resume_batches, init, target=self.writer.path)
         self._unsent.extend(pending)
 
-    def _start_writer(self, pending: list[list[Row]]) -> None:
+    def _start_writer(self, pending: list[Batch]) -> None:
         """A forked writer process, else the writer thread, for the ``pending`` batches
         first and every later one."""
         self.writer.end_journal()
@@ -360,12 +362,12 @@ class RunLogger:
                 pass
         self.encoder.pause = _yield_gil
         self._thread = WriterThread(
-            self.encoder.write, QUEUE_BATCHES, "drfctl-run-log", hold=HOLD_BATCHES
+            self.encoder.write_item, QUEUE_BATCHES, "drfctl-run-log", hold=HOLD_BATCHES
         )
         for batch in pending:
             self._thread.submit(batch)
 
-    def _fork(self, pending: list[list[Row]]) -> None:
+    def _fork(self, pending: list[Batch]) -> None:
         """Fork the writer process; it writes the ``pending`` batches it inherits first.
 
         After a fork every page the loop writes to is copied first (copy on write): the
@@ -382,7 +384,7 @@ class RunLogger:
         finally:
             encoder.poses = written
         self._inherited = pending
-        self.streaming_from = pending[-1][-1][0].k + 1
+        self.streaming_from = last(pending[-1])[0] + 1
         self.writer.hand_over(ForwardedWriter(self._process))
 
     def _feed(self, most: int = FEED_BATCHES) -> None:
@@ -411,15 +413,16 @@ class RunLogger:
                 return
             self._starting, self._process = None, starting
             self.writer.hand_over(ForwardedWriter(starting))
-            self.streaming_from = self._unsent[-1][-1][0].k + 1
+            self.streaming_from = last(self._unsent[-1])[0] + 1
         assert self._process is not None
         dof = self.robot.dof
         for _ in range(min(most, len(self._unsent))):
-            self._process.submit(pack(self._unsent.popleft(), dof))
+            batch = self._unsent.popleft()  # a kept one packed already
+            self._process.submit(pack(batch, dof) if isinstance(batch, list) else batch)
 
     def _keep(self, rows: int) -> bool:
         """Whether a batch of ``rows`` cycles is kept for after the loop."""
-        if sum(map(len, self._deferred)) + rows <= self.defer_cycles:
+        if self._kept + rows <= self.defer_cycles:
             return True
         if not self.defer_s:
             return False
@@ -445,9 +448,9 @@ class RunLogger:
                 self.writer.end_journal()
         if self._starting is not None or self._process is not None:
             self._feed(len(self._unsent))
-        deferred, self._deferred = self._deferred, []
+        deferred, self._deferred, self._kept = self._deferred, [], 0
         for batch in deferred:
-            self.encoder.write(batch)
+            self.encoder.write_item(batch)
         if self._thread is not None:
             self._thread.wait()
         if self._process is not None:
