@@ -1,6 +1,7 @@
 """Build hook: compiles the scaling step's numeric kernels (drfctl/_kernels.c).
 
-The C file uses only Python's C API (no numpy headers). It is built in place, so an
+The C file uses Python's C API and numpy's (its headers from the build environment's numpy,
+2.x, whose builds run on numpy 1.x too). It is built in place, so an
 editable install finds it beside its Python module, and shipped in a wheel as an artifact.
 Where it cannot be compiled (no C compiler), the build goes on without it: drfctl then uses
 the numpy implementations of the same steps (named in the C file), slower, with results
@@ -47,10 +48,16 @@ class KernelBuildHook(BuildHookInterface):
 
     def _compile(self) -> str:
         """Compile the kernel in place; its path relative to the project root."""
+        import numpy
         from setuptools import Distribution, Extension
         from setuptools.command.build_ext import build_ext
 
-        ext = Extension(KERNEL, [SOURCE], extra_compile_args=["-O2", "-ffp-contract=off"])
+        ext = Extension(
+            KERNEL,
+            [SOURCE],
+            include_dirs=[numpy.get_include()],
+            extra_compile_args=["-O2", "-ffp-contract=off"],
+        )
         with contextlib.chdir(self.root):
             cmd = build_ext(Distribution({"name": "drfctl", "ext_modules": [ext]}))
             cmd.inplace = True

@@ -35,19 +35,54 @@
  * the sums of products (solves, matrix products) agree to round-off, LAPACK and BLAS
  * summing in another order.
  *
- * Only Python's C API and the buffer protocol are used (no numpy headers): callers pass
- * C-contiguous float64 (or bool) arrays and writable output arrays of the right sizes,
- * which are checked (ValueError naming the argument).
+ * Arguments are read through the buffer protocol: callers pass C-contiguous float64 (or
+ * bool) arrays and writable output arrays of the right sizes, which are checked (ValueError
+ * naming the argument). numpy's own arrays (not its subclasses) are read directly through
+ * numpy's C API instead, as the buffer protocol would give them: exporting a buffer costs
+ * numpy ~0.2 us a call (0.15-0.3 us, measured; it builds the buffer's format and shape
+ * first), more than most of these kernels' arithmetic, and the step passes ~50 arrays a
+ * cycle, the run log's packer 8 a cycle.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
 #include <math.h>
 #include <string.h>
+
+/* A C-contiguous, aligned, native float64 or bool numpy array (not a subclass) into view,
+ * as PyObject_GetBuffer would give it, without numpy's export: 1 if so (view->obj NULL, so
+ * PyBuffer_Release does nothing: the caller's reference keeps the array alive, and nothing
+ * can resize it while the call holds the GIL), else 0 (the buffer protocol then serves or
+ * says why not; a read-only array asked for writable among them). */
+static int numpy_view(PyObject *obj, Py_buffer *view, int flags) {
+    if (!PyArray_CheckExact(obj)) return 0;
+    PyArrayObject *a = (PyArrayObject *)obj;
+    int type = PyArray_TYPE(a);
+    if ((type != NPY_DOUBLE && type != NPY_BOOL) || !PyArray_IS_C_CONTIGUOUS(a) ||
+        !PyArray_ISALIGNED(a) || !PyArray_ISNOTSWAPPED(a))
+        return 0;
+    int writeable = PyArray_ISWRITEABLE(a);
+    if ((flags & PyBUF_WRITABLE) && !writeable) return 0;
+    view->buf = PyArray_DATA(a);
+    view->obj = NULL;
+    view->itemsize = type == NPY_DOUBLE ? 8 : 1;
+    view->len = (Py_ssize_t)PyArray_SIZE(a) * view->itemsize;
+    view->readonly = !writeable;
+    view->ndim = PyArray_NDIM(a);
+    view->format = type == NPY_DOUBLE ? "d" : "?";
+    view->shape = (Py_ssize_t *)PyArray_DIMS(a);
+    view->strides = (Py_ssize_t *)PyArray_STRIDES(a);
+    view->suboffsets = NULL;
+    view->internal = NULL;
+    return 1;
+}
 
 /* PyObject_GetBuffer with the format checked: float64 ("d") for 8-byte items, bool ("?")
  * for 1-byte ones, so that an int64 or uint8 array of the right size is refused (ValueError)
  * rather than read as doubles or flags. */
 static int get_buffer(PyObject *obj, Py_buffer *view, int flags) {
+    if (numpy_view(obj, view, flags)) return 0;
     if (PyObject_GetBuffer(obj, view, flags | PyBUF_FORMAT) < 0) return -1;
     const char *f = view->format ? view->format : "B";
     if (*f == '<' || *f == '=' || *f == '@') ++f;
@@ -1273,7 +1308,8 @@ static int pack_float(PyObject *obj, double *out) {
  * (rows, n / rows) where rows > 0: 1 if so, else 0 */
 static int pack_array(PyObject *obj, Py_ssize_t n, Py_ssize_t rows, double *out) {
     Py_buffer b;
-    if (PyObject_GetBuffer(obj, &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
+    if (!numpy_view(obj, &b, 0) &&
+        PyObject_GetBuffer(obj, &b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0) {
         PyErr_Clear();
         return 0;
     }
@@ -1471,6 +1507,7 @@ static struct PyModuleDef module = {
 };
 
 PyMODINIT_FUNC PyInit__kernels(void) {
+    import_array(); /* numpy's C API (ImportError where it cannot be had: numpy then serves) */
     const char *names[5] = {"k", "t", "gamma", "gamma_dot_prev", "override"};
     const char *vectors[3] = {"q", "qdot_prev", "qddot_prev"};
     for (int i = 0; i < 5; ++i)

@@ -1,5 +1,6 @@
 """drfctl/_kernels.c against the numpy implementations it compiles (the references)."""
 
+import array
 import math
 
 import numpy as np
@@ -599,3 +600,63 @@ def test_more_joints_than_the_kernels_take_go_to_numpy(robot, circle, params):
     assert (got_qp is None) == (ref is None)
     if ref is not None:
         np.testing.assert_array_equal(got_qp[0], ref[0])
+
+
+class _Sub(np.ndarray):
+    """An ndarray subclass: read through the buffer protocol, not numpy's C API."""
+
+
+@pytest.mark.parametrize(
+    "wrap",
+    [
+        lambda a: a.view(_Sub),
+        lambda a: array.array("d", a.tolist()),
+        lambda a: memoryview(a.copy()),
+        lambda a: bytearray(a.tobytes()),  # 1-byte items: refused as not float64
+    ],
+)
+def test_numpy_arrays_read_directly_give_what_the_buffer_protocol_gives(wrap):
+    """numpy's own arrays are read through its C API (its buffer export costs ~0.2 us a
+    call); any other object with the same values through the buffer protocol: the same
+    bits, the same refusals."""
+    from drfctl import _kernels
+
+    rng = np.random.default_rng(7)
+    q, lo, hi, a_t, a_t2, two_a = (rng.normal(size=6) for _ in range(6))
+    lo, hi = -np.abs(lo) - 1.0, np.abs(hi) + 1.0
+    args = (q, lo, hi, np.abs(a_t), np.abs(a_t2), np.abs(two_a))
+    direct = [np.empty(6), np.empty(6)]
+    _kernels.braking_box(*args, *direct)
+    other = [wrap(np.empty(6)), wrap(np.empty(6))]
+    if isinstance(other[0], bytearray):
+        with pytest.raises(ValueError, match="format"):
+            _kernels.braking_box(*(wrap(a) for a in args), *other)
+        return
+    _kernels.braking_box(*(wrap(a) for a in args), *other)
+    for d, o in zip(direct, other, strict=True):
+        assert np.frombuffer(memoryview(o).cast("B"), dtype=np.float64).tobytes() == d.tobytes()
+    assert _kernels.window_sum(wrap(q)) == _kernels.window_sum(q) == float(np.sum(q))
+
+
+@pytest.mark.parametrize(
+    "bad, match",
+    [
+        (np.zeros(12)[::2], "contiguous"),  # a strided view
+        (np.zeros(6, dtype=">f8"), "format"),  # big-endian float64
+        (np.zeros(6, dtype=np.float32), "expected"),
+    ],
+)
+def test_a_numpy_array_not_of_the_direct_layout_goes_to_the_buffer_protocol(bad, match):
+    from drfctl import _kernels
+
+    with pytest.raises((ValueError, BufferError), match=match):
+        _kernels.braking_box(bad, *([np.ones(6)] * 5), np.empty(6), np.empty(6))
+
+
+def test_a_read_only_numpy_output_is_refused():
+    from drfctl import _kernels
+
+    out = np.empty(6)
+    out.flags.writeable = False
+    with pytest.raises((ValueError, BufferError)):
+        _kernels.braking_box(*([np.ones(6)] * 6), out, np.empty(6))
