@@ -17,10 +17,12 @@ cycle the loop ran with a writer process at work (the median over the runs; the 
 before were kept for it). A timing hook around the logger measures, per run, the loop time
 (from the first cycle's hook call to the last one's) and the stall of every cycle on the
 loop thread (the time spent inside the logger's hook); the table prints the medians over the
-runs of the loop time, of its ratio to the unlogged loop of the same repeat, the median
-cycle (hook call to hook call: less disturbed by other load than the total), the median and
-the largest per-cycle stall, and the stalls' sum (the loop's time inside the logger: what
-the rest of a slowdown is not).
+runs of the loop time, of its ratio to the unlogged loop of the same repeat, the ratio of
+the shortest loop to the shortest unlogged one ("min/min": other load only lengthens a loop,
+so the shortest of the repeats is the least disturbed), the garbage collector's time within
+the loop ("gc", from ``gc.callbacks``), the median cycle (hook call to hook call: less
+disturbed by other load than the total), the median and the largest per-cycle stall, and
+the stalls' sum (the loop's time inside the logger: what the rest of a slowdown is not).
 What the log does after the loop (writing what is still buffered or queued, waiting for its
 writer, the summary, closing the file) is shown apart ("after loop"): loop + after loop is
 the logged run's whole cost.
@@ -68,17 +70,43 @@ KEPT_MODES = ("none", "after", "none, no gc", "after, no gc")
 PARTS_T_END = 25.5  # [s] the contention and parts cases' t_end: 12751 cycles
 
 
+class GcClock:
+    """The time [s] the garbage collector has spent in its passes since it was installed
+    (``gc.callbacks``), and their count."""
+
+    def __init__(self) -> None:
+        self.spent_s = 0.0
+        self.passes = 0
+        self._start = 0.0
+        gc.callbacks.append(self)
+
+    def __call__(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._start = time.perf_counter()
+        else:
+            self.spent_s += time.perf_counter() - self._start
+            self.passes += 1
+
+
+GC = GcClock()
+
+
 class TimedHook:
-    """A cycle hook timing the loop around an inner hook (or none)."""
+    """A cycle hook timing the loop around an inner hook (or none), and the garbage
+    collector's time within the loop."""
 
     def __init__(self, inner: RunLogger | None) -> None:
         self.inner = inner
         self.entries: list[float] = []
         self.stalls: list[float] = []
         self.drain_s = 0.0
+        self.gc_first_s = self.gc_last_s = 0.0
 
     def __call__(self, state: CycleState, cmd: Command) -> None:
         t0 = time.perf_counter()
+        if not self.entries:
+            self.gc_first_s = GC.spent_s
+        self.gc_last_s = GC.spent_s
         self.entries.append(t0)
         if self.inner is not None:
             self.inner(state, cmd)
@@ -94,6 +122,11 @@ class TimedHook:
     @property
     def loop_s(self) -> float:
         return self.entries[-1] - self.entries[0]
+
+    @property
+    def gc_s(self) -> float:
+        """The collector's time [s] within the loop (first to last hook call)."""
+        return self.gc_last_s - self.gc_first_s
 
 
 def one_run(robot, task, params, method, t_end, log: Path | None, threaded, defer, defer_s, kind):
@@ -136,6 +169,7 @@ def main() -> None:
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
     print(
         f"{'case':<20} {'log':<12} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
+        f"{'min/min':>7} {'gc [ms]':>8} "
         f"{'cycle median [us]':>18} "
         f"{'stall median [us]':>18} {'stall max [ms]':>15} {'stalls [ms]':>12} "
         f"{'after loop [ms]':>16} {'from':>6}"
@@ -166,6 +200,7 @@ def main() -> None:
         maxima: dict[str, list[float]] = {m: [] for m in modes}
         sums: dict[str, list[float]] = {m: [] for m in modes}
         cycle_medians: dict[str, list[float]] = {m: [] for m in modes}
+        gcs: dict[str, list[float]] = {m: [] for m in modes}
         finishes: dict[str, list[float]] = {m: [] for m in modes}
         froms: dict[str, list[int]] = {m: [] for m in modes}
         cycles = 0
@@ -195,6 +230,7 @@ def main() -> None:
                     maxima[mode].append(max(hook.stalls))
                     sums[mode].append(sum(hook.stalls))
                     cycle_medians[mode].append(statistics.median(np.diff(hook.entries)))
+                    gcs[mode].append(hook.gc_s)
                     finishes[mode].append(finish)
         plain = loops["none"]  # the ratio taken run by run (same repeat), then its median
         for mode in modes:
@@ -204,6 +240,7 @@ def main() -> None:
                 f"{task_name + ' ' + method + ' ' + str(t_end):<20} {mode:<12} {cycles:>6} "
                 f"{loop:9.3f} "
                 f"{ratio:10.3f} "
+                f"{min(loops[mode]) / min(plain):7.3f} {statistics.median(gcs[mode]) * 1e3:8.1f} "
                 f"{statistics.median(cycle_medians[mode]) * 1e6:18.1f} "
                 f"{statistics.median(medians[mode]) * 1e6:18.1f} "
                 f"{max(maxima[mode]) * 1e3:15.2f} {statistics.median(sums[mode]) * 1e3:12.1f} "
