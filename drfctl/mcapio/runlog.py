@@ -143,8 +143,8 @@ def _signals_deferred() -> Iterator[None]:
     thread (numpy's BLAS has some), and Python still runs its handler in the main thread.
     The handlers are swapped with ``_signal``'s own functions, which :mod:`signal` wraps to
     turn handlers into enums (by raising and catching a ValueError for a Python handler):
-    a hand-over's swap took 27 us so, 5.7 us this way, and ~85 us of a kept hand-over's
-    cycle in the loop (its code cold), ~10 us this way."""
+    a hand-over's swap took 27 us so, 5.7 us this way (alone; 14-17 us in the loop, where
+    its code is cold), and a kept hand-over's whole cycle went from 119 to 36 us."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
