@@ -3,10 +3,11 @@
 The control loop hands its logger each cycle as a row (the cycle's state, its command, and
 the desired pose or None). A writer process is sent each batch of rows packed (pickled and
 written to a pipe on the loop's thread), so the packing is what a streamed log costs the
-loop; a long run's batches kept for after the loop are packed too, so that the loop's
-garbage collector does not walk their objects (five a cycle) at each of its passes.
-:func:`pack` packs the rows with the compiled ``pack_cycles`` into one float64 buffer
-(:class:`PackedCycles`, ~0.3 us a cycle) where every value is of the type that layout
+loop; the batches kept for after the loop are packed too, so that the loop's garbage
+collector does not walk their objects (five a cycle) at each of its passes (a 20001-cycle
+loop's collections took 105-120 ms so, 13-22 ms packed, measured). :func:`pack` packs the
+rows with the compiled ``pack_cycles`` into one float64 buffer (:class:`PackedCycles`,
+~0.2 us a cycle alone) where every value is of the type that layout
 restores exactly (an int k, float scalars, float64 joint vectors), else field by field
 (:class:`PackedRows`, every type kept, ~3 us a cycle with its pickling); a batch to send
 drops its desired poses (the writer computes them from its copy of the stream, the same
