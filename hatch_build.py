@@ -1,8 +1,9 @@
 """Build hook: compiles the scaling step's numeric kernels (drfctl/_kernels.c).
 
 The C file uses Python's C API and numpy's (its headers from the build environment's numpy,
-2.x, whose builds run on numpy 1.x too). It is built in place, so an
-editable install finds it beside its Python module, and shipped in a wheel as an artifact.
+2.x, whose builds run on numpy 1.23 and later by default: drfctl asks for 1.26). It is
+built in place, so an editable install finds it beside its Python module, and shipped in a
+wheel as an artifact.
 Where it cannot be compiled (no C compiler), the build goes on without it: drfctl then uses
 the numpy implementations of the same steps (named in the C file), slower, with results
 equal to round-off. No fused multiply-add (-ffp-contract=off): the element-wise kernels
