@@ -1279,10 +1279,10 @@ fail:
 }
 
 
-/* pack_cycles(rows, n[, poses]) -> (bytes, statuses, pose_bytes, reported) or None: a batch of the
- * run log's cycles (rows of (CycleState, Command, pose)) as float64 values, 15 + 4 n a
- * cycle: k, t, gamma, gamma_dot_prev, override, the command's u, u_f, e_gamma, gamma_ref,
- * gamma_dot_ref, the step's gamma_dot, solve_time_us, sigma_min, gamma_dot_cap,
+/* pack_cycles(rows, n[, poses]) -> (bytes, statuses, pose_bytes, reported) or None: a
+ * batch of the run log's cycles (rows of (CycleState, Command, pose)) as float64 values,
+ * 15 + 4 n a cycle: k, t, gamma, gamma_dot_prev, override, the command's u, u_f, e_gamma,
+ * gamma_ref, gamma_dot_ref, the step's gamma_dot, solve_time_us, sigma_min, gamma_dot_cap,
  * envelope_cap, then q, qdot_prev, qddot_prev and the step's qdot (n each); statuses: each
  * step's status. Without ``poses`` each row's pose is None, pose_bytes None and reported
  * False; with it each pose is a (position, rotation) tuple, packed into pose_bytes, 24 a
@@ -1388,26 +1388,24 @@ static int pack_pose(PyObject *position, PyObject *rotation, double *out) {
 static int pack_row(PyObject *row, Py_ssize_t n, double *out, PyObject **status,
                     double *pose, int *reported) {
     if (!PyTuple_CheckExact(row) || PyTuple_GET_SIZE(row) != 3) return 0;
-    PyObject *p = PyTuple_GET_ITEM(row, 2);
-    if (pose == NULL) {
-        if (p != Py_None) return 0;
-    } else {
-        if (!PyTuple_Check(p) || PyTuple_GET_SIZE(p) != 2 ||
-            !pack_pose(PyTuple_GET_ITEM(p, 0), PyTuple_GET_ITEM(p, 1), pose))
-            return 0;
-        PyObject *cmd = PyTuple_GET_ITEM(row, 1);
-        if (!PyTuple_Check(cmd) || PyTuple_GET_SIZE(cmd) != 6) return 0;
-        PyObject *step = PyTuple_GET_ITEM(cmd, 0);
-        if (!PyTuple_Check(step) || PyTuple_GET_SIZE(step) != 9) return 0;
-        PyObject *position = PyTuple_GET_ITEM(step, 7), *rotation = PyTuple_GET_ITEM(step, 8);
-        if (position == Py_None || rotation == Py_None) {
-            memset(pose + 12, 0, 12 * sizeof(double));
-            *reported = 0;
-        } else if (!pack_pose(position, rotation, pose + 12)) {
-            return 0;
-        }
+    PyObject *p = PyTuple_GET_ITEM(row, 2), *cmd = PyTuple_GET_ITEM(row, 1);
+    if (pose == NULL ? p != Py_None
+                     : !PyTuple_Check(p) || PyTuple_GET_SIZE(p) != 2 ||
+                           !pack_pose(PyTuple_GET_ITEM(p, 0), PyTuple_GET_ITEM(p, 1), pose))
+        return 0;
+    int got = pack_cycle(PyTuple_GET_ITEM(row, 0), cmd, n, out, status);
+    if (got != 1 || pose == NULL) return got;
+    /* pack_cycle checked the command and its step: tuples of 6 and 9 */
+    PyObject *step = PyTuple_GET_ITEM(cmd, 0);
+    PyObject *position = PyTuple_GET_ITEM(step, 7), *rotation = PyTuple_GET_ITEM(step, 8);
+    if (position == Py_None || rotation == Py_None) {
+        memset(pose + 12, 0, 12 * sizeof(double));
+        *reported = 0;
+        return 1;
     }
-    return pack_cycle(PyTuple_GET_ITEM(row, 0), PyTuple_GET_ITEM(row, 1), n, out, status);
+    if (pack_pose(position, rotation, pose + 12)) return 1;
+    Py_CLEAR(*status);
+    return 0;
 }
 
 static PyObject *py_pack_cycles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
