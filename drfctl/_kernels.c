@@ -29,6 +29,9 @@
  *                    each point: the path errors and path_miss of the metrics and run log)
  *   pack_cycles      drfctl.mcapio.packing.PackedRows.of (a batch of the run log's cycles
  *                    packed to send to its writer process: the same values, one buffer)
+ *   send_cycles      drfctl.mcapio.logprocess.ItemWriter.send of a batch packed so and
+ *                    framed by drfctl.mcapio.packing.frame_cycles (one call: nothing runs
+ *                    between taking the loop's rows and sending them)
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -47,8 +50,11 @@
 #include <Python.h>
 #define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
 #include <numpy/arrayobject.h>
+#include <errno.h>
 #include <math.h>
+#include <poll.h>
 #include <string.h>
+#include <unistd.h>
 
 /* A C-contiguous, aligned, native float64 or bool numpy array (not a subclass) into view,
  * as PyObject_GetBuffer would give it, without numpy's export: 1 if so (view->obj NULL, so
@@ -1457,6 +1463,179 @@ fail:
     return NULL;
 }
 
+/* send_cycles(writer, rows, n) -> bool: a streamed batch of the run log's cycles handed to
+ * its writer process in one call, where nothing can come between taking the rows and
+ * sending them (a Python signal handler runs only between bytecodes): the compiled form of
+ * drfctl.mcapio.logprocess.ItemWriter.send of a packed batch, framed as
+ * drfctl.mcapio.packing.frame_cycles frames it. ``rows`` (rows of (CycleState, Command,
+ * None)) are packed as pack_cycles packs them, framed, appended to ``writer._backlog`` (a
+ * deque of memoryviews) and ``rows`` emptied; then the backlog is written to ``writer.fd``
+ * (non-blocking) as ItemWriter._pump(writer.limit) writes it: head first, until the pipe
+ * is full, waiting for room only while more than ``writer.limit`` bytes are held;
+ * ``writer.held`` [bytes] is kept. False (nothing done) where a row is not of the packed
+ * layout (or a status not encodable as UTF-8); OSError (BrokenPipeError: the reader is
+ * gone) from the write, the batch then in the backlog. */
+#define FRAME_CYCLES (1ULL << 63) /* drfctl.mcapio.logprocess's flag on a frame's size */
+static PyObject *str_fd, *str_backlog, *str_held, *str_limit, *str_append, *str_popleft;
+
+static void put_be(char *p, unsigned long long v, int bytes) {
+    for (int i = bytes - 1; i >= 0; --i) {
+        p[i] = (char)(v & 0xff);
+        v >>= 8;
+    }
+}
+
+/* rows packed and framed into *frame (a new bytes): 1, or 0 if not of the layout, -1 on an
+ * error */
+static int frame_rows(PyObject *rows, Py_ssize_t n, PyObject **frame) {
+    Py_ssize_t count = PyList_GET_SIZE(rows), width = PACK_SCALARS + 4 * n;
+    Py_ssize_t data_bytes = count * width * 8;
+    double *data = PyMem_Malloc((size_t)(data_bytes > 0 ? data_bytes : 1));
+    PyObject **statuses = PyMem_Calloc((size_t)(count > 0 ? count : 1), sizeof(PyObject *));
+    int got = -1;
+    if (data == NULL || statuses == NULL) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    Py_ssize_t size = 16 + data_bytes;
+    for (Py_ssize_t r = 0; r < count; ++r) {
+        got = pack_row(PyList_GET_ITEM(rows, r), n, data + r * width, &statuses[r], NULL, NULL);
+        if (got != 1) goto done;
+        Py_ssize_t len;
+        if (PyUnicode_AsUTF8AndSize(statuses[r], &len) == NULL) {
+            PyErr_Clear();
+            got = 0;
+            goto done;
+        }
+        size += 4 + len;
+    }
+    got = -1;
+    *frame = PyBytes_FromStringAndSize(NULL, 8 + size);
+    if (*frame == NULL) goto done;
+    char *out = PyBytes_AS_STRING(*frame);
+    put_be(out, (unsigned long long)size | FRAME_CYCLES, 8);
+    put_be(out + 8, (unsigned long long)count, 8);
+    put_be(out + 16, (unsigned long long)data_bytes, 8);
+    memcpy(out + 24, data, (size_t)data_bytes);
+    out += 24 + data_bytes;
+    for (Py_ssize_t r = 0; r < count; ++r) {
+        Py_ssize_t len;
+        const char *text = PyUnicode_AsUTF8AndSize(statuses[r], &len);
+        put_be(out, (unsigned long long)len, 4);
+        memcpy(out + 4, text, (size_t)len);
+        out += 4 + len;
+    }
+    got = 1;
+done:
+    if (statuses != NULL)
+        for (Py_ssize_t r = 0; r < count; ++r) Py_XDECREF(statuses[r]);
+    PyMem_Free(statuses);
+    PyMem_Free(data);
+    return got;
+}
+
+/* ItemWriter._pump(most): 0, or -1 with an OSError set */
+static int pump(int fd, PyObject *backlog, long long *held, long long most) {
+    for (;;) {
+        Py_ssize_t waiting = PySequence_Size(backlog);
+        if (waiting < 0) return -1;
+        if (waiting == 0) return 0;
+        PyObject *head = PySequence_GetItem(backlog, 0);
+        if (head == NULL) return -1;
+        Py_buffer b;
+        if (PyObject_GetBuffer(head, &b, PyBUF_SIMPLE) < 0) {
+            Py_DECREF(head);
+            return -1;
+        }
+        ssize_t written = write(fd, b.buf, (size_t)b.len);
+        int error = errno;
+        Py_ssize_t len = b.len;
+        PyBuffer_Release(&b);
+        if (written < 0) {
+            Py_DECREF(head);
+            if (error == EINTR) continue; /* its Python handler runs once this call returns */
+            if (error != EAGAIN && error != EWOULDBLOCK) {
+                errno = error;
+                PyErr_SetFromErrno(PyExc_OSError);
+                return -1;
+            }
+            if (*held <= most) return 0;
+            struct pollfd room = {fd, POLLOUT, 0};
+            Py_BEGIN_ALLOW_THREADS
+            poll(&room, 1, -1);
+            Py_END_ALLOW_THREADS
+            continue;
+        }
+        *held -= written;
+        PyObject *done;
+        if (written == len) {
+            done = PyObject_CallMethodNoArgs(backlog, str_popleft);
+        } else {
+            PyObject *rest = PySequence_GetSlice(head, written, len);
+            done = rest == NULL || PySequence_SetItem(backlog, 0, rest) < 0 ? NULL : Py_None;
+            Py_XINCREF(done);
+            Py_XDECREF(rest);
+        }
+        Py_DECREF(head);
+        if (done == NULL) return -1;
+        Py_DECREF(done);
+    }
+}
+
+static int get_long(PyObject *obj, PyObject *name, long long *out) {
+    PyObject *v = PyObject_GetAttr(obj, name);
+    if (v == NULL) return -1;
+    *out = PyLong_AsLongLong(v);
+    Py_DECREF(v);
+    return *out == -1 && PyErr_Occurred() ? -1 : 0;
+}
+
+static PyObject *py_send_cycles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 3 || !PyList_CheckExact(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "send_cycles(writer, rows: list, n: int)");
+        return NULL;
+    }
+    Py_ssize_t n = PyLong_AsSsize_t(args[2]);
+    if (n == -1 && PyErr_Occurred()) return NULL;
+    if (n < 1 || n > MAX_N) {
+        PyErr_Format(PyExc_ValueError, "n: expected 1 to %d joints", MAX_N);
+        return NULL;
+    }
+    PyObject *writer = args[0], *rows = args[1];
+    long long fd, held, limit;
+    if (get_long(writer, str_fd, &fd) < 0 || get_long(writer, str_held, &held) < 0 ||
+        get_long(writer, str_limit, &limit) < 0)
+        return NULL;
+    PyObject *backlog = PyObject_GetAttr(writer, str_backlog);
+    if (backlog == NULL) return NULL;
+    PyObject *frame = NULL, *view = NULL, *appended = NULL;
+    int got = frame_rows(rows, n, &frame);
+    if (got <= 0) {
+        Py_DECREF(backlog);
+        if (got < 0) return NULL;
+        Py_RETURN_FALSE;
+    }
+    int rc = -1;
+    Py_ssize_t size = PyBytes_GET_SIZE(frame);
+    if ((view = PyMemoryView_FromObject(frame)) == NULL) goto done;
+    if ((appended = PyObject_CallMethodOneArg(backlog, str_append, view)) == NULL) goto done;
+    held += size;
+    /* handed over: the batch is the writer's from here, whatever the pipe does */
+    if (PyList_SetSlice(rows, 0, PyList_GET_SIZE(rows), NULL) < 0) goto done;
+    rc = pump((int)fd, backlog, &held, limit);
+    PyObject *held_obj = PyLong_FromLongLong(held);
+    if (held_obj == NULL || PyObject_SetAttr(writer, str_held, held_obj) < 0) rc = -1;
+    Py_XDECREF(held_obj);
+done:
+    Py_XDECREF(appended);
+    Py_XDECREF(view);
+    Py_XDECREF(frame);
+    Py_DECREF(backlog);
+    if (rc < 0) return NULL;
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -1495,6 +1674,8 @@ static PyMethodDef methods[] = {
      "nearest_segments(a, seg, len2, centers, radii, sizes, points, out)"},
     {"pack_cycles", (PyCFunction)(void (*)(void))py_pack_cycles, METH_FASTCALL,
      "pack_cycles(rows, n[, poses]) -> (bytes, statuses, pose_bytes, reported) or None"},
+    {"send_cycles", (PyCFunction)(void (*)(void))py_send_cycles, METH_FASTCALL,
+     "send_cycles(writer, rows, n) -> bool"},
     {NULL, NULL, 0, NULL},
 };
 
@@ -1512,5 +1693,9 @@ PyMODINIT_FUNC PyInit__kernels(void) {
         if ((pack_names[i] = PyUnicode_InternFromString(names[i])) == NULL) return NULL;
     for (int i = 0; i < 3; ++i)
         if ((pack_vectors[i] = PyUnicode_InternFromString(vectors[i])) == NULL) return NULL;
+    PyObject **strs[6] = {&str_fd, &str_backlog, &str_held, &str_limit, &str_append, &str_popleft};
+    const char *texts[6] = {"fd", "_backlog", "held", "limit", "append", "popleft"};
+    for (int i = 0; i < 6; ++i)
+        if ((*strs[i] = PyUnicode_InternFromString(texts[i])) == NULL) return NULL;
     return PyModule_Create(&module);
 }

@@ -160,3 +160,21 @@ def log_a_run(robot, task, params, writer, **options):
     result = run_stream(robot, stream, params, "drf", task.name, logger)
     logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
     return result, logger
+
+
+@pytest.fixture
+def sent_packed(monkeypatch):
+    """What each streamed batch handed to a writer process in one compiled call gave:
+    (taken, rows left in the loop's list)."""
+    from drfctl.mcapio import logprocess
+
+    sent: list[tuple[bool, int]] = []
+    real = logprocess.ChildWriter.submit_rows
+
+    def spy(self, rows, n):
+        taken = real(self, rows, n)
+        sent.append((taken, len(rows)))
+        return taken
+
+    monkeypatch.setattr(logprocess.ChildWriter, "submit_rows", spy)
+    return sent

@@ -182,6 +182,33 @@ def test_a_log_streamed_by_the_writer_process_is_the_thread_s_log(robot, circle,
     assert by_process.metrics.e_max_m == by_thread.metrics.e_max_m
 
 
+def test_streamed_batches_go_to_the_forked_writer_packed_in_one_call(
+    robot, circle, tmp_path, sent_packed
+):
+    params = load_scaling("paper")  # T = 2 ms: ~520 cycles, forked at the first batch
+    _streamed(robot, circle, params, tmp_path / "t.mcap", False)
+    assert sent_packed == []  # no writer process
+    _, forked = _streamed(robot, circle, params, tmp_path / "p.mcap", True)
+    assert forked and len(sent_packed) >= 3
+    assert all(taken and left == 0 for taken, left in sent_packed)
+    records = log_records((tmp_path / "p.mcap").read_bytes())
+    assert len(records) > 500 and records == log_records((tmp_path / "t.mcap").read_bytes())
+
+
+def test_a_batch_sent_packed_to_a_child_that_died_is_a_one_line_error(robot, circle):
+    params = load_scaling("paper", ["T=0.008"])
+    rows = []
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    run_stream(robot, stream, params, "drf", circle.name, lambda s, c: rows.append((s, c, None)))
+    w = WriterProcess(Sink(), _append, target=Path("runs/a.mcap"))
+    w._process.kill()
+    w._process.join()
+    with pytest.raises(OutputWriteError) as err:
+        w.submit_rows(rows[:50], 6)
+    assert str(err.value) == "runs/a.mcap: cannot write: its writer process ended (exit code -9)"
+    assert not w.submit_rows(rows[50:], 6)  # ended: nothing taken
+
+
 def test_an_in_memory_log_is_never_forked(robot, circle):
     params = load_scaling("paper", ["T=0.008"])
     stream = SimulatedStream(robot, circle, params, 0.85)

@@ -117,7 +117,7 @@ def streams_at_once(monkeypatch):
 
 
 def test_a_log_streamed_by_a_new_interpreter_is_the_thread_s_log(
-    robot, circle, tmp_path, streams_at_once
+    robot, circle, tmp_path, streams_at_once, sent_packed
 ):
     params = load_scaling("paper")
     by_thread, logger = log_a_run(robot, circle, params, w := McapWriter(tmp_path / "t.mcap"),
@@ -127,6 +127,8 @@ def test_a_log_streamed_by_a_new_interpreter_is_the_thread_s_log(
     w.commit()
     assert isinstance(logger._process, SpawnedWriter) and logger.refused is None
     assert 0 < logger.streaming_from < by_process.trace.cycles
+    # once the batches kept for it were sent, each went packed in one call, and was taken
+    assert len(sent_packed) >= 2 and all(taken and left == 0 for taken, left in sent_packed)
     records = log_records((tmp_path / "p.mcap").read_bytes())
     assert len(records) > 600
     assert records == log_records((tmp_path / "t.mcap").read_bytes())

@@ -1,24 +1,33 @@
 """Packed batches of cycles: the compiled buffer and the field-by-field packing give the
 very columns of the cycles (values and types), a batch the buffer cannot hold exactly is
-packed field by field, and a kept batch keeps its desired poses exactly."""
+packed field by field, a kept batch keeps its desired poses exactly, and the compiled send
+of a streamed batch writes its reference frame, bit for bit, in order behind what a full
+pipe left held."""
 
+import os
 import pickle
+import select
 import struct
+import threading
 
 import numpy as np
 import pytest
 
 from drfctl.mcapio import packing
+from drfctl.mcapio.logprocess import ItemReader, ItemWriter
 from drfctl.mcapio.packing import (
+    FRAME_CYCLES,
     SCALARS,
     BatchColumns,
     PackedCycles,
     PackedRows,
     columns,
     first,
+    frame_cycles,
     keep,
     last,
     pack,
+    unframe_cycles,
 )
 from drfctl.profiles import load_scaling
 from drfctl.runner import run_stream
@@ -243,3 +252,155 @@ def test_a_batch_with_some_desired_poses_has_none_in_its_columns(rows, stream):
     assert BatchColumns.of(posed).desired is not None
     posed[1] = (posed[1][0], posed[1][1], None)
     assert BatchColumns.of(posed).desired is None  # the writer computes them all
+
+
+@pytest.fixture
+def pipe():
+    """A pipe (its default 64 KiB) with an ItemWriter on its write end; the read end."""
+    r, w = os.pipe()
+    writer = ItemWriter(w, 1 << 30)
+    yield r, writer
+    os.close(r)
+    writer.close()
+
+
+def _readable(fd: int) -> bool:
+    return bool(select.select([fd], [], [], 0)[0])
+
+
+def _read(fd: int, size: int) -> bytes:
+    out = b""
+    while len(out) < size:
+        out += os.read(fd, size - len(out))
+    return out
+
+
+def test_a_frame_of_cycles_gives_back_its_batch_exactly(rows):
+    packed = pack(rows[:100], 6)
+    frame = frame_cycles(packed)
+    (size,) = struct.unpack("!Q", frame[:8])
+    assert size & FRAME_CYCLES and size ^ FRAME_CYCLES == len(frame) - 8
+    back = unframe_cycles(frame[8:])
+    assert back == packed and back.poses is None and not back.reported
+    assert _values(back.columns()) == _values(BatchColumns.of(rows[:100]))
+    odd = PackedCycles(packed.data[: 2 * 8 * (SCALARS + 24)], ["é solved", ""])  # 2 cycles
+    assert unframe_cycles(frame_cycles(odd)[8:]) == odd
+
+
+@pytest.mark.parametrize("cut", [1, 9, 30])
+def test_a_frame_of_cycles_not_of_its_layout_is_refused(rows, cut):
+    payload = frame_cycles(pack(rows[:3], 6))[8:]
+    with pytest.raises((ValueError, struct.error)):
+        unframe_cycles(payload[:-cut])
+    with pytest.raises(ValueError, match="not of its layout"):
+        unframe_cycles(payload + b"x")
+
+
+def test_send_cycles_writes_the_reference_frame_and_empties_the_rows(rows, pipe):
+    r, writer = pipe
+    batch = list(rows[:100])
+    want = frame_cycles(pack(batch, 6))
+    assert writer.send_cycles(batch, 6) is True
+    assert batch == []  # handed over
+    assert writer.held == 0 and not writer._backlog  # the pipe took it all
+    assert _read(r, len(want)) == want and not _readable(r)
+
+
+def test_a_batch_sent_packed_is_read_back_as_its_packed_batch(rows, pipe):
+    r, writer = pipe
+    assert writer.send_cycles(list(rows[5:40]), 6)
+    writer.send((0, "a pickled item after it"))
+    reader = ItemReader(r)
+    assert reader.recv() == (0, pack(rows[5:40], 6))
+    assert reader.recv() == (0, "a pickled item after it")
+
+
+@pytest.mark.parametrize(
+    "state, step",
+    [
+        ({"override": 1}, None),
+        ({"q": np.zeros(6, dtype=np.float32)}, None),
+        (None, {"status": b"solved"}),
+        (None, {"status": "\udc80"}),  # a lone surrogate: no UTF-8 for it
+    ],
+)
+def test_send_cycles_does_nothing_with_rows_not_of_the_packed_layout(rows, pipe, state, step):
+    r, writer = pipe
+    batch = [rows[0], _with(rows[1], state, step), rows[2]]
+    before = list(batch)
+    assert writer.send_cycles(batch, 6) is False
+    assert batch == before and writer.held == 0 and not writer._backlog and not _readable(r)
+
+
+def test_a_row_with_its_desired_pose_is_not_sent_packed(rows, pipe):
+    s, c, _ = rows[3]
+    batch = [(s, c, ("pose", "kept"))]
+    assert pipe[1].send_cycles(batch, 6) is False and len(batch) == 1
+
+
+def test_what_a_full_pipe_does_not_take_is_held_and_written_in_order(rows, pipe):
+    """64 KiB of pipe, ~32 kB a batch: the second batch is taken in part, the rest held; a
+    pickled item sent then goes behind them, and all arrive whole and in order once read."""
+    r, writer = pipe
+    batches = [list(rows[i : i + 100]) for i in range(6)]
+    frames = [frame_cycles(pack(b, 6)) for b in batches]
+    for b in batches:
+        assert writer.send_cycles(b, 6) and b == []
+    writer.send((0, "last"))
+    assert len(rows) >= 105
+    assert writer.held == sum(len(m) for m in writer._backlog) > 3 * len(frames[0])
+    reader = ItemReader(r)
+    got = []
+    done = threading.Thread(target=lambda: got.extend(reader.recv() for _ in range(7)))
+    done.start()
+    writer.flush()
+    done.join(30)
+    assert writer.held == 0 and not writer._backlog
+    assert got == [(0, unframe_cycles(f[8:])) for f in frames] + [(0, "last")]
+
+
+def test_past_its_limit_send_cycles_waits_for_the_reader(rows):
+    r, w = os.pipe()
+    writer = ItemWriter(w, 60_000)
+    got = bytearray()
+
+    def slow_reader():
+        while chunk := os.read(r, 8192):
+            got.extend(chunk)
+
+    reader = threading.Thread(target=slow_reader)
+    reader.start()
+    try:
+        most = 0
+        for i in range(12):
+            assert writer.send_cycles(list(rows[i : i + 100]), 6)
+            most = max(most, writer.held)
+        assert 0 < most <= 60_000  # it returns once the limit is held at most
+        writer.flush()
+    finally:
+        writer.close()
+        reader.join(30)
+    want = b"".join(frame_cycles(pack(rows[i : i + 100], 6)) for i in range(12))
+    assert bytes(got) == want
+
+
+def test_a_batch_sent_to_a_closed_pipe_is_a_broken_pipe_with_the_rows_handed_over(rows):
+    r, w = os.pipe()
+    os.close(r)
+    writer = ItemWriter(w, 1 << 30)
+    batch = list(rows[:10])
+    with pytest.raises(BrokenPipeError):
+        writer.send_cycles(batch, 6)
+    assert batch == [] and len(writer._backlog) == 1  # the writer's, as a sent item is
+    writer.close()
+
+
+def test_send_cycles_refuses_what_is_not_a_writer_s_rows(rows, pipe):
+    from drfctl._kernels import send_cycles
+
+    with pytest.raises(TypeError):
+        send_cycles(pipe[1], tuple(rows[:2]), 6)
+    with pytest.raises(ValueError, match="n: expected 1 to 15 joints"):
+        send_cycles(pipe[1], [], 16)
+    with pytest.raises(AttributeError):
+        send_cycles(object(), list(rows[:2]), 6)

@@ -35,10 +35,11 @@ from collections import deque
 from collections.abc import Callable, Iterable
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import Any, Generic, TypeVar
+from typing import Any, Generic, NoReturn, TypeVar
 
 from mcap.writer import Writer
 
+from drfctl.mcapio.packing import FRAME_CYCLES, send_cycles, unframe_cycles
 from drfctl.outputs import OutputWriteError
 
 Context = TypeVar("Context")
@@ -48,7 +49,9 @@ PIPE_BYTES = 1 << 20  # [bytes] the pipe to the child: ~30 batches of 100 cycles
 #: [bytes] items the caller holds while the pipe is full (~2000 batches of 100 cycles);
 #: past it the caller waits for the child
 BACKLOG_BYTES = 64 << 20
-_FRAME = struct.Struct("!Q")  # an item's pickled size, before it on the pipe
+#: an item's pickled size before it on the pipe, or a packed batch of cycles' (its
+#: FRAME_CYCLES bit set: drfctl.mcapio.packing.frame_cycles)
+_FRAME = struct.Struct("!Q")
 
 
 def available() -> bool:
@@ -84,6 +87,8 @@ class ItemReader:
 
     def recv(self) -> Any:
         (size,) = _FRAME.unpack(self._exactly(_FRAME.size))
+        if size & FRAME_CYCLES:  # a batch the loop sent packed (ItemWriter.send_cycles)
+            return _ITEM, unframe_cycles(self._exactly(size ^ FRAME_CYCLES))
         return pickle.loads(self._exactly(size))
 
 
@@ -104,6 +109,15 @@ class ItemWriter:
         self._backlog.append(memoryview(_FRAME.pack(len(data)) + data))
         self.held += _FRAME.size + len(data)
         self._pump(self.limit)
+
+    def send_cycles(self, rows: list[Any], n: int) -> bool:
+        """The run log's ``rows`` (of a robot of ``n`` joints, without their desired poses)
+        packed and sent as one item, a :class:`~drfctl.mcapio.packing.PackedCycles`, and
+        ``rows`` emptied: by the compiled ``send_cycles`` (what :meth:`send` of the packed
+        batch does, in one call: nothing runs between taking the rows and sending them, so
+        a signal cannot come between). False (nothing done) where it is not built or the
+        rows are not of its layout."""
+        return send_cycles is not None and send_cycles(self, rows, n)
 
     def flush(self) -> None:
         """Wait until the pipe has taken everything."""
@@ -210,6 +224,7 @@ class ChildWriter(abc.ABC):
     _items: ItemWriter
     _replies: Connection
     _stopped: bool
+    _poller: Any = None  # a select.poll on the replies, made at the first submit
 
     @abc.abstractmethod
     def _kill_child(self) -> None:
@@ -219,11 +234,11 @@ class ChildWriter(abc.ABC):
     def _join_child(self) -> int | None:
         """Wait for the child to end; its exit code."""
 
-    def _failed(self, exc: BaseException) -> None:
+    def _failed(self, exc: BaseException) -> NoReturn:
         self._end(kill=True)
         raise exc
 
-    def _died(self) -> None:
+    def _died(self) -> NoReturn:
         code = self._join_child()
         self._failed(
             OutputWriteError(
@@ -259,9 +274,32 @@ class ChildWriter(abc.ABC):
         raises a pending error."""
         if self._stopped:
             return
-        if self._replies.poll():  # only errors come unasked
+        if self._unasked():  # only errors come unasked
             self._reply()
         self._send((_ITEM, item))
+
+    def submit_rows(self, rows: list[Any], n: int) -> bool:
+        """The run log's ``rows`` sent as one packed item and emptied, where they are of
+        the packed layout (:meth:`ItemWriter.send_cycles`); False (nothing done) where not,
+        or where the child has stopped; raises a pending error."""
+        if self._stopped:
+            return False
+        if self._unasked():
+            self._reply()
+        try:
+            return self._items.send_cycles(rows, n)
+        except (BrokenPipeError, ConnectionError):  # the child is gone
+            self._died()
+
+    def _unasked(self) -> bool:
+        """Whether a reply (an error) or the end of the replies' pipe waits: a poll object
+        kept for it (``Connection.poll`` builds a selector each time: 4.5 us a call against
+        0.9 us, and a submit is on the control loop's thread)."""
+        poller = self._poller
+        if poller is None:
+            poller = self._poller = select.poll()
+            poller.register(self._replies.fileno(), select.POLLIN)
+        return bool(poller.poll(0))
 
     def call(self, fn: Callable[..., Any], *args: Any) -> Any:
         """``fn(context, *args)`` in the child once every item before is done; its result

@@ -17,6 +17,7 @@ numbers), a kept one (:func:`keep`) packs them too. The writer encodes every for
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -44,10 +45,17 @@ _STEP = (
 
 try:
     from drfctl._kernels import pack_cycles as _pack_cycles
-except ImportError:  # not compiled: every batch packed field by field
-    _pack_cycles = None
+    from drfctl._kernels import send_cycles
+except ImportError:  # not compiled: every batch packed field by field, and pickled to send
+    _pack_cycles = send_cycles = None
 if Command._fields != _COMMAND or ScalerStep._fields != _STEP:  # the kernel's layout
-    _pack_cycles = None
+    _pack_cycles = send_cycles = None
+
+#: set in a frame's size on a writer process's pipe: the frame is a packed batch of cycles
+#: (:func:`frame_cycles`), not a pickled item
+FRAME_CYCLES = 1 << 63
+_HEADER = struct.Struct("!QQQ")  # the frame's size | FRAME_CYCLES, its cycles, data bytes
+_LENGTH = struct.Struct("!I")  # a status's UTF-8 bytes
 
 
 class BatchColumns(NamedTuple):
@@ -200,6 +208,10 @@ class PackedCycles:
     def __len__(self) -> int:
         return len(self.statuses)
 
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # as a tuple of its fields: half a dataclass's pickling time (2.2 against 4.7 us)
+        return PackedCycles, (self.data, self.statuses, self.poses, self.reported)
+
     def _values(self) -> np.ndarray:
         return np.frombuffer(self.data, dtype=np.float64).reshape(len(self), -1)
 
@@ -268,6 +280,32 @@ def pack(rows: list[Row], n: int) -> PackedCycles | PackedRows:
         if packed is not None:
             return PackedCycles(*packed)
     return PackedRows.of(rows)
+
+
+def frame_cycles(packed: PackedCycles) -> bytes:
+    """A packed batch without poses framed for a writer process's pipe, as the compiled
+    ``send_cycles`` frames the rows it packs (this is its reference): the payload's size
+    [bytes] with :data:`FRAME_CYCLES` set, the cycles, the data's size, the data, then each
+    status's UTF-8 bytes after their length (big-endian sizes)."""
+    texts = [status.encode() for status in packed.statuses]
+    tail = b"".join(_LENGTH.pack(len(text)) + text for text in texts)
+    size = _HEADER.size - 8 + len(packed.data) + len(tail)
+    return _HEADER.pack(size | FRAME_CYCLES, len(texts), len(packed.data)) + packed.data + tail
+
+
+def unframe_cycles(payload: bytes) -> PackedCycles:
+    """A :func:`frame_cycles` frame's payload (what follows its size) as the packed batch;
+    ValueError where it is not of that layout."""
+    count, data_bytes = struct.unpack_from("!QQ", payload)
+    end = 16 + data_bytes
+    data, statuses = payload[16:end], []
+    for _ in range(count):
+        (length,) = _LENGTH.unpack_from(payload, end)
+        statuses.append(payload[end + 4 : end + 4 + length].decode())
+        end += 4 + length
+    if end != len(payload) or len(data) != data_bytes or (count and data_bytes % (8 * count)):
+        raise ValueError("a frame of cycles not of its layout")
+    return PackedCycles(data, statuses)
 
 
 def keep(rows: list[Row], n: int) -> PackedCycles | list[Row]:

@@ -29,7 +29,7 @@ import signal
 import threading
 import time
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -283,6 +283,9 @@ class RunLogger:
         self._process: ChildWriter | None = None  # the writer process at work
         self._unsent: deque[Batch] = deque()  # batches for it, not yet sent
         self._inherited: list[Batch] = []  # the batches a forked writer inherited
+        #: the writer process's submit_rows once every batch before is sent: a batch then
+        #: goes to it in one compiled call, with no signal handler swapped around it
+        self._send_rows: Callable[[list[Row], int], bool] | None = None
         #: why the writer process started afresh did not take the log (then forked)
         self.refused: str | None = None
         #: the first cycle the loop ran with a writer process at work (the cycles before it
@@ -293,10 +296,13 @@ class RunLogger:
         # the desired pose now, while the stream has it at hand from the controller's query
         # (a writer process computes its own: it is not sent)
         streaming = self._process is not None or self._starting is not None
-        self._rows.append((state, cmd, None if streaming else self.stream.pose(state.gamma)))
-        if len(self._rows) >= BATCH:
-            with _signals_deferred():
-                self._hand_over()
+        rows = self._rows
+        rows.append((state, cmd, None if streaming else self.stream.pose(state.gamma)))
+        if len(rows) >= BATCH:
+            send = self._send_rows
+            if send is None or not send(rows, self.robot.dof):
+                with _signals_deferred():
+                    self._hand_over()
 
     on_cycle = __call__
 
@@ -386,6 +392,7 @@ class RunLogger:
         self._inherited = pending
         self.streaming_from = last(pending[-1])[0] + 1
         self.writer.hand_over(ForwardedWriter(self._process))
+        self._send_rows = self._process.submit_rows
 
     def _feed(self, most: int = FEED_BATCHES) -> None:
         """Send the writer process up to ``most`` waiting batches, in order; a process
@@ -414,11 +421,14 @@ class RunLogger:
             self._starting, self._process = None, starting
             self.writer.hand_over(ForwardedWriter(starting))
             self.streaming_from = last(self._unsent[-1])[0] + 1
-        assert self._process is not None
+        process = self._process
+        assert process is not None
         dof = self.robot.dof
         for _ in range(min(most, len(self._unsent))):
             batch = self._unsent.popleft()  # a kept one packed already
-            self._process.submit(pack(batch, dof) if isinstance(batch, list) else batch)
+            process.submit(pack(batch, dof) if isinstance(batch, list) else batch)
+        if not self._unsent:
+            self._send_rows = process.submit_rows
 
     def _keep(self, rows: int) -> bool:
         """Whether a batch of ``rows`` cycles is kept for after the loop."""
