@@ -289,8 +289,9 @@ class PartHook(TimedHook):
     """What a writer process's hook does, piece by piece, without a log: keep the cycles (a
     batch of BATCH, then dropped), pack and pickle each batch (as it is sent), and start a
     child at the first batch: one forked that only sleeps (so that the loop's pages are
-    shared with it, copy on write), or a new interpreter that is sent each packed batch
-    (pickled and written to its pipe as a writer process's are) and drops it."""
+    shared with it, copy on write), or a new interpreter that is sent each batch (packed,
+    framed and written to its pipe in one compiled call, as the run logger sends a batch
+    to its writer process) and drops it."""
 
     def __init__(self, pack: bool, child: str | None, dof: int) -> None:
         super().__init__(None)
@@ -321,8 +322,9 @@ class PartHook(TimedHook):
             self._start()
         self.rows.append((state, cmd, None))
         if len(self.rows) >= BATCH:
-            if self.pipe is not None:
-                self.pipe.send(pack(self.rows, self.dof))
+            if self.pipe is not None:  # as the logger sends a batch: in one compiled call
+                if not self.pipe.send_cycles(self.rows, self.dof):
+                    self.pipe.send(pack(self.rows, self.dof))
             elif self.pack:
                 pickle.dumps(pack(self.rows, self.dof), protocol=pickle.HIGHEST_PROTOCOL)
             self.rows = []

@@ -29,6 +29,7 @@
  *                    each point: the path errors and path_miss of the metrics and run log)
  *   pack_cycles      drfctl.mcapio.packing.PackedRows.of (a batch of the run log's cycles
  *                    packed to send to its writer process: the same values, one buffer)
+ *   keep_cycles      drfctl.mcapio.packing.keep and the list it is kept in (one call)
  *   send_cycles      drfctl.mcapio.logprocess.ItemWriter.send of a batch packed so and
  *                    framed by drfctl.mcapio.packing.frame_cycles (one call: nothing runs
  *                    between taking the loop's rows and sending them)
@@ -1636,6 +1637,37 @@ done:
     Py_RETURN_TRUE;
 }
 
+/* keep_cycles(kept, rows, n, factory) -> bool: a batch of the run log's cycles kept for
+ * after the loop in one call, where nothing can come between taking the rows and keeping
+ * them: ``rows`` (of (CycleState, Command, (position, rotation))) packed as
+ * pack_cycles(rows, n, True) packs them, ``factory(*packed)`` (PackedCycles) appended to
+ * the list ``kept`` and ``rows`` emptied. The factory runs before anything is taken (its
+ * Python code may raise, a KeyboardInterrupt among them: the rows are then untouched).
+ * False (nothing done) where a row is not of the packed layout. */
+static PyObject *py_keep_cycles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 4 || !PyList_CheckExact(args[0]) || !PyList_CheckExact(args[1])) {
+        PyErr_SetString(PyExc_TypeError, "keep_cycles(kept: list, rows: list, n: int, factory)");
+        return NULL;
+    }
+    PyObject *pack_args[3] = {args[1], args[2], Py_True};
+    PyObject *packed = py_pack_cycles(NULL, pack_args, 3);
+    if (packed == NULL) return NULL;
+    if (packed == Py_None) {
+        Py_DECREF(packed);
+        Py_RETURN_FALSE;
+    }
+    PyObject *batch = PyObject_Call(args[3], packed, NULL);
+    Py_DECREF(packed);
+    if (batch == NULL) return NULL;
+    int rc = PyList_Append(args[0], batch);
+    Py_DECREF(batch);
+    if (rc < 0) return NULL;
+    /* kept: the rows are emptied before control returns to Python */
+    if (PyList_SetSlice(args[1], 0, PyList_GET_SIZE(args[1]), NULL) < 0) return NULL;
+    Py_RETURN_TRUE;
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -1676,6 +1708,8 @@ static PyMethodDef methods[] = {
      "pack_cycles(rows, n[, poses]) -> (bytes, statuses, pose_bytes, reported) or None"},
     {"send_cycles", (PyCFunction)(void (*)(void))py_send_cycles, METH_FASTCALL,
      "send_cycles(writer, rows, n) -> bool"},
+    {"keep_cycles", (PyCFunction)(void (*)(void))py_keep_cycles, METH_FASTCALL,
+     "keep_cycles(kept, rows, n, factory) -> bool"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -25,6 +25,7 @@ from drfctl.mcapio.packing import (
     first,
     frame_cycles,
     keep,
+    keep_into,
     last,
     pack,
     unframe_cycles,
@@ -404,3 +405,35 @@ def test_send_cycles_refuses_what_is_not_a_writer_s_rows(rows, pipe):
         send_cycles(pipe[1], [], 16)
     with pytest.raises(AttributeError):
         send_cycles(object(), list(rows[:2]), 6)
+
+
+def test_keep_into_keeps_what_keep_packs_and_empties_the_rows(rows, stream):
+    batch = _posed(rows[:100], stream)
+    want = keep(list(batch), 6)
+    assert isinstance(want, PackedCycles)
+    kept: list = ["an earlier batch"]
+    assert keep_into(kept, batch, 6) is True
+    assert batch == [] and kept[0] == "an earlier batch" and kept[1] == want
+
+
+def test_keep_into_does_nothing_with_rows_not_of_the_packed_layout(rows, stream):
+    batch = [*_posed(rows[:2], stream), rows[2]]  # the last without its desired pose
+    kept: list = []
+    assert keep_into(kept, batch, 6) is False
+    assert kept == [] and len(batch) == 3
+
+
+def test_a_batch_whose_keeping_is_interrupted_is_left_to_the_loop(rows, stream):
+    """The batch is made before anything is taken: a KeyboardInterrupt there (as a signal
+    handler raises it) leaves the rows whole and nothing kept."""
+    from drfctl._kernels import keep_cycles
+
+    def interrupted(*_packed):
+        raise KeyboardInterrupt
+
+    batch, kept = _posed(rows[:10], stream), []
+    with pytest.raises(KeyboardInterrupt):
+        keep_cycles(kept, batch, 6, interrupted)
+    assert kept == [] and len(batch) == 10
+    with pytest.raises(TypeError):
+        keep_cycles((), batch, 6, PackedCycles)

@@ -333,12 +333,26 @@ def _logged_bytes(
     return buffer.getvalue()
 
 
-def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(robot, circle):
+def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(
+    robot, circle, monkeypatch
+):
     """After the loop (the default), on the writer thread past ``defer_cycles`` (here 200
     of the run's ~320 cycles: both in one run) and inline at every batch: the same log."""
+    from drfctl.mcapio import runlog
+
+    kept_at_once = []
+    real = runlog.keep_into
+
+    def spy(*args):
+        kept_at_once.append(real(*args))
+        return kept_at_once[-1]
+
+    monkeypatch.setattr(runlog, "keep_into", spy)
     params = load_scaling("paper", ["T=0.008"])
     inline = log_records(_logged_bytes(robot, circle, params, False))
+    assert kept_at_once == []
     after_loop = log_records(_logged_bytes(robot, circle, params, True))
+    assert len(kept_at_once) >= 3 and all(kept_at_once)  # each whole batch, in one call
     both = log_records(_logged_bytes(robot, circle, params, True, defer_cycles=200))
     # the first batch kept by wall time (1 ns from it), the thread from the second on
     by_time = log_records(_logged_bytes(robot, circle, params, True, defer_cycles=0, defer_s=1e-9))

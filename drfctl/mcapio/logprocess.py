@@ -5,10 +5,11 @@ thread, but not off its interpreter: its work holds the GIL the loop needs, and 
 long streamed run's loop by 30-60 %. A :class:`WriterProcess` is a child forked from the
 caller, so it starts with the caller's objects (the logger, its robot and stream, the open
 file), and does the work on its own interpreter; the caller only sends each item (pickled
-and written to a pipe on the caller's thread: no feeder thread) and may ``call`` a function
-on the child's objects and get its result back. The caller never waits for a full pipe
-while the child is behind: what the pipe does not take is held (up to
-:data:`BACKLOG_BYTES`) and written at the next item, or when a call or the end needs it.
+and written to a pipe on the caller's thread: no feeder thread; a run log's batch of cycles
+packed and written in one compiled call instead, :meth:`ItemWriter.send_cycles`) and may
+``call`` a function on the child's objects and get its result back. The caller never
+waits for a full pipe while the child is behind: what the pipe does not take is held (up
+to :data:`BACKLOG_BYTES`) and written at the next item, or when a call or the end needs it.
 An error in the child is kept and raised in the caller at its next
 :meth:`~WriterProcess.submit` or :meth:`~WriterProcess.call` (items after it are
 dropped); a child that dies is an error naming its exit code.

@@ -1,11 +1,14 @@
 """A batch of the run log's cycles: the rows the loop hands over, packed, and in columns.
 
 The control loop hands its logger each cycle as a row (the cycle's state, its command, and
-the desired pose or None). A writer process is sent each batch of rows packed (pickled and
-written to a pipe on the loop's thread), so the packing is what a streamed log costs the
-loop; the batches kept for after the loop are packed too, so that the loop's garbage
-collector does not walk their objects (five a cycle) at each of its passes (a 20001-cycle
-loop's collections took 105-120 ms so, 13-22 ms packed, measured). :func:`pack` packs the
+the desired pose or None). A writer process is sent each batch of rows packed, on the loop's
+thread, so the packing is what a streamed log costs the loop: once the writer is at work, in
+one compiled call that packs, frames (:func:`frame_cycles`, its reference) and writes it
+(``send_cycles``, :meth:`~drfctl.mcapio.logprocess.ItemWriter.send_cycles`), else pickled.
+The batches kept for after the loop are packed too (:func:`keep`, or :func:`keep_into` in
+one compiled call), so that the loop's garbage collector does not walk their objects (five a
+cycle) at each of its passes (a 20001-cycle loop's collections took 105-120 ms so, 13-22 ms
+packed, measured). :func:`pack` packs the
 rows with the compiled ``pack_cycles`` into one float64 buffer (:class:`PackedCycles`,
 ~0.2 us a cycle alone) where every value is of the type that layout
 restores exactly (an int k, float scalars, float64 joint vectors), else field by field
@@ -44,12 +47,13 @@ _STEP = (
 )
 
 try:
+    from drfctl._kernels import keep_cycles as _keep_cycles
     from drfctl._kernels import pack_cycles as _pack_cycles
     from drfctl._kernels import send_cycles
 except ImportError:  # not compiled: every batch packed field by field, and pickled to send
-    _pack_cycles = send_cycles = None
+    _pack_cycles = _keep_cycles = send_cycles = None
 if Command._fields != _COMMAND or ScalerStep._fields != _STEP:  # the kernel's layout
-    _pack_cycles = send_cycles = None
+    _pack_cycles = _keep_cycles = send_cycles = None
 
 #: set in a frame's size on a writer process's pipe: the frame is a packed batch of cycles
 #: (:func:`frame_cycles`), not a pickled item
@@ -280,6 +284,14 @@ def pack(rows: list[Row], n: int) -> PackedCycles | PackedRows:
         if packed is not None:
             return PackedCycles(*packed)
     return PackedRows.of(rows)
+
+
+def keep_into(kept: list[Batch], rows: list[Row], n: int) -> bool:
+    """``rows`` packed as :func:`keep` packs them, appended to ``kept`` and emptied, in one
+    compiled call (``keep_cycles``: nothing runs between taking the rows and keeping them,
+    so a signal cannot come between); False (nothing done) where it is not built or the
+    rows are not of the packed layout."""
+    return _keep_cycles is not None and _keep_cycles(kept, rows, n, PackedCycles)
 
 
 def frame_cycles(packed: PackedCycles) -> bytes:

@@ -3,7 +3,9 @@
 Writing: :class:`RunLogger` is the cycle hook of a logged run; it writes the metadata and
 embedded profiles first (:class:`~drfctl.mcapio.source.RunSource`), then the cycles in
 batches, each batch's tool poses and path errors computed once (and kept for the run's
-:class:`~drfctl.record.RunRecord`). The control loop only appends its cycle to a list; the
+:class:`~drfctl.record.RunRecord`). The control loop only appends its cycle to a list and,
+every :data:`BATCH` cycles, hands the list over (packed: :mod:`~drfctl.mcapio.packing`; in
+one compiled call where it can be, else with Ctrl-C and SIGTERM held back around it); the
 batches are encoded and written as the run goes by a writer process forked for them
 (:class:`~drfctl.mcapio.logprocess.WriterProcess`, where one may be) or a writer thread
 (:class:`~drfctl.mcapio.logwriter.WriterThread`), so a killed run's log keeps all but its
@@ -66,7 +68,17 @@ from drfctl.mcapio.logprocess import ChildWriter, ForwardedWriter, WriterProcess
 from drfctl.mcapio.logspawn import SpawnedWriter, WriterRefusedError
 from drfctl.mcapio.logspawn import available as spawn_available
 from drfctl.mcapio.logwriter import WriterThread
-from drfctl.mcapio.packing import Batch, PackedCycles, PackedRows, Row, first, keep, last, pack
+from drfctl.mcapio.packing import (
+    Batch,
+    PackedCycles,
+    PackedRows,
+    Row,
+    first,
+    keep,
+    keep_into,
+    last,
+    pack,
+)
 from drfctl.mcapio.recording import LoadedStream
 from drfctl.mcapio.source import (
     STREAM_ATTACHMENT,
@@ -137,7 +149,9 @@ def _signals_deferred() -> Iterator[None]:
     """Ctrl-C and SIGTERM held back until the block ends, then raised again (so that their
     own handlers run, once each, in the order they came): a KeyboardInterrupt raised inside
     a hand-over would lose the batch it had taken from the loop's list and not yet given to
-    its writer. Outside the main thread (where Python runs no signal handler): nothing.
+    its writer. Outside the main thread (where Python runs no signal handler): nothing. A
+    batch kept or sent in one compiled call (:meth:`RunLogger._at_once`) needs none: no
+    Python code, so no signal handler, runs between taking its rows and giving them away.
 
     Not a blocked signal mask: a signal sent to the process is then taken by any other
     thread (numpy's BLAS has some), and Python still runs its handler in the main thread.
@@ -283,8 +297,10 @@ class RunLogger:
         self._process: ChildWriter | None = None  # the writer process at work
         self._unsent: deque[Batch] = deque()  # batches for it, not yet sent
         self._inherited: list[Batch] = []  # the batches a forked writer inherited
-        #: the writer process's submit_rows once every batch before is sent: a batch then
-        #: goes to it in one compiled call, with no signal handler swapped around it
+        #: a batch is kept in one compiled call (see _at_once) until a writer takes over
+        self._keeping = threaded
+        #: the writer process's submit_rows once every batch before it is sent: a batch
+        #: then goes to it in one compiled call
         self._send_rows: Callable[[list[Row], int], bool] | None = None
         #: why the writer process started afresh did not take the log (then forked)
         self.refused: str | None = None
@@ -298,13 +314,21 @@ class RunLogger:
         streaming = self._process is not None or self._starting is not None
         rows = self._rows
         rows.append((state, cmd, None if streaming else self.stream.pose(state.gamma)))
-        if len(rows) >= BATCH:
-            send = self._send_rows
-            if send is None or not send(rows, self.robot.dof):
-                with _signals_deferred():
-                    self._hand_over()
+        if len(rows) >= BATCH and not self._at_once(rows):
+            with _signals_deferred():
+                self._hand_over()
 
     on_cycle = __call__
+
+    def _at_once(self, rows: list[Row]) -> bool:
+        """The batch ``rows`` kept or sent in one compiled call, where it can be: nothing
+        then runs between taking the rows and giving them away, so no signal handlers are
+        swapped around it (as :meth:`_hand_over`'s are: 6-17 us a batch); False where not
+        (nothing done)."""
+        send = self._send_rows
+        if send is not None:
+            return send(rows, self.robot.dof)
+        return self._keeping and self._keep_rows(rows, self.robot.dof)
 
     def _hand_over(self) -> None:
         rows, self._rows = self._rows, []
@@ -321,6 +345,7 @@ class RunLogger:
             self._deferred.append(keep(rows, self.robot.dof))  # packed: no objects for the gc
             self._kept += len(rows)
         else:  # a long run: a writer from here on, the kept cycles first
+            self._keeping = False
             pending, self._deferred, self._kept = [*self._deferred, rows], [], 0
             if self.spawn and self.writer.resumable and spawn_available():
                 try:
@@ -429,6 +454,15 @@ class RunLogger:
             process.submit(pack(batch, dof) if isinstance(batch, list) else batch)
         if not self._unsent:
             self._send_rows = process.submit_rows
+
+    def _keep_rows(self, rows: list[Row], n: int) -> bool:
+        """The batch ``rows`` kept for after the loop in one compiled call, and emptied,
+        where it is to be kept (see :meth:`_keep`) and of the packed layout."""
+        count = len(rows)
+        if not self._keep(count) or not keep_into(self._deferred, rows, n):
+            return False
+        self._kept += count
+        return True
 
     def _keep(self, rows: int) -> bool:
         """Whether a batch of ``rows`` cycles is kept for after the loop."""
