@@ -22,6 +22,8 @@
  *   window_sum       numpy's sum, for drfctl.scaling.drf.FlyWheel.value
  *   drf_input        drfctl.scaling.drf.DelayRecovery.step's input to its scaler (the
  *                    fly-wheel's value, the PID and u, one call)
+ *   flywheel_wind    drfctl.scaling.drf.DelayRecovery.step's fly-wheel push after the
+ *                    scaler's step (what it winds on, and FlyWheel.push, one call)
  *   planner_motion   drfctl.planner.Planner.setpoint / .pose (the timing law, line or arc,
  *                    orientation spline; the rotation's exp3 and product stay in Python)
  *   hermite_motion   drfctl.stream.RecordedStream._setpoint / ._pose (the spline)
@@ -863,6 +865,48 @@ static PyObject *py_drf_input(PyObject *self, PyObject *const *args, Py_ssize_t 
     return Py_BuildValue("(ddd)", u, u_f, e);
 }
 
+/* flywheel_wind(window, at, gamma_dot, u, override, step_cap, on_cap): DelayRecovery.step's
+ * arithmetic after the scaler's step, FlyWheel.push of what it winds on: known = min(u,
+ * step_cap) if on_cap else min(u, gamma_dot_cap(override)) (Python's min and the override's
+ * cap: the override below 1, else inf), then window[head] = (min(gamma_dot, known) if
+ * on_cap else gamma_dot) - known and head = (head + 1) % Ff, where at: float64 [head]. */
+static PyObject *py_flywheel_wind(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError,
+                        "flywheel_wind(window, at, gamma_dot, u, override, step_cap, on_cap)");
+        return NULL;
+    }
+    double gamma_dot, u, override, step_cap;
+    if (as_double(args[2], &gamma_dot) < 0 || as_double(args[3], &u) < 0 ||
+        as_double(args[4], &override) < 0 || as_double(args[5], &step_cap) < 0)
+        return NULL;
+    int on_cap = PyObject_IsTrue(args[6]);
+    if (on_cap < 0) return NULL;
+    Views vs = {.got = 0};
+    Py_ssize_t ff = sizing_view(&vs, args[0], 1, 1, 1, -1, "window");
+    if (ff < 0) return NULL;
+    if (view(&vs, args[1], 8, 1, 1, "at") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    double *window = f64(&vs, 0), *at = f64(&vs, 1);
+    const double head = at[0];
+    if (!(head >= 0.0 && head < (double)ff && head == floor(head))) {
+        release(&vs);
+        PyErr_SetString(PyExc_ValueError, "at: expected a head within the window");
+        return NULL;
+    }
+    const double cap = on_cap ? step_cap : (override < 1.0 ? override : INFINITY);
+    const double known = cap < u ? cap : u; /* min(u, cap) */
+    const double wound = on_cap && known < gamma_dot ? known : gamma_dot;
+    const Py_ssize_t i = (Py_ssize_t)head;
+    window[i] = wound - known;
+    at[0] = (double)((i + 1) % ff);
+    release(&vs);
+    Py_RETURN_NONE;
+}
+
 /* Python's bisect.bisect_right on n sorted doubles. */
 static Py_ssize_t bisect_right(const double *a, Py_ssize_t n, double x) {
     Py_ssize_t lo = 0, hi = n;
@@ -1675,6 +1719,8 @@ static PyMethodDef methods[] = {
      "braking_box(q, q_min, q_max, aT, aT2, two_a, lower, upper)"},
     {"intersect", (PyCFunction)(void (*)(void))py_intersect, METH_FASTCALL,
      "intersect(lowers, uppers, lower, upper) -> non-empty"},
+    {"flywheel_wind", (PyCFunction)(void (*)(void))py_flywheel_wind, METH_FASTCALL,
+     "flywheel_wind(window, at, gamma_dot, u, override, step_cap, on_cap)"},
     {"drf_input", (PyCFunction)(void (*)(void))py_drf_input, METH_FASTCALL,
      "drf_input(pid, window, gain, t, gamma, gamma_dot_ref) -> (u, u_f, e_gamma)"},
     {"default_box", (PyCFunction)(void (*)(void))py_default_box, METH_FASTCALL,

@@ -459,14 +459,14 @@ def test_drf_with_the_compiled_window_sum_is_the_same_run(robot, circle, params)
         return run_stream(robot, stream, params, "drf", "circle").trace
 
     compiled = trace()
-    saved = drf._window_sum, drf._drf_input
-    drf._drf_input = None  # the input in Python, the window's sum compiled
+    saved = drf._window_sum, drf._drf_input, drf._flywheel_wind
+    drf._drf_input = drf._flywheel_wind = None  # input and push in Python, the sum compiled
     try:
         summed = trace()
         drf._window_sum = None  # and the window's sum in numpy too
         reference = trace()
     finally:
-        drf._window_sum, drf._drf_input = saved
+        drf._window_sum, drf._drf_input, drf._flywheel_wind = saved
     for other in (summed, reference):
         for name in ("u", "u_f", "e_gamma", "gamma_dot", "qdot"):
             np.testing.assert_array_equal(getattr(compiled, name), getattr(other, name))
@@ -497,6 +497,37 @@ def test_the_compiled_drf_input_is_the_pid_and_fly_wheel_step_by_step():
         _kernels.drf_input(np.zeros(6), np.zeros(3), 1.0, 0.0, 0.0, 1.0)
     with pytest.raises(ValueError, match="window"):
         _kernels.drf_input(np.zeros(7), np.zeros(0), 1.0, 0.0, 0.0, 1.0)
+
+
+def test_the_compiled_fly_wheel_wind_is_delay_recovery_s_push_step_by_step():
+    """flywheel_wind against DelayRecovery.step's push in Python (its two ways of choosing
+    what counts as known), on random speeds, overrides below, at and above 1, NaN and
+    infinite caps: the same window bit for bit, the head wrapping around."""
+    from drfctl import _kernels
+    from drfctl.override import gamma_dot_cap
+    from drfctl.scaling import FlyWheel
+
+    rng = np.random.default_rng(23)
+    caps = [math.nan, math.inf, 0.3, 1.2]
+    for Ff in (1, 3, 50):
+        for on_cap in (False, True):
+            ref, fly = FlyWheel(0.7, Ff, 0.002), FlyWheel(0.7, Ff, 0.002)
+            for k in range(3 * Ff + 5):
+                gd, u = float(rng.uniform(0, 1.5)), float(rng.uniform(0, 1.5))
+                override = float(rng.choice([0.0, 0.4, 1.0, 1.3, math.nan]))
+                step_cap = caps[k % 4] if k % 2 else float(rng.uniform(0, 1.5))
+                if on_cap:
+                    known = min(u, step_cap)
+                    ref.push(min(gd, known), known)
+                else:
+                    ref.push(gd, min(u, gamma_dot_cap(override)))
+                _kernels.flywheel_wind(fly.window, fly.at, gd, u, override, step_cap, on_cap)
+                assert fly.window.tobytes() == ref.window.tobytes() and fly.head == ref.head
+    fly = FlyWheel(1.0, 3, 0.1)
+    with pytest.raises(ValueError, match="at"):
+        _kernels.flywheel_wind(fly.window, np.array([3.0]), 1.0, 1.0, 1.0, 1.0, False)
+    with pytest.raises(ValueError, match="window"):
+        _kernels.flywheel_wind(np.zeros(0), fly.at, 1.0, 1.0, 1.0, 1.0, False)
 
 
 def test_the_envelopes_smallest_cap_gives_pythons_bits(robot, circle, params):

@@ -8,12 +8,14 @@ from drfctl.override import gamma_dot_cap
 from drfctl.scaling.base import Command, CycleState, Scaler
 from drfctl.scaling.feedforward import GAMMA_DOT_REF
 
-try:  # numpy's sum compiled (drfctl/_kernels.c): 2 us -> 0.3 us for Ff = 500; and the
-    # whole input of the scaler (fly-wheel, PID, u) in one call, the same bits
+try:  # numpy's sum compiled (drfctl/_kernels.c): 2 us -> 0.3 us for Ff = 500; the whole
+    # input of the scaler (fly-wheel, PID, u) in one call, and the fly-wheel's push after
+    # the scaler's step in another, the same bits
     from drfctl._kernels import drf_input as _drf_input
+    from drfctl._kernels import flywheel_wind as _flywheel_wind
     from drfctl._kernels import window_sum as _window_sum
 except ImportError:  # pragma: no cover - a source tree without the build step
-    _window_sum = _drf_input = None
+    _window_sum = _drf_input = _flywheel_wind = None
 
 
 class PID:
@@ -50,7 +52,12 @@ class FlyWheel:
     def __init__(self, Kf: float, Ff: int, T: float) -> None:
         self.gain = Kf * T
         self.window = np.zeros(Ff)  # the last Ff values of gamma_dot - u, a ring buffer
-        self.head = 0
+        self.at = np.zeros(1)  # [head]: the next slot, an array for the compiled push
+
+    @property
+    def head(self) -> int:
+        """The window's next slot."""
+        return int(self.at[0])
 
     def value(self) -> float:
         if _window_sum is not None:  # numpy's pairwise sum, compiled: the same bits
@@ -58,8 +65,9 @@ class FlyWheel:
         return self.gain * float(self.window.sum())
 
     def push(self, gamma_dot: float, u: float) -> None:
-        self.window[self.head] = gamma_dot - u
-        self.head = (self.head + 1) % len(self.window)
+        head = self.head
+        self.window[head] = gamma_dot - u
+        self.at[0] = (head + 1) % len(self.window)
 
 
 class DelayRecovery:
@@ -112,7 +120,18 @@ class DelayRecovery:
         # known cap, and the delay it causes is the PID's to recover once it is lifted;
         # with ``wind_on_cap`` every cap the scaler put on gamma_dot counts as known (the
         # look-ahead envelope's braking is planned, not a saturation)
-        if self.wind_on_cap:
+        if _flywheel_wind is not None:  # the lines below in one compiled call
+            flywheel = self.flywheel
+            _flywheel_wind(
+                flywheel.window,
+                flywheel.at,
+                step.gamma_dot,
+                u,
+                state.override,
+                step.gamma_dot_cap,
+                self.wind_on_cap,
+            )
+        elif self.wind_on_cap:
             # a lift above u (the envelope keeping the path) is not a saturation either
             known = min(u, step.gamma_dot_cap)
             self.flywheel.push(min(step.gamma_dot, known), known)
