@@ -1517,8 +1517,8 @@ fail:
  * deque of memoryviews) and ``rows`` emptied; then the backlog is written to ``writer.fd``
  * (non-blocking) as ItemWriter._pump(writer.limit) writes it: head first, until the pipe
  * is full, waiting for room only while more than ``writer.limit`` bytes are held;
- * ``writer.held`` [bytes] is kept. False (nothing done) where a row is not of the packed
- * layout (or a status not encodable as UTF-8); OSError (BrokenPipeError: the reader is
+ * ``writer.held`` [bytes] is kept. False (nothing done) where there are no rows, or a row
+ * is not of the packed layout (or a status not encodable as UTF-8); OSError (BrokenPipeError: the reader is
  * gone) from the write, the batch then in the backlog. */
 #define FRAME_CYCLES (1ULL << 63) /* drfctl.mcapio.logprocess's flag on a frame's size */
 static PyObject *str_fd, *str_backlog, *str_held, *str_limit, *str_append, *str_popleft;
@@ -1648,6 +1648,7 @@ static PyObject *py_send_cycles(PyObject *self, PyObject *const *args, Py_ssize_
         return NULL;
     }
     PyObject *writer = args[0], *rows = args[1];
+    if (PyList_GET_SIZE(rows) == 0) Py_RETURN_FALSE; /* nothing to send */
     long long fd, held, limit;
     if (get_long(writer, str_fd, &fd) < 0 || get_long(writer, str_held, &held) < 0 ||
         get_long(writer, str_limit, &limit) < 0)
@@ -1687,13 +1688,14 @@ done:
  * pack_cycles(rows, n, True) packs them, ``factory(*packed)`` (PackedCycles) appended to
  * the list ``kept`` and ``rows`` emptied. The factory runs before anything is taken (its
  * Python code may raise, a KeyboardInterrupt among them: the rows are then untouched).
- * False (nothing done) where a row is not of the packed layout. */
+ * False (nothing done) where there are no rows, or a row is not of the packed layout. */
 static PyObject *py_keep_cycles(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
     (void)self;
     if (nargs != 4 || !PyList_CheckExact(args[0]) || !PyList_CheckExact(args[1])) {
         PyErr_SetString(PyExc_TypeError, "keep_cycles(kept: list, rows: list, n: int, factory)");
         return NULL;
     }
+    if (PyList_GET_SIZE(args[1]) == 0) Py_RETURN_FALSE; /* nothing to keep */
     PyObject *pack_args[3] = {args[1], args[2], Py_True};
     PyObject *packed = py_pack_cycles(NULL, pack_args, 3);
     if (packed == NULL) return NULL;

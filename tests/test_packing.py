@@ -333,6 +333,12 @@ def test_send_cycles_does_nothing_with_rows_not_of_the_packed_layout(rows, pipe,
     assert batch == before and writer.held == 0 and not writer._backlog and not _readable(r)
 
 
+def test_no_rows_are_neither_sent_nor_kept(pipe):
+    kept: list = []
+    assert pipe[1].send_cycles([], 6) is False and not _readable(pipe[0])
+    assert keep_into(kept, [], 6) is False and kept == []
+
+
 def test_a_row_with_its_desired_pose_is_not_sent_packed(rows, pipe):
     s, c, _ = rows[3]
     batch = [(s, c, ("pose", "kept"))]
