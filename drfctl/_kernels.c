@@ -1518,8 +1518,8 @@ fail:
  * (non-blocking) as ItemWriter._pump(writer.limit) writes it: head first, until the pipe
  * is full, waiting for room only while more than ``writer.limit`` bytes are held;
  * ``writer.held`` [bytes] is kept. False (nothing done) where there are no rows, or a row
- * is not of the packed layout (or a status not encodable as UTF-8); OSError (BrokenPipeError: the reader is
- * gone) from the write, the batch then in the backlog. */
+ * is not of the packed layout (or a status not encodable as UTF-8); OSError from the write
+ * (BrokenPipeError: the reader is gone), the batch then in the backlog. */
 #define FRAME_CYCLES (1ULL << 63) /* drfctl.mcapio.logprocess's flag on a frame's size */
 static PyObject *str_fd, *str_backlog, *str_held, *str_limit, *str_append, *str_popleft;
 
