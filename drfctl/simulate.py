@@ -26,7 +26,7 @@ from drfctl.errors import DrfctlError, RunTimeoutError
 from drfctl.params import MAX_CYCLES, ScalingParams
 from drfctl.robot import Robot
 from drfctl.rotations import angle_between
-from drfctl.scaling.base import Command, Controller, CycleState, reported_tool_poses
+from drfctl.scaling.base import Command, Controller, CycleState, stacked_tool_poses
 from drfctl.stream import ControllerStream
 
 CycleHook = Callable[[CycleState, Command], None]
@@ -196,7 +196,10 @@ def simulate(
     qddot_prev = np.zeros(n)
     gamma, gamma_dot_prev = 0.0, 0.0
     rows: list[tuple[float, ...]] = []
-    qs, qdots, steps = [], [], []
+    # the reported tool poses kept apart, not the steps: a step is a NamedTuple, which the
+    # garbage collector keeps tracking (only exact tuples are untracked), so that each of its
+    # full passes walked every step so far (10-42 ms in a 100 s loop, measured)
+    qs, qdots, tool_positions, tool_rotations = [], [], [], []
     done = False
     end = stream.setpoint(t_end)
     final = (np.asarray(end.position), np.asarray(end.rotation))
@@ -220,7 +223,8 @@ def simulate(
         rows.append(_signals(state, cmd))
         qs.append(q)
         qdots.append(cmd.qdot)
-        steps.append(cmd.step)
+        tool_positions.append(cmd.step.tool_position)
+        tool_rotations.append(cmd.step.tool_rotation)
         q = q + cmd.qdot * T
         gamma = min(gamma + cmd.gamma_dot * T, t_end)
         qddot_prev = (cmd.qdot - qdot_prev) / T
@@ -233,7 +237,7 @@ def simulate(
     columns = dict(zip(SIGNALS, np.array(rows).T, strict=True))
     qdot_arr = np.array(qdots)
     qddot = np.diff(np.vstack([np.zeros(n), qdot_arr]), axis=0) / T
-    poses = reported_tool_poses(steps) or (None, None)
+    poses = stacked_tool_poses(tool_positions, tool_rotations) or (None, None)
     return Trace(
         T=T,
         t_end=t_end,

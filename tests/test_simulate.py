@@ -231,3 +231,28 @@ def test_a_cycle_without_the_scalers_pose_leaves_the_record_to_compute_them(
     positions, rotations = robot.tool_poses(trace.q_all)
     assert np.array_equal(record.tool.positions, positions)
     assert np.array_equal(record.tool.rotations, rotations)
+
+
+def test_the_loop_keeps_nothing_the_garbage_collector_walks_cycle_by_cycle(robot, circle, params):
+    """What the closed loop keeps of each cycle (q, qdot, the signals, the reported tool
+    poses) is arrays and plain tuples, which the collector does not track: the objects it
+    tracks do not grow with the cycles (a kept ScalerStep, a NamedTuple, stays tracked, and
+    each full collection walked them all: 10-42 ms stalls in a 100 s loop)."""
+    import gc
+
+    from drfctl.runner import run_stream
+
+    tracked = {}
+
+    def hook(state, cmd):
+        if state.k in (500, 2500):
+            gc.collect()  # plain tuples of untracked values are untracked here
+            tracked[state.k] = len(gc.get_objects())
+
+    stream = SimulatedStream(robot, circle, params, 6.0)  # ~3000 cycles
+    result = run_stream(robot, stream, params, "drf", circle.name, hook)
+    assert result.trace.cycles > 2500
+    assert tracked[2500] - tracked[500] < 100  # not one (or more) a cycle over 2000 cycles
+    assert result.trace.tool_positions is not None  # the reported poses were kept
+    start = robot.fk(stream.q_start).translation
+    np.testing.assert_allclose(result.trace.tool_positions[0], start, rtol=0, atol=1e-12)

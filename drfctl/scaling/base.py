@@ -62,9 +62,17 @@ def reported_tool_poses(steps: Sequence[ScalerStep]) -> tuple[np.ndarray, np.nda
     """The tool positions (N, 3) [m] and rotations (N, 3, 3) the scaler reported with each of
     ``steps`` (the kinematics of its cycle, at the cycle's q), or None if any step lacks
     them (then they are to be computed)."""
-    if not steps or any(s.tool_position is None or s.tool_rotation is None for s in steps):
+    return stacked_tool_poses([s.tool_position for s in steps], [s.tool_rotation for s in steps])
+
+
+def stacked_tool_poses(
+    positions: Sequence[np.ndarray | None], rotations: Sequence[np.ndarray | None]
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The steps' reported tool positions (N, 3) [m] and rotations (N, 3, 3) stacked, or
+    None if there are none or any step lacks them (see :func:`reported_tool_poses`)."""
+    if not positions or any(p is None for p in positions) or any(r is None for r in rotations):
         return None
-    return np.array([s.tool_position for s in steps]), np.array([s.tool_rotation for s in steps])
+    return np.array(positions), np.array(rotations)
 
 
 class Scaler(Protocol):
