@@ -139,6 +139,35 @@ def test_a_log_streamed_by_a_new_interpreter_is_the_thread_s_log(
     assert logger._process._child.returncode == 0  # ended with the log
 
 
+def test_the_batches_waiting_for_the_new_interpreter_are_packed(
+    robot, circle, tmp_path, monkeypatch
+):
+    """A short run's loop ends before the writer started afresh is ready: its batches wait,
+    packed (the rows of ~50 waiting batches, alive that long, brought on the garbage
+    collector's full passes), and the log is the thread's all the same."""
+    from drfctl.mcapio.packing import PackedCycles
+
+    params = load_scaling("paper")
+    log_a_run(robot, circle, params, w := McapWriter(tmp_path / "t.mcap"), process=False)
+    w.commit()
+    waiting = []
+    real = runlog.RunLogger.__call__
+
+    def hook(self, state, cmd):
+        real(self, state, cmd)
+        if self._starting is not None:
+            waiting.append([type(b) for b in self._unsent])
+
+    monkeypatch.setattr(runlog.RunLogger, "__call__", hook)
+    _, logger = log_a_run(robot, circle, params, w := McapWriter(tmp_path / "p.mcap"))
+    w.commit()
+    assert logger.streaming_from is None  # never ready within the loop: written after it
+    assert waiting and len(waiting[-1]) >= 3
+    assert all(kind is PackedCycles for kinds in waiting for kind in kinds)
+    records = log_records((tmp_path / "p.mcap").read_bytes())
+    assert records == log_records((tmp_path / "t.mcap").read_bytes())
+
+
 def test_a_run_whose_stream_is_not_the_log_s_is_refused_and_forked(
     robot, circle, tmp_path, streams_at_once
 ):
@@ -238,16 +267,17 @@ def test_a_ctrl_c_during_a_hand_over_loses_no_batch(
     robot, circle, tmp_path, monkeypatch, another_thread, streams_at_once
 ):
     """A signal that arrives while a batch is between the loop's list and the writer (here:
-    while it is packed to send) takes effect once the batch is handed over, so that the
-    interrupted log's cycles run on without a gap; also with another thread waiting (as
-    numpy's BLAS threads do), which a blocked signal mask would hand the signal to."""
+    while the second batch is packed to wait for the writer started afresh, in the loop)
+    takes effect once the batch is handed over, so that the interrupted log's cycles run on
+    without a gap; also with another thread waiting (as numpy's BLAS threads do), which a
+    blocked signal mask would hand the signal to."""
     import signal
 
     real, calls = runlog.pack, []
 
     def pack_then_interrupted(rows, n):
         calls.append(len(rows))
-        if len(calls) == 3:
+        if len(calls) == 1:
             os.kill(os.getpid(), signal.SIGINT)
         return real(rows, n)
 
@@ -262,6 +292,7 @@ def test_a_ctrl_c_during_a_hand_over_loses_no_batch(
         run_stream(robot, stream, params, "drf", circle.name, logger)
     logger.finish(runlog.STATUS_INTERRUPTED, error="interrupted by signal")
     writer.commit()
-    assert isinstance(logger._process, SpawnedWriter) and len(calls) >= 3
+    assert isinstance(logger._process, SpawnedWriter) and calls[0] == runlog.BATCH
     cycles = [m["cycle"] for _, m in read_mcap(tmp_path / "c.mcap").messages[CYCLE_TOPIC]]
-    assert cycles == list(range(len(cycles))) and len(cycles) >= 300
+    # raised at the second batch's hand-over, in the loop: the two batches, then its cycle
+    assert cycles == list(range(2 * runlog.BATCH))

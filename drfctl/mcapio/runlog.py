@@ -337,7 +337,9 @@ class RunLogger:
         if not self.threaded:
             self.encoder.write_item(rows)
         elif self._process is not None or self._starting is not None:
-            self._unsent.append(rows)
+            # packed now: a batch may wait here while the writer starts (~50 batches), and
+            # its rows, alive that long, brought on the collector's full passes
+            self._unsent.append(pack(rows, self.robot.dof))
             self._feed()
         elif self._thread is not None:
             self._thread.submit(rows)
@@ -346,7 +348,8 @@ class RunLogger:
             self._kept += len(rows)
         else:  # a long run: a writer from here on, the kept cycles first
             self._keeping = False
-            pending, self._deferred, self._kept = [*self._deferred, rows], [], 0
+            batch = keep(rows, self.robot.dof)  # packed as the kept ones, with their poses
+            pending, self._deferred, self._kept = [*self._deferred, batch], [], 0
             if self.spawn and self.writer.resumable and spawn_available():
                 try:
                     self._spawn(pending)
