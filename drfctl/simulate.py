@@ -17,7 +17,9 @@ any cycle (or before the extension).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import gc
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,6 +181,23 @@ def cycle_budget(params: ScalingParams, duration: float) -> int:
     return int(cycles)
 
 
+@contextmanager
+def collector_frozen() -> Iterator[None]:
+    """The objects that exist before the block left out of the garbage collector's passes
+    while it runs (``gc.freeze``, undone after it): a full collection that falls inside the
+    control loop then walks only what the loop made (0.5 ms against 12-24 ms, measured in a
+    100 s loop), not every module's objects. Nothing where the collector is off or the
+    caller froze objects of its own (``gc.unfreeze`` would thaw them too)."""
+    if not gc.isenabled() or gc.get_freeze_count():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 def simulate(
     robot: Robot,
     stream: ControllerStream,
@@ -203,35 +222,36 @@ def simulate(
     done = False
     end = stream.setpoint(t_end)
     final = (np.asarray(end.position), np.asarray(end.rotation))
-    k = -1
-    while True:
-        k += 1
-        if k >= max_cycles:
-            budget = cycle_budget(params, feasible_duration(stream))
-            if budget <= max_cycles:
+    with collector_frozen():  # see there: no full pass over every module's objects
+        k = -1
+        while True:
+            k += 1
+            if k >= max_cycles:
+                budget = cycle_budget(params, feasible_duration(stream))
+                if budget <= max_cycles:
+                    break
+                max_cycles = budget
+            t = k * T
+            if progress is not None and k % PROGRESS_EVERY == 0:
+                progress(t, gamma, t_end)
+            state = CycleState(
+                k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev, stream.override(t)
+            )
+            cmd = controller.step(state)
+            if on_cycle is not None:
+                on_cycle(state, cmd)
+            rows.append(_signals(state, cmd))
+            qs.append(q)
+            qdots.append(cmd.qdot)
+            tool_positions.append(cmd.step.tool_position)
+            tool_rotations.append(cmd.step.tool_rotation)
+            q = q + cmd.qdot * T
+            gamma = min(gamma + cmd.gamma_dot * T, t_end)
+            qddot_prev = (cmd.qdot - qdot_prev) / T
+            qdot_prev, gamma_dot_prev = cmd.qdot, cmd.gamma_dot
+            if gamma >= t_end and at_rest(robot, q, cmd.qdot, qddot_prev, params.rest_qdot, final):
+                done = True
                 break
-            max_cycles = budget
-        t = k * T
-        if progress is not None and k % PROGRESS_EVERY == 0:
-            progress(t, gamma, t_end)
-        state = CycleState(
-            k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev, stream.override(t)
-        )
-        cmd = controller.step(state)
-        if on_cycle is not None:
-            on_cycle(state, cmd)
-        rows.append(_signals(state, cmd))
-        qs.append(q)
-        qdots.append(cmd.qdot)
-        tool_positions.append(cmd.step.tool_position)
-        tool_rotations.append(cmd.step.tool_rotation)
-        q = q + cmd.qdot * T
-        gamma = min(gamma + cmd.gamma_dot * T, t_end)
-        qddot_prev = (cmd.qdot - qdot_prev) / T
-        qdot_prev, gamma_dot_prev = cmd.qdot, cmd.gamma_dot
-        if gamma >= t_end and at_rest(robot, q, cmd.qdot, qddot_prev, params.rest_qdot, final):
-            done = True
-            break
     if not done:
         raise RunTimeoutError(max_cycles * T, gamma, t_end)
     columns = dict(zip(SIGNALS, np.array(rows).T, strict=True))

@@ -256,3 +256,42 @@ def test_the_loop_keeps_nothing_the_garbage_collector_walks_cycle_by_cycle(robot
     assert result.trace.tool_positions is not None  # the reported poses were kept
     start = robot.fk(stream.q_start).translation
     np.testing.assert_allclose(result.trace.tool_positions[0], start, rtol=0, atol=1e-12)
+
+
+def test_the_loop_leaves_the_objects_made_before_it_out_of_the_collector_s_passes(
+    robot, circle, params
+):
+    """While the loop runs, what existed before it is frozen (a full collection then walks
+    only the loop's own objects) and thawed after it; a caller's own freeze, and a
+    collector switched off, are left as they are."""
+    import gc
+
+    from drfctl.runner import run_stream
+
+    def frozen_at_cycle_10():
+        seen = []
+
+        def hook(state, cmd):
+            if state.k == 10:
+                seen.append(gc.get_freeze_count())
+
+        run_stream(robot, SimulatedStream(robot, circle, params, 0.85), params, "fb", "c", hook)
+        return seen[0]
+
+    before = gc.get_freeze_count()
+    if before:
+        pytest.skip("objects frozen by someone else in this process")
+    assert frozen_at_cycle_10() > 1000 and gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        theirs = gc.get_freeze_count()
+        # not frozen again, nor thawed (a frozen object that dies still counts down)
+        assert theirs - 100 <= frozen_at_cycle_10() <= theirs
+        assert theirs - 100 <= gc.get_freeze_count() <= theirs
+    finally:
+        gc.unfreeze()
+    gc.disable()
+    try:
+        assert frozen_at_cycle_10() == 0
+    finally:
+        gc.enable()
