@@ -1530,26 +1530,24 @@ static void put_be(char *p, unsigned long long v, int bytes) {
     }
 }
 
-/* rows packed and framed into *frame (a new bytes): 1, or 0 if not of the layout, -1 on an
- * error */
-static int frame_rows(PyObject *rows, Py_ssize_t n, PyObject **frame) {
-    Py_ssize_t count = PyList_GET_SIZE(rows), width = PACK_SCALARS + 4 * n;
-    Py_ssize_t data_bytes = count * width * 8;
-    double *data = PyMem_Malloc((size_t)(data_bytes > 0 ? data_bytes : 1));
-    PyObject **statuses = PyMem_Calloc((size_t)(count > 0 ? count : 1), sizeof(PyObject *));
-    int got = -1;
-    if (data == NULL || statuses == NULL) {
-        PyErr_NoMemory();
-        goto done;
+/* rows (of n joints, the int object n) packed by pack_cycles and framed into *frame (a new
+ * bytes): 1, or 0 if not of the layout (or a status not encodable as UTF-8), -1 on an error */
+static int frame_rows(PyObject *rows, PyObject *n, PyObject **frame) {
+    PyObject *pack_args[2] = {rows, n};
+    PyObject *packed = py_pack_cycles(NULL, pack_args, 2);
+    if (packed == NULL) return -1;
+    if (packed == Py_None) {
+        Py_DECREF(packed);
+        return 0;
     }
+    PyObject *data = PyTuple_GET_ITEM(packed, 0), *statuses = PyTuple_GET_ITEM(packed, 1);
+    Py_ssize_t count = PyList_GET_SIZE(statuses), data_bytes = PyBytes_GET_SIZE(data);
     Py_ssize_t size = 16 + data_bytes;
+    int got = 0;
     for (Py_ssize_t r = 0; r < count; ++r) {
-        got = pack_row(PyList_GET_ITEM(rows, r), n, data + r * width, &statuses[r], NULL, NULL);
-        if (got != 1) goto done;
         Py_ssize_t len;
-        if (PyUnicode_AsUTF8AndSize(statuses[r], &len) == NULL) {
+        if (PyUnicode_AsUTF8AndSize(PyList_GET_ITEM(statuses, r), &len) == NULL) {
             PyErr_Clear();
-            got = 0;
             goto done;
         }
         size += 4 + len;
@@ -1561,21 +1559,18 @@ static int frame_rows(PyObject *rows, Py_ssize_t n, PyObject **frame) {
     put_be(out, (unsigned long long)size | FRAME_CYCLES, 8);
     put_be(out + 8, (unsigned long long)count, 8);
     put_be(out + 16, (unsigned long long)data_bytes, 8);
-    memcpy(out + 24, data, (size_t)data_bytes);
+    memcpy(out + 24, PyBytes_AS_STRING(data), (size_t)data_bytes);
     out += 24 + data_bytes;
     for (Py_ssize_t r = 0; r < count; ++r) {
         Py_ssize_t len;
-        const char *text = PyUnicode_AsUTF8AndSize(statuses[r], &len);
+        const char *text = PyUnicode_AsUTF8AndSize(PyList_GET_ITEM(statuses, r), &len);
         put_be(out, (unsigned long long)len, 4);
         memcpy(out + 4, text, (size_t)len);
         out += 4 + len;
     }
     got = 1;
 done:
-    if (statuses != NULL)
-        for (Py_ssize_t r = 0; r < count; ++r) Py_XDECREF(statuses[r]);
-    PyMem_Free(statuses);
-    PyMem_Free(data);
+    Py_DECREF(packed);
     return got;
 }
 
@@ -1656,7 +1651,7 @@ static PyObject *py_send_cycles(PyObject *self, PyObject *const *args, Py_ssize_
     PyObject *backlog = PyObject_GetAttr(writer, str_backlog);
     if (backlog == NULL) return NULL;
     PyObject *frame = NULL, *view = NULL, *appended = NULL;
-    int got = frame_rows(rows, n, &frame);
+    int got = frame_rows(rows, args[2], &frame);
     if (got <= 0) {
         Py_DECREF(backlog);
         if (got < 0) return NULL;
