@@ -20,6 +20,7 @@
  *   envelope_bounds  drfctl.scaling.envelope.EnvelopeCap.bounds (the two above, one call)
  *   smallest_singular_value  drfctl.linalg.smallest_singular_value
  *   window_sum       numpy's sum, for drfctl.scaling.drf.FlyWheel.value
+ *   integrate        drfctl.simulate.integrate (the closed loop's q + qdot T and qddot)
  *   drf_input        drfctl.scaling.drf.DelayRecovery.step's input to its scaler (the
  *                    fly-wheel's value, the PID and u, one call)
  *   flywheel_wind    drfctl.scaling.drf.DelayRecovery.step's fly-wheel push after the
@@ -863,6 +864,36 @@ static PyObject *py_drf_input(PyObject *self, PyObject *const *args, Py_ssize_t 
     const double u = ref + C + u_f;
     release(&vs);
     return Py_BuildValue("(ddd)", u, u_f, e);
+}
+
+/* integrate(q, qdot, qdot_prev, T, q_next, qddot): the closed loop's model of one cycle
+ * (drfctl.simulate.integrate): q_next = q + qdot T and qddot = (qdot - qdot_prev) / T,
+ * element by element as numpy's two expressions (the same bits). */
+static PyObject *py_integrate(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 6) {
+        PyErr_SetString(PyExc_TypeError, "integrate(q, qdot, qdot_prev, T, q_next, qddot)");
+        return NULL;
+    }
+    double T;
+    if (as_double(args[3], &T) < 0) return NULL;
+    Views vs = {.got = 0};
+    Py_ssize_t n = sizing_view(&vs, args[0], 0, 1, 1, -1, "q");
+    if (n < 0) return NULL;
+    if (view(&vs, args[1], 8, n, 0, "qdot") < 0 || view(&vs, args[2], 8, n, 0, "qdot_prev") < 0 ||
+        view(&vs, args[4], 8, n, 1, "q_next") < 0 || view(&vs, args[5], 8, n, 1, "qddot") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    const double *q = f64(&vs, 0), *qdot = f64(&vs, 1), *prev = f64(&vs, 2);
+    double *q_next = f64(&vs, 3), *qddot = f64(&vs, 4);
+    for (Py_ssize_t i = 0; i < n; ++i) {
+        const double step = qdot[i] * T; /* stored, as numpy's temporary: no fused add */
+        q_next[i] = q[i] + step;
+        qddot[i] = (qdot[i] - prev[i]) / T;
+    }
+    release(&vs);
+    Py_RETURN_NONE;
 }
 
 /* flywheel_wind(window, at, gamma_dot, u, override, step_cap, on_cap): DelayRecovery.step's
@@ -1720,6 +1751,8 @@ static PyMethodDef methods[] = {
      "flywheel_wind(window, at, gamma_dot, u, override, step_cap, on_cap)"},
     {"drf_input", (PyCFunction)(void (*)(void))py_drf_input, METH_FASTCALL,
      "drf_input(pid, window, gain, t, gamma, gamma_dot_ref) -> (u, u_f, e_gamma)"},
+    {"integrate", (PyCFunction)(void (*)(void))py_integrate, METH_FASTCALL,
+     "integrate(q, qdot, qdot_prev, T, q_next, qddot)"},
     {"default_box", (PyCFunction)(void (*)(void))py_default_box, METH_FASTCALL,
      "default_box(q, q_min, q_max, aT, aT2, two_a, qdot_max, qdot_prev, step, lower, upper)"},
     {"qp_objective", (PyCFunction)(void (*)(void))py_qp_objective, METH_FASTCALL,

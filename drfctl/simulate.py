@@ -25,11 +25,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from drfctl.errors import DrfctlError, RunTimeoutError
+from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
 from drfctl.params import MAX_CYCLES, ScalingParams
 from drfctl.robot import Robot
 from drfctl.rotations import angle_between
 from drfctl.scaling.base import Command, Controller, CycleState, stacked_tool_poses
 from drfctl.stream import ControllerStream
+
+try:  # built at install (hatch_build.py); numpy without it
+    from drfctl._kernels import integrate as _integrate
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _integrate = None
 
 CycleHook = Callable[[CycleState, Command], None]
 #: called every :data:`PROGRESS_EVERY` cycles with (t [s], gamma [s], t_end [s])
@@ -181,6 +187,22 @@ def cycle_budget(params: ScalingParams, duration: float) -> int:
     return int(cycles)
 
 
+def integrate(
+    q: np.ndarray, qdot: np.ndarray, qdot_prev: np.ndarray, T: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The robot model's cycle (Section IV-A): q_next = q + qdot T [rad] and the commanded
+    acceleration qddot = (qdot - qdot_prev) / T [rad/s^2], as new arrays; in one compiled
+    call (``integrate`` of drfctl/_kernels.c, the same bits) where the arrays allow it."""
+    if _integrate is not None:
+        q_next, qddot = np.empty(len(q)), np.empty(len(q))
+        try:
+            _integrate(q, qdot, qdot_prev, T, q_next, qddot)
+            return q_next, qddot
+        except KERNEL_ARGUMENT_ERRORS:  # not float64 (a scaler's own qdot), > 1-D
+            pass
+    return q + qdot * T, (qdot - qdot_prev) / T
+
+
 @contextmanager
 def collector_frozen() -> Iterator[None]:
     """The objects that exist before the block left out of the garbage collector's passes
@@ -245,9 +267,8 @@ def simulate(
             qdots.append(cmd.qdot)
             tool_positions.append(cmd.step.tool_position)
             tool_rotations.append(cmd.step.tool_rotation)
-            q = q + cmd.qdot * T
+            q, qddot_prev = integrate(q, cmd.qdot, qdot_prev, T)
             gamma = min(gamma + cmd.gamma_dot * T, t_end)
-            qddot_prev = (cmd.qdot - qdot_prev) / T
             qdot_prev, gamma_dot_prev = cmd.qdot, cmd.gamma_dot
             if gamma >= t_end and at_rest(robot, q, cmd.qdot, qddot_prev, params.rest_qdot, final):
                 done = True

@@ -27,6 +27,9 @@ def test_the_kernels_are_built():
     from drfctl.scaling.terms import compiled as sum_compiled
 
     assert box_compiled._default_box is not None and sum_compiled._qp_objective is not None
+    from drfctl import simulate
+
+    assert simulate._integrate is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])
@@ -691,3 +694,39 @@ def test_a_read_only_numpy_output_is_refused():
     out.flags.writeable = False
     with pytest.raises((ValueError, BufferError)):
         _kernels.braking_box(*([np.ones(6)] * 6), out, np.empty(6))
+
+
+def test_the_closed_loops_integration_is_numpys_to_the_bit():
+    """q + qdot T and (qdot - qdot_prev) / T element by element (no fused multiply-add),
+    over values of every magnitude, signed zeros, infinities and NaN; arrays the kernel
+    does not take (float32, 2-D) give numpy's own expressions."""
+    from drfctl import simulate
+
+    rng = np.random.default_rng(7)
+    for n in (1, 6, 7, 40):
+        for _ in range(200):
+            q, qdot, prev = (rng.normal(size=n) * 10.0 ** rng.integers(-12, 4, n) for _ in "abc")
+            qdot[rng.random(n) < 0.1] = rng.choice([0.0, -0.0, np.inf, -np.inf, np.nan])
+            T = float(rng.choice([0.002, 1e-3, 0.004, 1.0 / 3.0]))
+            q_next, qddot = simulate.integrate(q, qdot, prev, T)
+            np.testing.assert_array_equal(q_next.view(np.int64), (q + qdot * T).view(np.int64))
+            np.testing.assert_array_equal(qddot.view(np.int64), ((qdot - prev) / T).view(np.int64))
+    q32 = rng.normal(size=6).astype(np.float32)
+    qdot, prev = rng.normal(size=6), rng.normal(size=6)
+    q_next, _ = simulate.integrate(q32, qdot, prev, 0.002)
+    np.testing.assert_array_equal(q_next, q32 + qdot * 0.002)
+    batch = rng.normal(size=(3, 6))
+    q_next, qddot = simulate.integrate(batch, batch, batch[0], 0.002)
+    assert q_next.shape == (3, 6) and qddot.shape == (3, 6)
+
+
+def test_the_integration_kernel_refuses_wrong_sizes():
+    from drfctl import _kernels
+
+    a, out = np.zeros(6), np.empty(6)
+    with pytest.raises(ValueError, match="qdot_prev"):
+        _kernels.integrate(a, a, np.zeros(5), 0.002, out, np.empty(6))
+    with pytest.raises(ValueError, match="qddot"):
+        _kernels.integrate(a, a, a, 0.002, out, np.empty(7))
+    with pytest.raises(TypeError):
+        _kernels.integrate(a, a, a, "T", out, np.empty(6))

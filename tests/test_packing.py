@@ -114,7 +114,7 @@ def test_both_packings_give_the_same_columns(rows):
 
 def _with(row, state=None, step=None):
     s, c, _ = row
-    s = s if state is None else CycleState(**{**s.__dict__, **state})
+    s = s if state is None else s._replace(**state)
     st = c.step if step is None else c.step._replace(**step)
     return (s, c._replace(step=st), None)
 

@@ -3,34 +3,50 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 import numpy as np
 
 
-@dataclass(frozen=True)
-class CycleState:
-    """State at the start of control cycle ``k``.
-
-    t [s] = k T; q [rad]: measured configuration; qdot_prev [rad/s]: last commanded joint
-    velocity; gamma [s]: path parameter (nominal time); gamma_dot_prev [-]: last gamma_dot;
-    qddot_prev [rad/s^2]: last commanded joint acceleration (None: zero, the robot at
-    rest); override [-]: the safety system's allowed fraction of nominal speed, in [0, 1].
-    """
-
+class _CycleStateFields(NamedTuple):
     k: int
     t: float
     q: np.ndarray
     qdot_prev: np.ndarray
     gamma: float
     gamma_dot_prev: float
-    qddot_prev: np.ndarray | None = None
-    override: float = 1.0
+    qddot_prev: np.ndarray
+    override: float
 
-    def __post_init__(self) -> None:
-        if self.qddot_prev is None:
-            object.__setattr__(self, "qddot_prev", np.zeros_like(self.qdot_prev))
+
+class CycleState(_CycleStateFields):
+    """State at the start of control cycle ``k``.
+
+    t [s] = k T; q [rad]: measured configuration; qdot_prev [rad/s]: last commanded joint
+    velocity; gamma [s]: path parameter (nominal time); gamma_dot_prev [-]: last gamma_dot;
+    qddot_prev [rad/s^2]: last commanded joint acceleration (None given: zero, the robot at
+    rest); override [-]: the safety system's allowed fraction of nominal speed, in [0, 1].
+
+    A NamedTuple (immutable, made once a cycle): 0.4 us against a frozen dataclass's 1.4 us,
+    whose ``__init__`` sets each field through ``object.__setattr__`` (measured).
+    """
+
+    __slots__ = ()
+
+    def __new__(
+        cls,
+        k: int,
+        t: float,
+        q: np.ndarray,
+        qdot_prev: np.ndarray,
+        gamma: float,
+        gamma_dot_prev: float,
+        qddot_prev: np.ndarray | None = None,
+        override: float = 1.0,
+    ) -> CycleState:
+        if qddot_prev is None:
+            qddot_prev = np.zeros_like(qdot_prev)
+        return tuple.__new__(cls, (k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev, override))
 
 
 class ScalerStep(NamedTuple):

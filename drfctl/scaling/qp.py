@@ -36,11 +36,11 @@ from drfctl.scaling.base import CycleState, ScalerStep
 from drfctl.scaling.caps import (
     BelowRequest,
     Cap,
+    CapSet,
     EndOfPath,
     GammaDotMax,
     SpeedBounds,
     SpeedOverrideCap,
-    combine,
 )
 from drfctl.scaling.terms import (
     CycleContext,
@@ -78,7 +78,7 @@ class QPProblem(NamedTuple):
     A: np.ndarray
     b: np.ndarray
     objectives: Mapping[str, Objective]
-    caps: dict[str, SpeedBounds]
+    caps: Mapping[str, SpeedBounds]
     sigma_min: float
     gamma_dot_cap: float
     tool_position: np.ndarray | None = None
@@ -282,7 +282,8 @@ class QPScaler:
             posture = robot.q_posture
             q_posture = stream.q_start if posture is None else posture  # [rad]
             self.terms.append(Posture(params.posture_weight, params.posture_gain, q_posture))
-        self.caps: list[Cap] = [*default_caps(params, stream, override_hard), *caps]
+        self.caps: tuple[Cap, ...] = (*default_caps(params, stream, override_hard), *caps)
+        self._caps = CapSet(self.caps)
         self.gamma_dot_min = params.gamma_dot_min
         self.lookahead = lookahead
         self.second_order = bool(params.second_order)
@@ -333,7 +334,7 @@ class QPScaler:
 
     def build(self, state: CycleState, u: float) -> QPProblem:
         """Assemble the QP of one cycle (exposed so it can be inspected and tested)."""
-        bounds = combine(self.caps, state, u)
+        bounds = self._caps.combine(state, u)
         v_up = bounds.upper
         v_lo = min(max(self.gamma_dot_min, bounds.lift), v_up)
         if self.lookahead:
