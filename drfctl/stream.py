@@ -201,6 +201,10 @@ class SimulatedStream(_Override):
 
 
 _XYZ = (0, 1, 2)
+#: a recorded path's domega [rad/s^2] (piecewise-constant rates): one array for every
+#: setpoint, read-only as the memoised setpoints' arrays are shared by their readers
+_NO_DOMEGA = np.zeros(3)
+_NO_DOMEGA.flags.writeable = False
 
 
 @dataclass(frozen=True)
@@ -261,6 +265,8 @@ class RecordedStream(_Override):
                 samples.rotation[:-1], self._log_rot, g[:-1], g[1:], strict=True
             )
         ]
+        for omega in self._omega:  # handed out by the compiled setpoints as they are
+            omega.flags.writeable = False
         # the spline as hermite_motion reads it (C-contiguous float64), and the rotations
         self._spline = (
             np.ascontiguousarray(g, dtype=float),
@@ -345,9 +351,9 @@ class RecordedStream(_Override):
             position,
             self._rotations[i].dot(pin.exp3(arg)),
             dpos,
-            self._omega[i].copy(),
+            self._omega[i],  # read-only, the interval's own
             ddpos,
-            np.zeros(3),
+            _NO_DOMEGA,
         )
 
     def _pose_compiled(self, gamma: float) -> Pose:

@@ -94,6 +94,19 @@ def test_the_compiled_spline_is_the_python_one_to_the_bit(recorded, rng):
         np.testing.assert_array_equal(got.rotation, want.rotation)
 
 
+def test_the_compiled_setpoints_share_their_constant_arrays_read_only(recorded):
+    """A recorded path's rate of turn is constant in an interval and its derivative zero:
+    the compiled setpoints hand out the interval's own omega and one zero domega, read-only
+    (a reader writing into a memoised setpoint would change it for every other reader)."""
+    a, b = recorded._setpoint_compiled(0.1), recorded._setpoint_compiled(0.1 + 1e-9)
+    assert a.omega is b.omega and a.domega is b.domega
+    for array in (a.omega, a.domega):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 1.0
+    assert not a.domega.any()
+    np.testing.assert_array_equal(a.omega, recorded._setpoint(0.1).omega)
+
+
 def test_the_compiled_spline_refuses_arrays_of_other_sizes(recorded):
     from drfctl._kernels import hermite_motion
 

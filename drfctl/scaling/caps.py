@@ -118,10 +118,17 @@ class CapBounds(Mapping[str, SpeedBounds]):
     alone, and a cycle reads its caps' bounds only to look for one (``get``, ``in``: the
     names alone) or for an inspection."""
 
-    __slots__ = ("_caps", "_state", "_u", "_values")
+    __slots__ = ("_caps", "_names", "_state", "_u", "_values")
 
-    def __init__(self, caps: Sequence[Cap], state: CycleState, u: float) -> None:
+    def __init__(
+        self,
+        caps: Sequence[Cap],
+        state: CycleState,
+        u: float,
+        names: frozenset[str] | None = None,
+    ) -> None:
         self._caps, self._state, self._u = caps, state, u
+        self._names = frozenset(cap.name for cap in caps) if names is None else names
         self._values: dict[str, SpeedBounds] | None = None
 
     def _all(self) -> dict[str, SpeedBounds]:
@@ -139,7 +146,7 @@ class CapBounds(Mapping[str, SpeedBounds]):
         return len(self._all())
 
     def __contains__(self, name: object) -> bool:
-        return any(cap.name == name for cap in self._caps)
+        return name in self._names
 
     def get(self, name: str, default: SpeedBounds | None = None) -> SpeedBounds | None:
         # not Mapping.get's __getitem__ first: that would form every cap's bounds
@@ -174,6 +181,7 @@ class CapSet:
 
     def __init__(self, caps: Sequence[Cap]) -> None:
         self.caps: tuple[Cap, ...] = tuple(caps)
+        self.names = frozenset(cap.name for cap in self.caps)
         # an UpperCap's own bounds (not a subclass's that adds a lift)
         self.upper_only = all(
             isinstance(cap, UpperCap) and type(cap).bounds is UpperCap.bounds for cap in self.caps
@@ -191,5 +199,7 @@ class CapSet:
             elif upper < soft_up:
                 soft_up = upper
         return CombinedBounds(
-            _NO_LIFT, min(hard_up, max(soft_up, _NO_LIFT)), CapBounds(self.caps, state, u)
+            _NO_LIFT,
+            min(hard_up, max(soft_up, _NO_LIFT)),
+            CapBounds(self.caps, state, u, self.names),
         )

@@ -318,18 +318,18 @@ class QPScaler:
         if self.second_order:
             qdot = state.qdot_prev
             jdot_qdot = self.robot.jacobian_dot(state.q, qdot) @ qdot
-        return CycleContext(
-            state=state,
-            u=u,
-            v_lin=v_lin,
-            T=self.T,
-            tool_position=position,
-            tool_rotation=rotation,
-            J=J,
-            sigma_min=linalg.smallest_singular_value(J),
-            ahead=self.stream.setpoint(min(state.gamma + v_lin * self.T, t_end)),
-            now=self.stream.pose(state.gamma),
-            jdot_qdot=jdot_qdot,
+        return CycleContext(  # positional: a third of the keywords' cost
+            state,
+            u,
+            v_lin,
+            self.T,
+            position,
+            rotation,
+            J,
+            linalg.smallest_singular_value(J),  # sigma_min
+            self.stream.setpoint(min(state.gamma + v_lin * self.T, t_end)),  # ahead
+            self.stream.pose(state.gamma),  # now
+            jdot_qdot,
         )
 
     def build(self, state: CycleState, u: float) -> QPProblem:
