@@ -1374,8 +1374,8 @@ fail:
  * exact type this layout restores (k an int below 2^53, each scalar a float, each vector a
  * C-contiguous float64 array of n, a position of 3, a rotation of 3 x 3), or a row is not
  * so shaped: the caller then packs the batch the generic way, which keeps every type.
- * Command and ScalerStep are tuples (NamedTuples); drfctl.mcapio.packing checks their
- * fields' order against the indices used here. */
+ * CycleState, Command and ScalerStep are tuples (NamedTuples); drfctl.mcapio.packing
+ * checks their fields' order against the indices used here. */
 #define PACK_SCALARS 15
 static PyObject *pack_names[5]; /* CycleState's k, t, gamma, gamma_dot_prev, override */
 static PyObject *pack_vectors[3]; /* CycleState's q, qdot_prev, qddot_prev */
@@ -1418,9 +1418,19 @@ static int pack_cycle(PyObject *state, PyObject *cmd, Py_ssize_t n, double *out,
     if (!PyTuple_Check(cmd) || PyTuple_GET_SIZE(cmd) != 6) return 0;
     PyObject *step = PyTuple_GET_ITEM(cmd, 0);
     if (!PyTuple_Check(step) || PyTuple_GET_SIZE(step) != 9) return 0;
+    /* a CycleState is a NamedTuple (k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev,
+     * override; drfctl.mcapio.packing checks the order): its fields read by index, else by
+     * name (another state object) */
+    const int indexed = PyTuple_Check(state) && PyTuple_GET_SIZE(state) == 8;
+    static const int scalar_at[5] = {0, 1, 4, 5, 7}, vector_at[3] = {2, 3, 6};
     for (int i = 0; i < 5; ++i) {
-        PyObject *v = PyObject_GetAttr(state, pack_names[i]);
-        if (v == NULL) return -1;
+        PyObject *v;
+        if (indexed) {
+            v = PyTuple_GET_ITEM(state, scalar_at[i]);
+            Py_INCREF(v);
+        } else if ((v = PyObject_GetAttr(state, pack_names[i])) == NULL) {
+            return -1;
+        }
         int ok;
         if (i == 0) {
             ok = PyLong_CheckExact(v);
@@ -1446,8 +1456,13 @@ static int pack_cycle(PyObject *state, PyObject *cmd, Py_ssize_t n, double *out,
         if (!pack_float(PyTuple_GET_ITEM(step, i), &out[8 + i])) return 0;
     double *vec = out + PACK_SCALARS;
     for (int i = 0; i < 3; ++i) {
-        PyObject *v = PyObject_GetAttr(state, pack_vectors[i]);
-        if (v == NULL) return -1;
+        PyObject *v;
+        if (indexed) {
+            v = PyTuple_GET_ITEM(state, vector_at[i]);
+            Py_INCREF(v);
+        } else if ((v = PyObject_GetAttr(state, pack_vectors[i])) == NULL) {
+            return -1;
+        }
         int ok = pack_vector(v, n, vec + i * n);
         Py_DECREF(v);
         if (!ok) return 0;

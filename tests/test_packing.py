@@ -166,9 +166,27 @@ def test_a_row_with_its_desired_pose_is_not_packed_in_the_buffer(rows, robot, ci
 
 
 def test_the_buffer_layout_is_the_kernel_s():
-    # pack_cycles reads Command and ScalerStep by index: the names it assumes
+    # pack_cycles reads CycleState, Command and ScalerStep by index: the names it assumes
+    assert CycleState._fields == packing._STATE
     assert Command._fields == packing._COMMAND and ScalerStep._fields == packing._STEP
     assert packing._pack_cycles is not None
+
+
+def test_a_state_that_is_not_a_tuple_is_read_by_its_fields_names(rows):
+    """pack_cycles reads a CycleState by index; a state object of another kind (with the
+    same attributes) by name: the same bytes, and a state without one of them an error."""
+    from types import SimpleNamespace
+
+    from drfctl._kernels import pack_cycles
+
+    named = [(SimpleNamespace(**s._asdict()), c, p) for s, c, p in rows[:50]]
+    assert pack_cycles(named, 6)[0] == pack_cycles(rows[:50], 6)[0]
+    missing = SimpleNamespace(**{k: v for k, v in rows[0][0]._asdict().items() if k != "override"})
+    with pytest.raises(AttributeError, match="override"):
+        pack_cycles([(missing, rows[0][1], None)], 6)
+    other = tuple(rows[0][0])[:7]  # a tuple of another size: read by name, has none
+    with pytest.raises(AttributeError):
+        pack_cycles([(other, rows[0][1], None)], 6)
 
 
 def test_pack_cycles_refuses_what_is_not_a_list_of_a_robot_s_rows():

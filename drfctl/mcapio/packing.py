@@ -33,6 +33,7 @@ Row = tuple[CycleState, Command, Pose | None]  # a cycle, and the desired pose a
 
 SCALARS = 15  # per cycle, before the joint vectors: see PackedCycles
 # the tuple indices drfctl/_kernels.c's pack_cycles reads
+_STATE = ("k", "t", "q", "qdot_prev", "gamma", "gamma_dot_prev", "qddot_prev", "override")
 _COMMAND = ("step", "u", "u_f", "e_gamma", "gamma_ref", "gamma_dot_ref")
 _STEP = (
     "qdot",
@@ -52,7 +53,8 @@ try:
     from drfctl._kernels import send_cycles
 except ImportError:  # not compiled: every batch packed field by field, and pickled to send
     _pack_cycles = _keep_cycles = send_cycles = None
-if Command._fields != _COMMAND or ScalerStep._fields != _STEP:  # the kernel's layout
+# the kernel's layout
+if (CycleState._fields, Command._fields, ScalerStep._fields) != (_STATE, _COMMAND, _STEP):
     _pack_cycles = _keep_cycles = send_cycles = None
 
 #: set in a frame's size on a writer process's pipe: the frame is a packed batch of cycles
