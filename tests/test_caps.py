@@ -113,3 +113,22 @@ def test_the_caps_of_a_scaler_are_fixed_once_it_is_built(robot, circle, params):
         "below_u",
         "override",
     ]
+
+
+def test_an_upper_cap_says_its_upper_bound():
+    from drfctl.scaling.caps import UpperCap
+
+    class NoUpper(UpperCap):
+        name, hard = "none", True
+
+    with pytest.raises(TypeError, match="upper"):
+        NoUpper()
+
+    class Half(UpperCap):
+        name, hard = "half", True
+
+        def upper(self, state, u):
+            return 0.5 * u
+
+    assert Half().bounds(_state(0.1, 1.0), 0.8) == SpeedBounds(-math.inf, 0.4)
+    assert CapSet([Half()]).combine(_state(0.1, 1.0), 0.8).upper == 0.4

@@ -9,6 +9,7 @@ always hold; soft caps (v <= u) yield to a lift. See :func:`combine`.
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 from collections.abc import Iterator, Mapping, Sequence
 from typing import NamedTuple, Protocol
 
@@ -34,17 +35,19 @@ class Cap(Protocol):
     def bounds(self, state: CycleState, u: float) -> SpeedBounds: ...
 
 
-class UpperCap:
-    """A cap without a lift: only an upper bound on v, :meth:`upper`. Where every cap of a
-    QP is one, :class:`CapSet` combines their uppers without forming each one's
-    :class:`SpeedBounds` (2.3 us a cycle against 3.9 us for the four default caps)."""
+class UpperCap(ABC):
+    """A cap without a lift: only an upper bound on v, :meth:`upper`, a function of the
+    cycle's state and u alone (it may be asked twice a cycle: its bounds by name are formed
+    again where read). Where every cap of a QP is one, :class:`CapSet` combines their uppers
+    without forming each one's :class:`SpeedBounds` (2.3 us a cycle against 3.9 us for the
+    four default caps, timeit)."""
 
     name: str
     hard: bool
 
+    @abstractmethod
     def upper(self, state: CycleState, u: float) -> float:
         """The upper bound on v [-] for the cycle."""
-        raise NotImplementedError
 
     def bounds(self, state: CycleState, u: float) -> SpeedBounds:
         return SpeedBounds(_NO_LIFT, self.upper(state, u))
