@@ -295,3 +295,24 @@ def test_the_loop_leaves_the_objects_made_before_it_out_of_the_collector_s_passe
         assert frozen_at_cycle_10() == 0
     finally:
         gc.enable()
+
+
+def test_the_loop_without_the_compiled_integration_is_the_same_run(
+    robot, circle, params, monkeypatch
+):
+    """simulate.integrate's numpy expressions (where drfctl/_kernels.c is not built) and
+    the compiled call give the same run to the bit."""
+    from drfctl import simulate as sim
+    from drfctl.scaling import make_controller
+
+    def trace():
+        stream = SimulatedStream(robot, circle, params, 0.85)
+        return sim.simulate(robot, stream, make_controller("drf", robot, stream, params), params)
+
+    compiled = trace()
+    monkeypatch.setattr(sim, "_integrate", None)
+    plain = trace()
+    assert plain.cycles == compiled.cycles
+    for name in ("q", "qdot", "qddot", "gamma", "gamma_dot", "u"):
+        np.testing.assert_array_equal(getattr(plain, name), getattr(compiled, name))
+    np.testing.assert_array_equal(plain.q_final, compiled.q_final)
