@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import NamedTuple, Protocol
+from collections.abc import Iterator, Mapping, Sequence
+from typing import NamedTuple, Protocol, TypeVar
 
 import numpy as np
 
@@ -47,6 +47,35 @@ class CycleState(_CycleStateFields):
         if qddot_prev is None:
             qddot_prev = np.zeros_like(qdot_prev)
         return tuple.__new__(cls, (k, t, q, qdot_prev, gamma, gamma_dot_prev, qddot_prev, override))
+
+
+V = TypeVar("V")
+
+
+class FormedWhenRead(Mapping[str, V]):
+    """A cycle's values by name, formed (:meth:`_form`) when first read and kept: what a
+    cycle computes in one compiled call (the QP's objectives, its caps' bounds) by part
+    only for an inspection. Subclasses set ``_values = None`` and give :meth:`_form`."""
+
+    __slots__ = ("_values",)
+    _values: dict[str, V] | None
+
+    def _form(self) -> dict[str, V]:
+        raise NotImplementedError
+
+    def _all(self) -> dict[str, V]:
+        if self._values is None:
+            self._values = self._form()
+        return self._values
+
+    def __getitem__(self, name: str) -> V:
+        return self._all()[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._all())
+
+    def __len__(self) -> int:
+        return len(self._all())
 
 
 class ScalerStep(NamedTuple):

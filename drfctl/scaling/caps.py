@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple, Protocol
 
 from drfctl.override import gamma_dot_cap
-from drfctl.scaling.base import CycleState
+from drfctl.scaling.base import CycleState, FormedWhenRead
 
 _NO_LIFT = -math.inf
 
@@ -115,13 +115,13 @@ class CombinedBounds(NamedTuple):
     each: Mapping[str, SpeedBounds]
 
 
-class CapBounds(Mapping[str, SpeedBounds]):
+class CapBounds(FormedWhenRead[SpeedBounds]):
     """Each cap's bounds of one cycle by name, as :func:`combine`'s dict (the last cap of a
     name where two share it), formed when first read: :class:`CapSet` combines uppers
     alone, and a cycle reads its caps' bounds only to look for one (``get``, ``in``: the
     names alone) or for an inspection."""
 
-    __slots__ = ("_caps", "_names", "_state", "_u", "_values")
+    __slots__ = ("_caps", "_names", "_state", "_u")
 
     def __init__(
         self,
@@ -132,21 +132,10 @@ class CapBounds(Mapping[str, SpeedBounds]):
     ) -> None:
         self._caps, self._state, self._u = caps, state, u
         self._names = frozenset(cap.name for cap in caps) if names is None else names
-        self._values: dict[str, SpeedBounds] | None = None
+        self._values = None
 
-    def _all(self) -> dict[str, SpeedBounds]:
-        if self._values is None:
-            self._values = {cap.name: cap.bounds(self._state, self._u) for cap in self._caps}
-        return self._values
-
-    def __getitem__(self, name: str) -> SpeedBounds:
-        return self._all()[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._all())
-
-    def __len__(self) -> int:
-        return len(self._all())
+    def _form(self) -> dict[str, SpeedBounds]:
+        return {cap.name: cap.bounds(self._state, self._u) for cap in self._caps}
 
     def __contains__(self, name: object) -> bool:
         return name in self._names

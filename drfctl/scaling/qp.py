@@ -19,7 +19,7 @@ dead-beat tracker that, once the acceleration box binds, chatters between +-qddo
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -32,7 +32,7 @@ from drfctl.limits.jerk import anticipate
 from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
 from drfctl.params import ScalingParams
 from drfctl.robot import Robot
-from drfctl.scaling.base import CycleState, ScalerStep
+from drfctl.scaling.base import CycleState, FormedWhenRead, ScalerStep
 from drfctl.scaling.caps import (
     BelowRequest,
     Cap,
@@ -85,13 +85,13 @@ class QPProblem(NamedTuple):
     tool_rotation: np.ndarray | None = None
 
 
-class TermObjectives(Mapping[str, Objective]):
+class TermObjectives(FormedWhenRead[Objective]):
     """Each term's objective of one cycle by name, in the QP's order (tracking first),
     formed from the cycle's context when first read: where the QP's P and c come from the
     compiled sum (:func:`~drfctl.scaling.terms.compiled.default_objective`), the terms'
     own arrays are made only for an inspection."""
 
-    __slots__ = ("_context", "_residual", "_terms", "_tracking", "_values")
+    __slots__ = ("_context", "_residual", "_terms", "_tracking")
 
     def __init__(
         self, context: CycleContext, tracking: Tracking, residual: Residual, terms: Sequence[Term]
@@ -100,23 +100,12 @@ class TermObjectives(Mapping[str, Objective]):
         self._tracking = tracking
         self._residual = residual
         self._terms = tuple(terms)
-        self._values: dict[str, Objective] | None = None
+        self._values = None
 
-    def _all(self) -> dict[str, Objective]:
-        if self._values is None:
-            values = {self._tracking.name: self._tracking.objective_of(self._residual)}
-            values |= {term.name: term.objective(self._context) for term in self._terms}
-            self._values = values
-        return self._values
-
-    def __getitem__(self, name: str) -> Objective:
-        return self._all()[name]
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._all())
-
-    def __len__(self) -> int:
-        return len(self._all())
+    def _form(self) -> dict[str, Objective]:
+        values = {self._tracking.name: self._tracking.objective_of(self._residual)}
+        values |= {term.name: term.objective(self._context) for term in self._terms}
+        return values
 
 
 # active-set updates tried from the previous cycle's set (or piqp's) before falling back
