@@ -6,7 +6,9 @@ its outputs discarded), RUNS times, interleaved; the CPU time is the child's own
 machine inflate the wall time more than the CPU time. ``drfctl run`` is the default run as
 the quick start runs it (no log written); the other runs and the replay write their run log.
 ``--paper`` adds the default ``drfctl paper --workers 2 --no-rerun`` sweep (a minute or so
-per run).
+per run). The disk cache (``drfctl.cache``) is a folder of the benchmark's own, filled by
+each command's warm-up run: the rows marked "(cache off)" run with ``DRFCTL_CACHE_DIR=off``,
+as a first run on a new machine (or after a change of code or inputs) does.
 Usage: python benchmarks/command_times.py [--runs 5] [--paper]
 """
 
@@ -32,11 +34,12 @@ def drfctl() -> str:
     return str(found) if found.exists() else (shutil.which("drfctl") or "drfctl")
 
 
-def timed(argv: list[str], cwd: Path) -> tuple[float, float]:
-    """CPU [s] (user + system of the child) and wall [s] of one run of ``argv``."""
+def timed(argv: list[str], cwd: Path, cache: str) -> tuple[float, float]:
+    """CPU [s] (user + system of the child) and wall [s] of one run of ``argv`` with the
+    disk cache ``cache`` (a folder, or "off")."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    env = dict(os.environ, RERUN_ANALYTICS="0")
+    env = dict(os.environ, RERUN_ANALYTICS="0", DRFCTL_CACHE_DIR=cache)
     done = subprocess.run(argv, cwd=cwd, env=env, capture_output=True, text=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -57,9 +60,19 @@ def main() -> None:
         "drfctl --help": [exe, "--help"],
         "drfctl --version": [exe, "--version"],
         "drfctl run": [exe, "run"],
+        "drfctl run (cache off)": [exe, "run"],
         "drfctl run --out run.mcap": [exe, "run", "--out", "run.mcap", "--force"],
         "drfctl run --method fb": [exe, "run", "--method", "fb", "--out", "fb.mcap", "--force"],
         "drfctl run --method envelope": [
+            exe,
+            "run",
+            "--method",
+            "envelope",
+            "--out",
+            "env.mcap",
+            "--force",
+        ],
+        "drfctl run --method envelope (cache off)": [
             exe,
             "run",
             "--method",
@@ -90,18 +103,20 @@ def main() -> None:
         ]
     results: dict[str, list[tuple[float, float]]] = {name: [] for name in commands}
     with tempfile.TemporaryDirectory() as tmp:
-        for argv in commands.values():  # one warm-up run each (file caches)
-            timed(argv, Path(tmp))
+        folder = str(Path(tmp) / "cache")
+        caches = {name: "off" if name.endswith("(cache off)") else folder for name in commands}
+        for name, argv in commands.items():  # one warm-up run each (file and disk caches)
+            timed(argv, Path(tmp), caches[name])
         for _ in range(args.runs):
             for name, argv in commands.items():
-                results[name].append(timed(argv, Path(tmp)))
+                results[name].append(timed(argv, Path(tmp), caches[name]))
     print(
         f"whole commands, median of {args.runs} runs, interleaved (python {sys.version.split()[0]})"
     )
-    print(f"{'command':<34} {'CPU [s]':>8} {'wall [s]':>9}")
+    print(f"{'command':<42} {'CPU [s]':>8} {'wall [s]':>9}")
     for name, rows in results.items():
         cpu, wall = np.median(np.array(rows), axis=0)
-        print(f"{name:<34} {cpu:8.3f} {wall:9.3f}")
+        print(f"{name:<42} {cpu:8.3f} {wall:9.3f}")
 
 
 if __name__ == "__main__":

@@ -305,6 +305,7 @@ class PlanCheck:
 SAMPLES_PER_MOVE = 400
 #: unit-duration joint paths kept per process (a paper worker needs 2)
 UNIT_CACHE_SIZE = 16
+JOINT_PATH_ENTRY = "joint-path"  # the unit joint paths' kind in the disk cache
 _UNIT_PATHS: dict[tuple, tuple[tuple[object, ...], JointTrajectory]] = {}
 
 
@@ -323,25 +324,49 @@ def unit_joint_path(
     q_start: np.ndarray,
     key: tuple | None = None,
     owners: tuple[object, ...] = (),
+    digest: str | None = None,
 ) -> JointTrajectory:
     """The nominal joint trajectory of ``planner``'s path and planner limits at t_end = 1 s
     on :func:`plan_grid`: the IK along the path, one for every t_end (eq. 9 scales it, see
     :meth:`JointTrajectory.scaled`), so a sweep's cases of one task share it. Kept per
-    ``key`` (robot, task, planner limits, start; None: not kept); ``owners``: the objects
-    whose ids the key holds, kept alive with it so no id is reused. The same computation
-    whichever case asks first: results do not depend on the order of a sweep."""
+    ``key`` (robot, task, planner limits, start; None: not kept) in the process; ``owners``:
+    the objects whose ids the key holds, kept alive with it so no id is reused. Kept on
+    disk too under ``digest`` (the same inputs by content, see
+    :attr:`~drfctl.stream.SimulatedStream.plan_digest`; None: not kept there), the same
+    bits. The same computation whichever case asks first: results do not depend on the
+    order of a sweep."""
     hit = _UNIT_PATHS.get(key) if key is not None else None
     if hit is not None:
         return hit[1]
     unit = Planner(planner.path, 1.0, planner.v_max, planner.a_max)
-    traj = nominal_joint_trajectory(
-        robot, unit.setpoint, plan_grid(unit), q_start, gamma_scale=planner.t_end
-    )
+    grid = plan_grid(unit)
+    traj = _stored_joint_path(grid, robot.dof, digest)
+    if traj is None:
+        traj = nominal_joint_trajectory(robot, unit.setpoint, grid, q_start, planner.t_end)
+        if digest is not None:
+            from drfctl import cache
+
+            cache.store(JOINT_PATH_ENTRY, digest, np.concatenate([traj.q, traj.qdot, traj.qddot]))
     if key is not None:
         if len(_UNIT_PATHS) >= UNIT_CACHE_SIZE:
             del _UNIT_PATHS[next(iter(_UNIT_PATHS))]  # the oldest
         _UNIT_PATHS[key] = (owners, traj)
     return traj
+
+
+def _stored_joint_path(grid: np.ndarray, n: int, digest: str | None) -> JointTrajectory | None:
+    """The unit joint path on ``grid`` of ``n`` joints kept on disk under ``digest`` (q,
+    q', q'' stacked, (3 N, n)), or None."""
+    if digest is None:
+        return None
+    from drfctl import cache
+
+    rows = len(grid)
+    stored = cache.load(JOINT_PATH_ENTRY, digest, 3 * rows * n)
+    if stored is None:
+        return None
+    q, qd, qdd = stored.reshape(3, rows, n).copy()
+    return JointTrajectory(grid, q, qd, qdd)
 
 
 def check_plan(
@@ -350,11 +375,12 @@ def check_plan(
     q_start: np.ndarray,
     key: tuple | None = None,
     owners: tuple[object, ...] = (),
+    digest: str | None = None,
 ) -> tuple[PlanCheck, JointTrajectory]:
     """The nominal joint trajectory at the planner's t_end (from :func:`unit_joint_path`,
-    kept per ``key``), its position limits checked, and t_plan."""
+    kept per ``key`` and on disk per ``digest``), its position limits checked, and t_plan."""
     t_end = planner.t_end
-    traj = unit_joint_path(robot, planner, q_start, key, owners).scaled(t_end)
+    traj = unit_joint_path(robot, planner, q_start, key, owners, digest).scaled(t_end)
     if not robot.within_limits(traj.q):  # every sample at once; then the first outside
         for k in np.flatnonzero([not robot.within_limits(q) for q in traj.q])[:1]:
             at = f"nominal trajectory at gamma = {traj.gamma[k]:.4f} s"

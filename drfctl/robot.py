@@ -265,6 +265,28 @@ class Robot:
     def dof(self) -> int:
         return self.model.nq
 
+    @property
+    def content_key(self) -> str | None:
+        """A digest of what this robot's kinematics and limits were made from (its URDF's
+        bytes, its profile's text, the tool frame, the joints, every limit, the seed and
+        posture): the robot's part of a disk cache's key (:mod:`drfctl.cache`); None for a
+        robot built from a model alone (no URDF bytes to name it by)."""
+        if not self.urdf_bytes:
+            return None
+        from drfctl.cache import digest
+
+        lim = self.limits
+        return digest(
+            self.urdf_bytes,
+            self.profile_text,
+            self.tool_frame,
+            self.joint_names,
+            self.model.nq,
+            (lim.q_min, lim.q_max, lim.qdot_max, lim.qddot_max, lim.qdddot_max),
+            self.q_seed,
+            self.q_posture,
+        )
+
     def tool_placement(self, q: np.ndarray) -> pin.SE3:
         """The tool frame's placement at ``q`` [rad] in the robot's own data (valid until its
         next kinematics call): that frame alone, the product framesForwardKinematics forms

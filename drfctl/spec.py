@@ -210,7 +210,8 @@ class ResolvedRun:
             return {}
         from drfctl.topp import time_optimal
 
-        t_opt = time_optimal(self.robot, self.stream.path, self.stream.q_start).t_opt
+        stream = self.stream
+        t_opt = time_optimal(self.robot, stream.path, stream.q_start, stream.plan_digest).t_opt
         return {"t_opt": t_opt, "envelope_build_s": result.setup_s}
 
     @property

@@ -184,9 +184,28 @@ class SimulatedStream(_Override):
         )
 
     @cached_property
+    def plan_digest(self) -> str | None:
+        """What the unit-duration joint path depends on, by content (the robot's
+        :attr:`~drfctl.robot.Robot.content_key`, the task's poses and moves, the planner's
+        limits, the start): its key in the disk cache (:mod:`drfctl.cache`), shared by the
+        envelope and the time-optimal bound; None for a robot built from a model alone."""
+        robot = self.robot.content_key
+        if robot is None:
+            return None
+        from drfctl.cache import digest
+
+        task, p = self.task, self.planner
+        poses = [(name, pose.position, pose.rotation) for name, pose in sorted(task.poses.items())]
+        moves = [(m.kind, m.to, m.via) for m in task.moves]
+        limits = (float(p.v_max), float(p.a_max))
+        return digest(robot, task.plane, task.start, poses, moves, limits, self.q_start)
+
+    @cached_property
     def _plan(self) -> tuple[PlanCheck, JointTrajectory]:
         owners = (self.robot, self.task)
-        return check_plan(self.robot, self.planner, self.q_start, self.plan_key, owners)
+        return check_plan(
+            self.robot, self.planner, self.q_start, self.plan_key, owners, self.plan_digest
+        )
 
     @property
     def plan_check(self) -> PlanCheck:

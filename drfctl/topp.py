@@ -17,6 +17,7 @@ from drfctl.robot import Robot
 
 SAMPLES_PER_MOVE = 200  # IK samples of each move's joint path
 GRIDPOINTS_PER_MOVE = 400  # TOPP-RA discretisation of each move
+T_OPT_ENTRY = "t-opt"  # the moves' minimum times in the disk cache
 
 
 @dataclass(frozen=True)
@@ -76,11 +77,27 @@ def min_time_rest_to_rest(
     return float(traj.duration)
 
 
-def time_optimal(robot: Robot, path: CartesianPath, q_start: np.ndarray) -> TimeOptimal:
-    """t_opt of the task: every move from rest to rest within qdot_max and qddot_max."""
+def time_optimal(
+    robot: Robot, path: CartesianPath, q_start: np.ndarray, digest: str | None = None
+) -> TimeOptimal:
+    """t_opt of the task: every move from rest to rest within qdot_max and qddot_max. Kept
+    on disk under ``digest`` (the robot, its limits, the path and the start by content:
+    :attr:`~drfctl.stream.SimulatedStream.plan_digest`; None: not kept), the same bits,
+    so that a later run needs neither the IK nor toppra."""
     lim = robot.limits
+    key = None
+    if digest is not None:
+        from drfctl import cache
+
+        key = cache.digest(digest, cache.distribution("toppra"), cache.distribution("scipy"))
+        stored = cache.load(T_OPT_ENTRY, key, len(path.moves))
+        if stored is not None and (stored > 0).all():
+            per_move = tuple(float(t) for t in stored)
+            return TimeOptimal(sum(per_move), per_move)
     per_move = tuple(
         min_time_rest_to_rest(ss, qs, lim.qdot_max, lim.qddot_max)
         for ss, qs in joint_path(robot, path, q_start)
     )
+    if key is not None:
+        cache.store(T_OPT_ENTRY, key, np.array(per_move))
     return TimeOptimal(sum(per_move), per_move)

@@ -2,13 +2,22 @@
 
 from __future__ import annotations
 
+import atexit
 import io
+import os
+import shutil
+import tempfile
 
 import numpy as np
 import pytest
 
-from drfctl.path import CartesianPath
-from drfctl.profiles import load_robot, load_scaling, load_task
+# the disk cache (drfctl.cache) of the session in a folder of its own, shared with the
+# commands its tests start, never the user's; tests/test_cache.py sets its own per test
+os.environ["DRFCTL_CACHE_DIR"] = _SESSION_CACHE = tempfile.mkdtemp(prefix="drfctl-test-cache-")
+atexit.register(shutil.rmtree, _SESSION_CACHE, ignore_errors=True)
+
+from drfctl.path import CartesianPath  # noqa: E402  (after the cache's folder is set)
+from drfctl.profiles import load_robot, load_scaling, load_task  # noqa: E402
 
 
 @pytest.fixture(scope="session")

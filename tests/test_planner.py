@@ -96,13 +96,18 @@ def test_an_unreachable_path_sample_names_the_robot(robot, circle, params):
         nominal_joint_trajectory(robot, lambda g: far, np.array([0.0]), stream.q_start)
 
 
-def test_the_plan_is_solved_once_per_task_and_scaled_whatever_the_order(robot, circle, params):
+def test_the_plan_is_solved_once_per_task_and_scaled_whatever_the_order(
+    robot, circle, params, tmp_path, monkeypatch
+):
     """eq. (9): one IK of the path at t_end = 1 s serves every t_end of the task; the same
-    numbers to the bit whichever t_end asks first; equal to the direct computation at the
-    t_end itself (IK of that timing law) to round-off."""
+    numbers to the bit whichever t_end asks first (computed, then kept in the process, then
+    read from the disk cache); equal to the direct computation at the t_end itself (IK of
+    that timing law) to round-off."""
     from drfctl import planner as planner_module
     from drfctl.planner import nominal_joint_trajectory, plan_grid
     from drfctl.stream import SimulatedStream
+
+    monkeypatch.setenv("DRFCTL_CACHE_DIR", str(tmp_path))  # empty: the first one computes
 
     calls = []
     real = planner_module.nominal_joint_trajectory

@@ -35,7 +35,7 @@ import numpy as np
 
 from drfctl.errors import EnvelopeError
 from drfctl.linalg import KERNEL_ARGUMENT_ERRORS
-from drfctl.planner import JointTrajectory, Planner, unit_joint_path
+from drfctl.planner import JointTrajectory, Planner, plan_grid, unit_joint_path
 from drfctl.robot import JointLimits, Robot
 from drfctl.scaling.base import CycleState
 from drfctl.scaling.caps import SpeedBounds
@@ -252,6 +252,7 @@ def compute_envelope(
 
 _CACHE: dict[tuple, tuple[tuple[object, ...], SpeedEnvelope]] = {}
 CACHE_SIZE = 16  # envelopes kept per process (a paper worker needs 2)
+ENVELOPE_ENTRY = "envelope"  # the unit envelopes' kind in the disk cache (their v_max)
 
 
 def planner_envelope(
@@ -261,25 +262,81 @@ def planner_envelope(
     margin: float,
     key: tuple,
     owners: tuple[object, ...] = (),
+    digest: str | None = None,
 ) -> SpeedEnvelope:
     """The envelope of a planner's task at its t_end, computed once at unit duration per
     ``key`` (robot, task, planner parameters) and scaled (eq. 9). ``owners``: the objects
-    whose ids the key holds, kept alive with the cache entry so no id is reused."""
+    whose ids the key holds, kept alive with the cache entry so no id is reused. Kept on
+    disk too under ``digest`` (the unit joint path's, see
+    :attr:`~drfctl.stream.SimulatedStream.plan_digest`; None: not kept there): its
+    controllable sets, the same bits, so that a later run needs neither the IK nor toppra
+    (whose import alone is ~1.2 s of CPU)."""
     qdot_max, qddot_max = envelope_limits(robot.limits, margin)
     full_key = (*key, margin, qdot_max.tobytes(), qddot_max.tobytes())
     hit = _CACHE.get(full_key)
     if hit is None:
-        import toppra  # noqa: F401  (its import, ~1 s once per process, is not the build)
-
         t0 = time.perf_counter()
-        traj = unit_joint_path(robot, planner, q_start, key, owners)  # the plan check's
-        env = compute_envelope(traj, qdot_max, qddot_max, 1.0)
+        limits = (margin, qdot_max, qddot_max)
+        env = _stored_envelope(robot, planner, q_start, key, owners, digest, limits)
+        if env is None:
+            import toppra  # noqa: F401  (its import, ~1 s once per process, is not the build)
+
+            t0 = time.perf_counter()
+            traj = unit_joint_path(robot, planner, q_start, key, owners, digest)
+            env = compute_envelope(traj, qdot_max, qddot_max, 1.0)
+            if digest is not None:
+                from drfctl import cache
+
+                cache.store(ENVELOPE_ENTRY, _envelope_digest(digest, limits), env.v_max)
         build_s = time.perf_counter() - t0  # IK along the path (unless kept) + TOPP-RA
         if len(_CACHE) >= CACHE_SIZE:
             del _CACHE[next(iter(_CACHE))]  # the oldest
         _CACHE[full_key] = (owners, env)  # kept alive: their ids are in the key
         return dataclasses.replace(env.scaled(planner.t_end), build_s=build_s)
     return hit[1].scaled(planner.t_end)
+
+
+def _envelope_digest(digest: str, limits: tuple[float, np.ndarray, np.ndarray]) -> str:
+    """The envelope's key on disk: the joint path's, the margin and the limits it plans
+    with, and toppra's and scipy's versions (what TOPP-RA's numbers depend on beyond this
+    package)."""
+    from drfctl import cache
+
+    margin, qdot_max, qddot_max = limits
+    toppra, scipy = cache.distribution("toppra"), cache.distribution("scipy")
+    return cache.digest(digest, float(margin), qdot_max, qddot_max, toppra, scipy)
+
+
+def _stored_envelope(
+    robot: Robot,
+    planner: Planner,
+    q_start: np.ndarray,
+    key: tuple,
+    owners: tuple[object, ...],
+    digest: str | None,
+    limits: tuple[float, np.ndarray, np.ndarray],
+) -> SpeedEnvelope | None:
+    """The unit envelope from the disk cache: its v_max kept there, q' and q'' from the unit
+    joint path (kept, or stored, or computed); None where v_max is not kept."""
+    if digest is None:
+        return None
+    from drfctl import cache
+
+    unit = Planner(planner.path, 1.0, planner.v_max, planner.a_max)
+    v_max = cache.load(ENVELOPE_ENTRY, _envelope_digest(digest, limits), len(plan_grid(unit)))
+    if v_max is None or (v_max < 0).any():
+        return None
+    traj = unit_joint_path(robot, planner, q_start, key, owners, digest)
+    _, qdot_max, qddot_max = limits
+    return SpeedEnvelope(
+        1.0,
+        traj.gamma.copy(),
+        v_max.copy(),
+        traj.qdot.copy(),
+        traj.qddot.copy(),
+        qdot_max,
+        qddot_max,
+    )
 
 
 def trajectory_envelope(traj: JointTrajectory, limits: JointLimits, margin: float) -> SpeedEnvelope:
@@ -294,7 +351,13 @@ def stream_envelope(robot: Robot, stream: ControllerStream, margin: float) -> Sp
     if isinstance(stream, SimulatedStream):
         owners = (robot, stream.task)
         return planner_envelope(
-            robot, stream.planner, stream.q_start, margin, stream.plan_key, owners
+            robot,
+            stream.planner,
+            stream.q_start,
+            margin,
+            stream.plan_key,
+            owners,
+            stream.plan_digest,
         )
     # q' and q'' by differences of the joint samples, recorded or solved by IK: a recording's
     # interpolated poses have no usable second derivative (slerp's is zero), so the analytic

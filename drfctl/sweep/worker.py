@@ -82,9 +82,14 @@ def _override(case: Case):
 
 
 def _t_opt(key: tuple, robot, stream) -> float:
+    from drfctl.stream import SimulatedStream
     from drfctl.topp import time_optimal
 
-    return _cached(("t_opt", *key), lambda: time_optimal(robot, stream.path, stream.q_start).t_opt)
+    # a task's bound is kept on disk under its plan's digest; a recording's is computed
+    digest = stream.plan_digest if isinstance(stream, SimulatedStream) else None
+    return _cached(
+        ("t_opt", *key), lambda: time_optimal(robot, stream.path, stream.q_start, digest).t_opt
+    )
 
 
 def _task_run(case: Case, params):

@@ -1,0 +1,175 @@
+"""Results computed once and kept on disk, keyed by the content of what they depend on.
+
+A run's costliest preparations are pure functions of its inputs: the nominal joint path of
+a task (an IK of 800 poses, the plan check's; ~0.09 s of a default run's 0.5 s of CPU), the
+look-ahead envelope's controllable sets and the time-optimal bound (TOPP-RA, whose import
+alone takes ~1.2 s). Each is kept as one ``.npy`` file (a float64 vector, no pickle) under
+:func:`cache_dir`, named by the SHA-256 of its kind, everything its numbers are computed
+from (the robot's URDF, profile and limits, the task's poses and moves, the planner's
+limits, the start configuration, ...; the caller's :func:`digest`) and :func:`code_digest`:
+every source and compiled file of this package and the versions of Python, numpy and
+pinocchio (and the libraries a kind names). A change to any of them is another name: an
+entry is never stale, only unused. What a file holds is checked before use (a 1-D float64
+array of exactly the length asked for, finite where asked, at most :data:`MAX_ENTRY_BYTES`);
+a file that fails is recomputed and replaced. Writes go to a temporary file renamed into
+place (two processes of a sweep may race: either's file is whole). Any failure to read or
+write the folder (read-only, full, absent) only costs the computation: a cache is never an
+error. ``DRFCTL_CACHE_DIR`` names the folder (``off``: no cache); by default
+``$XDG_CACHE_HOME/drfctl``, else ``~/.cache/drfctl``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import functools
+import hashlib
+import os
+import struct
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+CACHE_ENV = "DRFCTL_CACHE_DIR"
+OFF = "off"  # DRFCTL_CACHE_DIR=off: nothing read or written
+#: [bytes] the largest entry read (a joint path of 800 samples of 7 joints is ~135 kB)
+MAX_ENTRY_BYTES = 64 << 20
+_HEADER_BYTES = 4096  # [bytes] an .npy header's most, on top of its data
+_PACKAGE = Path(__file__).resolve().parent
+_CODE_SUFFIXES = (".py", ".so", ".pyd")
+
+
+def cache_dir() -> Path | None:
+    """The cache's folder (not created here), or None where ``DRFCTL_CACHE_DIR=off``."""
+    named = os.environ.get(CACHE_ENV)
+    if named is not None:
+        return None if named.strip().lower() in (OFF, "") else Path(named)
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "drfctl"
+
+
+def _feed(h: hashlib._Hash, part: object) -> None:
+    """``part`` into ``h``, typed and length-prefixed, so that no two different parts feed
+    the same bytes: bytes, str, bool, int, float (its 64 bits), None, numpy arrays (dtype,
+    shape, C-order bytes), and tuples or lists of these."""
+    if isinstance(part, bytes):
+        h.update(b"b%d:" % len(part) + part)
+    elif isinstance(part, str):
+        data = part.encode()
+        h.update(b"s%d:" % len(data) + data)
+    elif isinstance(part, bool):
+        h.update(b"T" if part else b"F")
+    elif isinstance(part, int):
+        h.update(b"i%d;" % part)
+    elif isinstance(part, float):
+        h.update(b"f" + struct.pack("<d", part))
+    elif part is None:
+        h.update(b"N")
+    elif isinstance(part, np.ndarray):
+        a = np.ascontiguousarray(part)
+        _feed(h, (a.dtype.str, a.shape))
+        h.update(a.tobytes())
+    elif isinstance(part, tuple | list):
+        h.update(b"(%d:" % len(part))
+        for item in part:
+            _feed(h, item)
+    else:
+        raise TypeError(f"cache key part of type {type(part).__name__}")
+
+
+def digest(*parts: object) -> str:
+    """The SHA-256 (hex) of ``parts`` (see :func:`_feed` for the types taken)."""
+    h = hashlib.sha256()
+    _feed(h, parts)
+    return h.hexdigest()
+
+
+@functools.cache
+def code_digest() -> str:
+    """The SHA-256 of this package's code as installed (every ``.py`` and compiled module,
+    by relative path) and of the Python, numpy and pinocchio it runs on: computed once per
+    process (~4 ms)."""
+    import pinocchio
+
+    h = hashlib.sha256()
+    _feed(h, (sys.version, sys.platform, np.__version__, pinocchio.__version__))
+    for folder, dirs, files in os.walk(_PACKAGE):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(files):
+            if name.endswith(_CODE_SUFFIXES):
+                path = os.path.join(folder, name)
+                _feed(h, os.path.relpath(path, _PACKAGE))
+                with open(path, "rb") as f:
+                    _feed(h, f.read())
+    return h.hexdigest()
+
+
+def distribution(name: str) -> str:
+    """``name-version`` of an installed distribution as its ``.dist-info`` folder on
+    ``sys.path`` names it (without importing it or ``importlib.metadata``), or
+    ``name-absent``."""
+    prefix = name.replace("-", "_").lower() + "-"
+    for entry in sys.path:
+        try:
+            names = os.listdir(entry or ".")
+        except OSError:
+            continue
+        for found in sorted(names):
+            if found.lower().startswith(prefix) and found.endswith(".dist-info"):
+                return found[: -len(".dist-info")]
+    return f"{name}-absent"
+
+
+def _entry(kind: str, key: str) -> Path | None:
+    folder = cache_dir()
+    if folder is None:
+        return None
+    return folder / f"{kind}-{digest(code_digest(), kind, key)}.npy"
+
+
+def load(kind: str, key: str, length: int, finite: bool = True) -> np.ndarray | None:
+    """The entry of ``kind`` stored under ``key`` (a :func:`digest`): a float64 vector of
+    ``length`` values (all finite, if ``finite``), or None where there is none, or the file
+    is not exactly that (it is then recomputed by the caller and replaced)."""
+    path = _entry(kind, key)
+    if path is None or not 0 < length <= MAX_ENTRY_BYTES // 8:
+        return None
+    try:
+        if path.stat().st_size > 8 * length + _HEADER_BYTES:
+            return None
+        values = np.load(path, allow_pickle=False)
+    except (OSError, ValueError, EOFError):
+        return None
+    if not isinstance(values, np.ndarray):  # an .npz archive under the name
+        values.close()
+        return None
+    if values.dtype != np.float64 or values.shape != (length,):
+        return None
+    if finite and not np.isfinite(values).all():
+        return None
+    values.flags.writeable = False
+    return values
+
+
+def store(kind: str, key: str, values: np.ndarray) -> None:
+    """Keep ``values`` (float64, flattened in C order) as the entry of ``kind`` under
+    ``key``: written to a temporary file in the folder, then renamed into place; nothing
+    where it cannot be."""
+    path = _entry(kind, key)
+    if path is None:
+        return
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{kind}-", suffix=".tmp", dir=path.parent)
+        with os.fdopen(fd, "wb") as f:
+            np.save(f, np.ascontiguousarray(values, dtype=np.float64).ravel(), allow_pickle=False)
+        os.replace(tmp, path)
+        tmp = None
+    except OSError:
+        pass
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
