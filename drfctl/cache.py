@@ -41,11 +41,17 @@ _CODE_SUFFIXES = (".py", ".so", ".pyd")
 
 
 def cache_dir() -> Path | None:
-    """The cache's folder (not created here), or None where ``DRFCTL_CACHE_DIR=off``."""
+    """The cache's folder (not created here), or None where ``DRFCTL_CACHE_DIR=off`` (or
+    where there is neither ``XDG_CACHE_HOME`` nor a home folder)."""
     named = os.environ.get(CACHE_ENV)
     if named is not None:
         return None if named.strip().lower() in (OFF, "") else Path(named)
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    base = os.environ.get("XDG_CACHE_HOME")
+    if not base:
+        home = os.path.expanduser("~")
+        if home.startswith("~"):  # no home to be found: no cache (not a folder named "~")
+            return None
+        base = os.path.join(home, ".cache")
     return Path(base) / "drfctl"
 
 

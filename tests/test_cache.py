@@ -46,6 +46,8 @@ def test_cache_dir_from_the_environment(monkeypatch, tmp_path):
     monkeypatch.delenv("XDG_CACHE_HOME")
     monkeypatch.setenv("HOME", str(tmp_path / "home"))
     assert cache.cache_dir() == tmp_path / "home" / ".cache" / "drfctl"
+    monkeypatch.setattr(os.path, "expanduser", lambda path: path)  # no home to be found
+    assert cache.cache_dir() is None
 
 
 def test_digest_tells_types_and_values_apart():
