@@ -9,7 +9,8 @@ from (the robot's URDF, profile and limits, the task's poses and moves, the plan
 limits, the start configuration, ...; the caller's :func:`digest`) and :func:`code_digest`:
 every source and compiled file of this package and the versions of Python, numpy and
 pinocchio (and the libraries a kind names). A change to any of them is another name: an
-entry is never stale, only unused. What a file holds is checked before use (a 1-D float64
+entry is never stale, only unused; the folder keeps the :data:`MAX_ENTRIES` most recently
+used. What a file holds is checked before use (a 1-D float64
 array of exactly the length asked for, finite where asked, at most :data:`MAX_ENTRY_BYTES`);
 a file that fails is recomputed and replaced. Writes go to a temporary file renamed into
 place (two processes of a sweep may race: either's file is whole). Any failure to read or
@@ -24,9 +25,12 @@ import contextlib
 import functools
 import hashlib
 import os
+import re
+import stat
 import struct
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +40,11 @@ OFF = "off"  # DRFCTL_CACHE_DIR=off: nothing read or written
 #: [bytes] the largest entry read (a joint path of 800 samples of 7 joints is ~135 kB)
 MAX_ENTRY_BYTES = 64 << 20
 _HEADER_BYTES = 4096  # [bytes] an .npy header's most, on top of its data
+#: entries kept in the folder (a task's three are 0.1-140 kB: ~10 MB at most)
+MAX_ENTRIES = 256
+STALE_TMP_S = 3600.0  # [s] the age past which a temporary file is a killed writer's
+_ENTRY_NAME = re.compile(r"[a-z][a-z-]*-[0-9a-f]{64}\.npy")  # see _entry
+_TMP_NAME = re.compile(r"\.[a-z][a-z-]*-[A-Za-z0-9_]+\.tmp")  # see store (mkstemp's)
 _PACKAGE = Path(__file__).resolve().parent
 _CODE_SUFFIXES = (".py", ".so", ".pyd")
 
@@ -142,9 +151,12 @@ def load(kind: str, key: str, length: int, finite: bool = True) -> np.ndarray | 
     if path is None or not 0 < length <= MAX_ENTRY_BYTES // 8:
         return None
     try:
-        if path.stat().st_size > 8 * length + _HEADER_BYTES:
+        info = path.stat()
+        # a regular file of at most the size asked for (not a FIFO, which would block)
+        if not stat.S_ISREG(info.st_mode) or info.st_size > 8 * length + _HEADER_BYTES:
             return None
         values = np.load(path, allow_pickle=False)
+        os.utime(path)  # used: the last to be evicted (see store)
     except (OSError, ValueError, EOFError):
         return None
     if not isinstance(values, np.ndarray):  # an .npz archive under the name
@@ -173,9 +185,32 @@ def store(kind: str, key: str, values: np.ndarray) -> None:
             np.save(f, np.ascontiguousarray(values, dtype=np.float64).ravel(), allow_pickle=False)
         os.replace(tmp, path)
         tmp = None
+        _evict(path.parent)
     except OSError:
         pass
     finally:
         if tmp is not None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
+
+
+def _evict(folder: Path) -> None:
+    """Keep the folder's entries to :data:`MAX_ENTRIES`, the least recently used removed
+    first (an entry read is touched), and remove temporary files older than
+    :data:`STALE_TMP_S` (a writer killed between its write and its rename). Only files named
+    as this module names them are touched (``DRFCTL_CACHE_DIR`` may name a shared folder)."""
+    entries, now = [], time.time()
+    with os.scandir(folder) as found:
+        for item in found:
+            if not item.is_file(follow_symlinks=False):
+                continue
+            mtime = item.stat(follow_symlinks=False).st_mtime
+            if _ENTRY_NAME.fullmatch(item.name):
+                entries.append((mtime, item.path))
+            elif _TMP_NAME.fullmatch(item.name) and now - mtime > STALE_TMP_S:
+                with contextlib.suppress(OSError):
+                    os.unlink(item.path)
+    entries.sort()
+    for _, old in entries[: max(0, len(entries) - MAX_ENTRIES)]:
+        with contextlib.suppress(OSError):
+            os.unlink(old)

@@ -172,6 +172,56 @@ def test_a_damaged_entry_is_not_used_and_is_replaced(folder, damage):
     assert len(list(folder.iterdir())) == 1  # no temporary file left
 
 
+def test_a_fifo_under_the_name_is_not_read(folder):
+    cache.store("kind", "key", np.arange(4.0))
+    path = _entry(folder)
+    path.unlink()
+    os.mkfifo(path)  # np.load would wait for a writer forever
+    assert cache.load("kind", "key", 4) is None
+
+
+def test_the_least_recently_used_entries_are_evicted(folder, monkeypatch):
+    monkeypatch.setattr(cache, "MAX_ENTRIES", 3)
+    for i in range(3):
+        cache.store("kind", f"key {i}", np.arange(2.0))
+        os.utime(_named(folder, i), (1000.0 + i, 1000.0 + i))  # in this order
+    assert cache.load("kind", "key 0", 2) is not None  # used: now the most recent
+    cache.store("kind", "key 3", np.arange(2.0))
+    assert cache.load("kind", "key 1", 2) is None  # the least recently used, gone
+    for i in (0, 2, 3):
+        assert cache.load("kind", f"key {i}", 2) is not None
+    assert len(list(folder.iterdir())) == 3
+
+
+def test_stale_temporary_files_are_removed(folder):
+    folder.mkdir()
+    stale, fresh = folder / ".kind-killed.tmp", folder / ".kind-writing.tmp"
+    for f in (stale, fresh):
+        f.write_bytes(b"partial")
+    os.utime(stale, (1000.0, 1000.0))
+    cache.store("kind", "key", np.arange(2.0))
+    assert not stale.exists() and fresh.exists()
+
+
+def test_only_the_caches_own_files_are_ever_removed(folder, monkeypatch):
+    """DRFCTL_CACHE_DIR may name a folder shared with other files: eviction touches only
+    names of the cache's own making, however old or many the others are."""
+    monkeypatch.setattr(cache, "MAX_ENTRIES", 1)
+    folder.mkdir()
+    others = [folder / n for n in ("data.npy", "x.tmp", ".hidden.tmp", "kind-abc.npy")]
+    for f in others:
+        f.write_bytes(b"the user's")
+        os.utime(f, (1000.0, 1000.0))
+    cache.store("kind", "key 1", np.arange(2.0))
+    cache.store("kind", "key 2", np.arange(2.0))
+    assert all(f.exists() for f in others)
+    assert cache.load("kind", "key 2", 2) is not None and cache.load("kind", "key 1", 2) is None
+
+
+def _named(folder, i):
+    return cache._entry("kind", f"key {i}")
+
+
 def test_non_finite_values_may_be_asked_for(folder):
     cache.store("kind", "key", np.array([np.inf, 1.0]))
     assert cache.load("kind", "key", 2) is None
