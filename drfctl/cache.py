@@ -29,7 +29,6 @@ import re
 import stat
 import struct
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -177,6 +176,8 @@ def store(kind: str, key: str, values: np.ndarray) -> None:
     path = _entry(kind, key)
     if path is None:
         return
+    import tempfile  # only where an entry is written (~1 ms of a run's start otherwise)
+
     tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
