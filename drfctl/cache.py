@@ -31,6 +31,7 @@ import struct
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -193,6 +194,54 @@ def store(kind: str, key: str, values: np.ndarray) -> None:
         if tmp is not None:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
+
+
+class Entry(NamedTuple):
+    """An entry in the cache's folder: its kind, file, size [bytes] and last use [s since
+    the epoch]."""
+
+    kind: str
+    path: Path
+    size: int
+    used_s: float
+
+
+def entries(folder: Path | None = None) -> list[Entry]:
+    """The entries in ``folder`` (default: :func:`cache_dir`), the most recently used first;
+    none where there is no folder."""
+    folder = cache_dir() if folder is None else folder
+    found: list[Entry] = []
+    if folder is None:
+        return found
+    try:
+        with os.scandir(folder) as items:
+            for item in items:
+                if item.is_file(follow_symlinks=False) and _ENTRY_NAME.fullmatch(item.name):
+                    info = item.stat(follow_symlinks=False)
+                    kind = item.name[: -len(".npy") - 65]  # "<kind>-<64 hex>.npy"
+                    found.append(Entry(kind, Path(item.path), info.st_size, info.st_mtime))
+    except OSError:  # no folder yet
+        return found
+    return sorted(found, key=lambda e: e.used_s, reverse=True)
+
+
+def clear(folder: Path | None = None) -> int:
+    """Remove every entry (and temporary file) of the cache from ``folder`` (default:
+    :func:`cache_dir`), nothing else; the number of entries removed."""
+    folder = cache_dir() if folder is None else folder
+    if folder is None:
+        return 0
+    removed = 0
+    for entry in entries(folder):
+        with contextlib.suppress(OSError):
+            entry.path.unlink()
+            removed += 1
+    with contextlib.suppress(OSError), os.scandir(folder) as items:
+        for item in items:
+            if item.is_file(follow_symlinks=False) and _TMP_NAME.fullmatch(item.name):
+                with contextlib.suppress(OSError):
+                    os.unlink(item.path)
+    return removed
 
 
 def _evict(folder: Path) -> None:

@@ -15,6 +15,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import typer
 
+from drfctl.cli_cache import cache
 from drfctl.cli_io import register as register_io
 from drfctl.cli_options import (
     METHOD_DESCRIPTIONS,
@@ -404,6 +405,7 @@ def inspect(
 
 app.command()(paper)
 app.command()(sweep)
+app.command()(cache)
 register_io(app)  # import, export
 app.add_typer(profiles_app, name="profiles")
 

@@ -386,3 +386,53 @@ def test_the_default_run_twice_gives_the_same_run(tmp_path):
     for out in outs:
         out.pop("qp_solve_us_median")
     assert outs[0] == outs[1]
+
+
+def test_entries_and_clear_touch_only_the_caches_own_files(folder):
+    cache.store("joint-path", "a", np.arange(4.0))
+    cache.store("t-opt", "b", np.arange(2.0))
+    other = folder / "notes.npy"
+    other.write_bytes(b"the user's")
+    (folder / ".t-opt-killed1.tmp").write_bytes(b"partial")
+    found = cache.entries()
+    assert sorted(e.kind for e in found) == ["joint-path", "t-opt"]
+    assert {e.size for e in found} == {p.stat().st_size for p in folder.glob("*-*.npy")}
+    assert cache.clear() == 2
+    assert sorted(p.name for p in folder.iterdir()) == ["notes.npy"]
+    assert cache.entries() == [] and cache.clear() == 0
+
+
+def test_entries_of_no_folder(tmp_path, monkeypatch):
+    monkeypatch.setenv(cache.CACHE_ENV, str(tmp_path / "not made yet"))
+    assert cache.entries() == [] and cache.clear() == 0
+    monkeypatch.setenv(cache.CACHE_ENV, "off")
+    assert cache.entries() == [] and cache.clear() == 0
+
+
+def test_the_cache_command_shows_and_clears(folder, capsys):
+    import json
+
+    from drfctl.cli import main
+
+    cache.store("joint-path", "a", np.arange(4.0))
+    cache.store("envelope", "b", np.arange(2.0))
+    assert main(["cache", "--json"]) == 0
+    shown = json.loads(capsys.readouterr().out)
+    assert shown["folder"] == str(folder) and shown["entries"] == 2
+    assert shown["kinds"]["joint-path"]["entries"] == 1
+    assert shown["bytes"] == sum(p.stat().st_size for p in folder.iterdir())
+    assert main(["cache"]) == 0
+    out = capsys.readouterr().out
+    assert f"disk cache: {folder}: 2 entries" in out and "joint-path" in out
+    assert main(["cache", "--clear"]) == 0
+    out = capsys.readouterr().out
+    assert f"removed 2 entries from {folder}" in out and ": 0 entries" in out
+    assert list(folder.iterdir()) == []
+
+
+def test_the_cache_command_when_off(monkeypatch, capsys):
+    from drfctl.cli import main
+
+    monkeypatch.setenv(cache.CACHE_ENV, "off")
+    assert main(["cache"]) == 0
+    assert capsys.readouterr().out.strip() == "disk cache: off (DRFCTL_CACHE_DIR=off)"
