@@ -137,7 +137,7 @@ def run(
     typer.echo(m.summary())
     if extra:
         typer.echo(
-            f"  envelope built in {extra['envelope_build_s']:.2f} s; time-optimal bound t_opt "
+            f"  envelope ready in {extra['envelope_build_s']:.2f} s; time-optimal bound t_opt "
             f"{extra['t_opt']:.3f} s, t_real/t_opt {m.t_real / extra['t_opt']:.3f}"
         )
     for label, path in (("log", log), ("rerun", rrd)):

@@ -88,7 +88,8 @@ class SpeedEnvelope:
     path can still be braked within the limits; dq (N, n) [rad/s], ddq (N, n) [rad/s^2]:
     q' and q'' there; qdot_max, qddot_max: the limits it was built for (margin included);
     build_s [s]: the time its computation took (IK along the path where the envelope
-    computed it, and TOPP-RA; toppra's import excluded; 0 when scaled from the cache).
+    computed it, and TOPP-RA; toppra's import excluded), or its reading from the disk
+    cache; 0 when scaled from the process's own.
     """
 
     t_end: float
