@@ -46,6 +46,7 @@ STALE_TMP_S = 3600.0  # [s] the age past which a temporary file is a killed writ
 _ENTRY_NAME = re.compile(r"[a-z][a-z-]*-[0-9a-f]{64}\.npy")  # see _entry
 _TMP_NAME = re.compile(r"\.[a-z][a-z-]*-[A-Za-z0-9_]+\.tmp")  # see store (mkstemp's)
 _PACKAGE = Path(__file__).resolve().parent
+_SELF = os.path.join(_PACKAGE, "cache.py")  # read among the code: the code is its files
 _CODE_SUFFIXES = (".py", ".so", ".pyd")
 
 
@@ -101,23 +102,29 @@ def digest(*parts: object) -> str:
 
 
 @functools.cache
-def code_digest() -> str:
+def code_digest() -> str | None:
     """The SHA-256 of this package's code as installed (every ``.py`` and compiled module,
     by relative path) and of the Python, numpy and pinocchio it runs on: computed once per
-    process (~4 ms)."""
+    process (~4 ms). None (no cache) where the code cannot be read as files (a zip or frozen
+    install, an unreadable file): an entry must never outlive the code it came from."""
     import pinocchio
 
     h = hashlib.sha256()
     _feed(h, (sys.version, sys.platform, np.__version__, pinocchio.__version__))
-    for folder, dirs, files in os.walk(_PACKAGE):
-        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
-        for name in sorted(files):
-            if name.endswith(_CODE_SUFFIXES):
-                path = os.path.join(folder, name)
-                _feed(h, os.path.relpath(path, _PACKAGE))
-                with open(path, "rb") as f:
-                    _feed(h, f.read())
-    return h.hexdigest()
+    read_self = False
+    try:
+        for folder, dirs, files in os.walk(_PACKAGE):
+            dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+            for name in sorted(files):
+                if name.endswith(_CODE_SUFFIXES):
+                    path = os.path.join(folder, name)
+                    _feed(h, os.path.relpath(path, _PACKAGE))
+                    with open(path, "rb") as f:
+                        _feed(h, f.read())
+                    read_self = read_self or path == _SELF
+    except OSError:
+        return None
+    return h.hexdigest() if read_self else None
 
 
 def distribution(name: str) -> str:
@@ -138,9 +145,10 @@ def distribution(name: str) -> str:
 
 def _entry(kind: str, key: str) -> Path | None:
     folder = cache_dir()
-    if folder is None:
+    code = code_digest() if folder is not None else None
+    if code is None:
         return None
-    return folder / f"{kind}-{digest(code_digest(), kind, key)}.npy"
+    return folder / f"{kind}-{digest(code, kind, key)}.npy"
 
 
 def load(kind: str, key: str, length: int, finite: bool = True) -> np.ndarray | None:

@@ -81,6 +81,19 @@ def test_code_digest_is_stable_and_names_entries():
     assert len(cache.code_digest()) == 64
 
 
+def test_no_cache_where_the_code_cannot_be_read(folder, monkeypatch, tmp_path):
+    monkeypatch.setattr(cache, "_PACKAGE", tmp_path / "not the package")  # a zip install
+    cache.code_digest.cache_clear()
+    try:
+        assert cache.code_digest() is None
+        cache.store("kind", "key", np.arange(2.0))
+        assert cache.load("kind", "key", 2) is None and not folder.exists()
+    finally:
+        monkeypatch.undo()
+        cache.code_digest.cache_clear()
+    assert cache.code_digest() is not None
+
+
 def test_an_entry_changes_name_with_the_code(folder, monkeypatch):
     cache.store("kind", "key", np.arange(3.0))
     assert cache.load("kind", "key", 3) is not None
