@@ -56,6 +56,7 @@ def main() -> None:
     args = ap.parse_args()
     exe = drfctl()
     recording = str(ROOT / "recordings" / "circle_0.85.mcap")
+    envelope = [exe, "run", "--method", "envelope", "--out", "env.mcap", "--force"]
     commands = {
         "drfctl --help": [exe, "--help"],
         "drfctl --version": [exe, "--version"],
@@ -63,24 +64,8 @@ def main() -> None:
         "drfctl run (cache off)": [exe, "run"],
         "drfctl run --out run.mcap": [exe, "run", "--out", "run.mcap", "--force"],
         "drfctl run --method fb": [exe, "run", "--method", "fb", "--out", "fb.mcap", "--force"],
-        "drfctl run --method envelope": [
-            exe,
-            "run",
-            "--method",
-            "envelope",
-            "--out",
-            "env.mcap",
-            "--force",
-        ],
-        "drfctl run --method envelope (cache off)": [
-            exe,
-            "run",
-            "--method",
-            "envelope",
-            "--out",
-            "env.mcap",
-            "--force",
-        ],
+        "drfctl run --method envelope": envelope,
+        "drfctl run --method envelope (cache off)": envelope,
         "drfctl replay circle_0.85.mcap": [
             exe,
             "replay",
