@@ -29,10 +29,13 @@ the logged run's whole cost.
 Then the unlogged loop (circle drf PARTS_T_END) alone and beside another busy process (no
 log at all): one running pure Python (an interpreter loop, as the writer's work is) and one
 running numpy (a sort): what a writer on the other core costs the loop without sharing
-anything with it. Last, the writer process's hook in parts, without a log: the cycles kept
-in batches, each batch packed and pickled as if sent, a forked child that only sleeps (the
-loop's pages then shared with it, so that each one the loop writes first is copied), both,
-and a new interpreter that reads every packed batch from its pipe and drops it.
+anything with it. Then the log streamed by the forked writer at the loop's priority and at
+WRITER_NICE below it (drfctl's), alone and beside a busy pure-Python process: three
+processes on two cores, and who waits. Last, the writer process's hook in parts, without a
+log: the cycles kept in batches, each batch packed and pickled as if sent, a forked child
+that only sleeps (the loop's pages then shared with it, so that each one the loop writes
+first is copied), both, and a new interpreter that reads every packed batch from its pipe
+and drops it.
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
@@ -52,6 +55,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drfctl.mcapio import logprocess
 from drfctl.mcapio.framing import McapWriter
 from drfctl.mcapio.logprocess import ItemWriter
 from drfctl.mcapio.packing import pack
@@ -248,6 +252,7 @@ def main() -> None:
                 f"{statistics.median(froms[mode]) if froms[mode] else '-':>6}"
             )
     contention(args.repeat)
+    priority(args.repeat)
     decomposition(args.repeat)
 
 
@@ -279,6 +284,39 @@ def contention(repeat: int) -> None:
                     busy.wait()
     print(f"the unlogged loop (circle drf {PARTS_T_END}) beside another busy process:")
     print_loops(loops, "beside", "alone")
+
+
+def priority(repeat: int) -> None:
+    """The loop with its log streamed by the forked writer, its writer at the caller's
+    priority and WRITER_NICE below it, alternating, alone and beside a busy pure-Python
+    process (three processes on the machine's cores: who waits?)."""
+    robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
+    cases = {"none": None, "nice 0": 0, f"nice {logprocess.WRITER_NICE}": logprocess.WRITER_NICE}
+    default = logprocess.WRITER_NICE
+    with tempfile.TemporaryDirectory() as tmp:
+        for beside in ("alone", "pure Python"):
+            loops: dict[str, list[float]] = {name: [] for name in cases}
+            busy = None
+            if beside != "alone":
+                busy = subprocess.Popen([sys.executable, "-c", BUSY[beside]])
+                time.sleep(0.3)
+            try:
+                for _ in range(repeat):
+                    for name, nice in cases.items():
+                        logprocess.WRITER_NICE = default if nice is None else nice
+                        log = None if nice is None else Path(tmp) / "x.mcap"
+                        gc.collect()
+                        hook, _ = one_run(
+                            robot, task, params, "drf", PARTS_T_END, log, True, 0, 0.0, "fork"
+                        )
+                        loops[name].append(hook.loop_s)
+            finally:
+                logprocess.WRITER_NICE = default
+                if busy is not None:
+                    busy.kill()
+                    busy.wait()
+            print(f"the forked writer's priority (circle drf {PARTS_T_END}), {beside}:")
+            print_loops(loops, "writer", "none")
 
 
 #: a new interpreter that reads its pipe and drops what it reads

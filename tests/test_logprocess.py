@@ -70,6 +70,16 @@ def test_items_are_done_in_order_in_the_child_on_its_copy_of_the_context():
     assert w._process.exitcode == 0
 
 
+def _niceness(sink: Sink) -> int:
+    return os.nice(0)
+
+
+def test_the_writer_process_runs_below_the_caller_s_priority():
+    w = WriterProcess(Sink(), _append)
+    assert w.call(_niceness) == min(os.nice(0) + logprocess.WRITER_NICE, 19)
+    w.close()
+
+
 def _wait_for_file_then_keep(sink: Sink, item: tuple[str, bytes]) -> None:
     """The child's work: wait (at most 20 s) for the file ``item[0]`` before the first
     item, then keep each item's size."""

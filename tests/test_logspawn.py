@@ -98,6 +98,19 @@ def test_a_child_that_dies_is_a_one_line_error_naming_the_file_and_exit_code():
     assert str(err.value) == "runs/a.mcap: cannot write: its writer process ended (exit code -9)"
 
 
+def _niceness(sink: Sink) -> int:
+    return os.nice(0)
+
+
+def test_the_new_interpreter_runs_below_the_caller_s_priority():
+    from drfctl.mcapio.logprocess import WRITER_NICE
+
+    w = SpawnedWriter(_start, 1)
+    assert w.ready(30)
+    assert w.call(_niceness) == min(os.nice(0) + WRITER_NICE, 19)
+    w.close()
+
+
 def test_the_child_ignores_the_terminal_s_signals_in_its_own_session():
     w = SpawnedWriter(_start, 1)
     assert w.ready(30)

@@ -15,7 +15,8 @@ An error in the child is kept and raised in the caller at its next
 dropped); a child that dies is an error naming its exit code.
 
 The child ignores Ctrl-C and SIGTERM (the caller, told of them, finishes the log through
-it), and ends by itself when the caller is gone. Forking is only safe where the caller has
+it), runs :data:`WRITER_NICE` below the caller's priority (the loop first where the cores
+are all busy), and ends by itself when the caller is gone. Forking is only safe where the caller has
 no other thread (a lock held there would stay held in the child): :func:`available` says
 whether this process may fork one now (Linux, one thread).
 """
@@ -53,6 +54,19 @@ BACKLOG_BYTES = 64 << 20
 #: an item's pickled size before it on the pipe, or a packed batch of cycles' (its
 #: FRAME_CYCLES bit set: drfctl.mcapio.packing.frame_cycles)
 _FRAME = struct.Struct("!Q")
+
+
+#: the writer child's niceness above its caller's: where the cores are all busy (a sweep, a
+#: test run, another program), the control loop is served first and the log waits (up to
+#: BACKLOG_BYTES held, then the caller waits for it)
+WRITER_NICE = 10
+
+
+def lower_priority() -> None:
+    """The calling (writer) process :data:`WRITER_NICE` below its parent's priority, where
+    the system allows (POSIX ``nice``); nothing elsewhere."""
+    with contextlib.suppress(AttributeError, OSError):
+        os.nice(WRITER_NICE)
 
 
 def available() -> bool:
@@ -164,6 +178,7 @@ def _serve(
     told to stop or the caller is gone (its end of the pipe closed: end of file)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    lower_priority()
     os.close(callers_items_fd)  # the caller's ends, so that its exit closes the pipes
     callers_replies.close()
     with contextlib.suppress(BrokenPipeError, EOFError, ConnectionError):

@@ -34,6 +34,7 @@ from drfctl.mcapio.logprocess import (
     ChildWriter,
     ItemReader,
     ItemWriter,
+    lower_priority,
     serve_items,
     widen,
 )
@@ -141,6 +142,7 @@ class SpawnedWriter(ChildWriter):
 
 def child_main(items_fd: int, replies_fd: int) -> None:
     """The child: its context built from the first message, then the items and calls."""
+    lower_priority()  # below the control loop, as a forked writer is
     replies = Connection(replies_fd, readable=False)
     items = ItemReader(items_fd)
     with contextlib.suppress(BrokenPipeError, EOFError, ConnectionError):
