@@ -195,7 +195,10 @@ class SimulatedStream(_Override):
         from drfctl.cache import digest
 
         task, p = self.task, self.planner
-        poses = [(name, pose.position, pose.rotation) for name, pose in sorted(task.poses.items())]
+        poses = [
+            (name, np.asarray(pose.position, dtype=float), np.asarray(pose.rotation, dtype=float))
+            for name, pose in sorted(task.poses.items())
+        ]
         moves = [(m.kind, m.to, m.via) for m in task.moves]
         limits = (float(p.v_max), float(p.a_max))
         return digest(robot, task.plane, task.start, poses, moves, limits, self.q_start)
