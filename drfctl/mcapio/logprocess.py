@@ -16,9 +16,9 @@ dropped); a child that dies is an error naming its exit code.
 
 The child ignores Ctrl-C and SIGTERM (the caller, told of them, finishes the log through
 it), runs :data:`WRITER_NICE` below the caller's priority (the loop first where the cores
-are all busy), and ends by itself when the caller is gone. Forking is only safe where the caller has
-no other thread (a lock held there would stay held in the child): :func:`available` says
-whether this process may fork one now (Linux, one thread).
+are all busy), and ends by itself when the caller is gone. Forking is only safe where the
+caller has no other thread (a lock held there would stay held in the child):
+:func:`available` says whether this process may fork one now (Linux, one thread).
 """
 
 from __future__ import annotations
