@@ -10,7 +10,7 @@ limits, the start configuration, ...; the caller's :func:`digest`) and :func:`co
 every source and compiled file of this package and the versions of Python, numpy and
 pinocchio (and the libraries a kind names). A change to any of them is another name: an
 entry is never stale, only unused; the folder keeps the :data:`MAX_ENTRIES` most recently
-used. What a file holds is checked before use (a 1-D float64
+used, within :data:`MAX_FOLDER_BYTES`. What a file holds is checked before use (a 1-D float64
 array of exactly the length asked for, finite where asked, at most :data:`MAX_ENTRY_BYTES`);
 a file that fails is recomputed and replaced. Writes go to a temporary file renamed into
 place (two processes of a sweep may race: either's file is whole). Any failure to read or
@@ -37,11 +37,14 @@ import numpy as np
 
 CACHE_ENV = "DRFCTL_CACHE_DIR"
 OFF = "off"  # DRFCTL_CACHE_DIR=off: nothing read or written
-#: [bytes] the largest entry read (a joint path of 800 samples of 7 joints is ~135 kB)
+#: [bytes] the largest entry read (a 200-move task's joint path for 7 joints is 13.4 MB)
 MAX_ENTRY_BYTES = 64 << 20
 _HEADER_BYTES = 4096  # [bytes] an .npy header's most, on top of its data
-#: entries kept in the folder (a task's three are 0.1-140 kB: ~10 MB at most)
+#: entries kept in the folder, and their bytes at most (a task's joint path is 58 kB a move
+#: of a 6-joint robot: 115 kB for the circle, 288 kB for the pentagon, 11.5 MB for a task of
+#: 200 moves; its envelope one value a sample, 8 bytes (an 18th of that), its t_opt one a move)
 MAX_ENTRIES = 256
+MAX_FOLDER_BYTES = 256 << 20
 STALE_TMP_S = 3600.0  # [s] the age past which a temporary file is a killed writer's
 _ENTRY_NAME = re.compile(r"[a-z][a-z-]*-[0-9a-f]{64}\.npy")  # see _entry
 _TMP_NAME = re.compile(r"\.[a-z][a-z-]*-[A-Za-z0-9_]+\.tmp")  # see store (mkstemp's)
@@ -253,22 +256,26 @@ def clear(folder: Path | None = None) -> int:
 
 
 def _evict(folder: Path) -> None:
-    """Keep the folder's entries to :data:`MAX_ENTRIES`, the least recently used removed
-    first (an entry read is touched), and remove temporary files older than
-    :data:`STALE_TMP_S` (a writer killed between its write and its rename). Only files named
-    as this module names them are touched (``DRFCTL_CACHE_DIR`` may name a shared folder)."""
+    """Keep the folder's entries to :data:`MAX_ENTRIES` and :data:`MAX_FOLDER_BYTES`, the
+    least recently used removed first (an entry read is touched), and remove temporary
+    files older than :data:`STALE_TMP_S` (a writer killed between its write and its
+    rename). Only files named as this module names them are touched (``DRFCTL_CACHE_DIR``
+    may name a shared folder)."""
     entries, now = [], time.time()
     with os.scandir(folder) as found:
         for item in found:
             if not item.is_file(follow_symlinks=False):
                 continue
-            mtime = item.stat(follow_symlinks=False).st_mtime
+            info = item.stat(follow_symlinks=False)
             if _ENTRY_NAME.fullmatch(item.name):
-                entries.append((mtime, item.path))
-            elif _TMP_NAME.fullmatch(item.name) and now - mtime > STALE_TMP_S:
+                entries.append((info.st_mtime, info.st_size, item.path))
+            elif _TMP_NAME.fullmatch(item.name) and now - info.st_mtime > STALE_TMP_S:
                 with contextlib.suppress(OSError):
                     os.unlink(item.path)
-    entries.sort()
-    for _, old in entries[: max(0, len(entries) - MAX_ENTRIES)]:
-        with contextlib.suppress(OSError):
-            os.unlink(old)
+    entries.sort(reverse=True)  # the most recently used first
+    kept_bytes = 0
+    for i, (_, size, path) in enumerate(entries):
+        kept_bytes += size
+        if i >= MAX_ENTRIES or kept_bytes > MAX_FOLDER_BYTES:
+            with contextlib.suppress(OSError):
+                os.unlink(path)

@@ -206,6 +206,17 @@ def test_the_least_recently_used_entries_are_evicted(folder, monkeypatch):
     assert len(list(folder.iterdir())) == 3
 
 
+def test_the_folder_keeps_within_its_bytes(folder, monkeypatch):
+    monkeypatch.setattr(cache, "MAX_FOLDER_BYTES", 3000)
+    for i in range(3):  # ~1.1 kB each: the third is one too many
+        cache.store("kind", f"key {i}", np.arange(128.0))
+        os.utime(_named(folder, i), (1000.0 + i, 1000.0 + i))
+    cache.store("kind", "key 3", np.arange(128.0))
+    kept = [i for i in range(4) if cache.load("kind", f"key {i}", 128) is not None]
+    assert kept == [2, 3]  # the most recently used that fit
+    assert sum(p.stat().st_size for p in folder.iterdir()) <= 3000
+
+
 def test_stale_temporary_files_are_removed(folder):
     folder.mkdir()
     stale, fresh = folder / ".kind-killed.tmp", folder / ".kind-writing.tmp"
