@@ -1,7 +1,7 @@
 """Results computed once and kept on disk, keyed by the content of what they depend on.
 
 A run's costliest preparations are pure functions of its inputs: the nominal joint path of
-a task (an IK of 800 poses, the plan check's; ~0.09 s of a default run's 0.5 s of CPU), the
+a task (an IK of 400 poses a move, the plan check's; ~0.09 s of a default run's 0.5 s of CPU), the
 look-ahead envelope's controllable sets and the time-optimal bound (TOPP-RA, whose import
 alone takes ~1.2 s). Each is kept as one ``.npy`` file (a float64 vector, no pickle) under
 :func:`cache_dir`, named by the SHA-256 of its kind, everything its numbers are computed
