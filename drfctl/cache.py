@@ -1,22 +1,22 @@
 """Results computed once and kept on disk, keyed by the content of what they depend on.
 
-A run's costliest preparations are pure functions of its inputs: the nominal joint path of
-a task (an IK of 400 poses a move, the plan check's; ~0.09 s of a default run's 0.5 s of CPU), the
-look-ahead envelope's controllable sets and the time-optimal bound (TOPP-RA, whose import
-alone takes ~1.2 s). Each is kept as one ``.npy`` file (a float64 vector, no pickle) under
-:func:`cache_dir`, named by the SHA-256 of its kind, everything its numbers are computed
-from (the robot's URDF, profile and limits, the task's poses and moves, the planner's
-limits, the start configuration, ...; the caller's :func:`digest`) and :func:`code_digest`:
-every source and compiled file of this package and the versions of Python, numpy and
-pinocchio (and the libraries a kind names). A change to any of them is another name: an
-entry is never stale, only unused; the folder keeps the :data:`MAX_ENTRIES` most recently
-used, within :data:`MAX_FOLDER_BYTES`. What a file holds is checked before use (a 1-D float64
-array of exactly the length asked for, finite where asked, at most :data:`MAX_ENTRY_BYTES`);
-a file that fails is recomputed and replaced. Writes go to a temporary file renamed into
-place (two processes of a sweep may race: either's file is whole). Any failure to read or
-write the folder (read-only, full, absent) only costs the computation: a cache is never an
-error. ``DRFCTL_CACHE_DIR`` names the folder (``off``: no cache); by default
-``$XDG_CACHE_HOME/drfctl``, else ``~/.cache/drfctl``.
+A run's costliest preparations are pure functions of its inputs: the nominal joint path of a
+task (an IK of 400 poses a move, the plan check's; ~0.09 s of a default run's 0.5 s of CPU),
+the look-ahead envelope's controllable sets and the time-optimal bound (TOPP-RA, whose
+import alone takes ~1.2 s). Each is kept as one ``.npy`` file (a float64 vector, no pickle)
+under :func:`cache_dir`, named by the SHA-256 of its kind, everything its numbers are
+computed from (the robot's URDF, profile and limits, the task's poses and moves, the
+planner's limits, the start configuration, ...; the caller's :func:`digest`) and
+:func:`code_digest`: every source and compiled file of this package and the versions of
+Python, numpy and pinocchio (and the libraries a kind names). A change to any of them is
+another name: an entry is never stale, only unused; the folder keeps the :data:`MAX_ENTRIES`
+most recently used, within :data:`MAX_FOLDER_BYTES`. What a file holds is checked before use
+(a 1-D float64 array of exactly the length asked for, finite where asked, at most
+:data:`MAX_ENTRY_BYTES`); a file that fails is recomputed and replaced. Writes go to a
+temporary file renamed into place (two processes of a sweep may race: either's file is
+whole). Any failure to read or write the folder (read-only, full, absent) only costs the
+computation: a cache is never an error. ``DRFCTL_CACHE_DIR`` names the folder (``off``: no
+cache); by default ``$XDG_CACHE_HOME/drfctl``, else ``~/.cache/drfctl``.
 """
 
 from __future__ import annotations
