@@ -217,23 +217,36 @@ class Entry(NamedTuple):
     used_s: float
 
 
+def _scan(folder: Path) -> tuple[list[Entry], list[tuple[float, str]]]:
+    """The cache's own files in ``folder``: its entries, the most recently used first, and
+    its temporary files (last change [s since the epoch], path); nothing else is looked at
+    (``DRFCTL_CACHE_DIR`` may name a shared folder). OSError where it cannot be read."""
+    found: list[Entry] = []
+    temporary: list[tuple[float, str]] = []
+    with os.scandir(folder) as items:
+        for item in items:
+            if not item.is_file(follow_symlinks=False):
+                continue
+            if _ENTRY_NAME.fullmatch(item.name):
+                info = item.stat(follow_symlinks=False)
+                kind = item.name[: -len(".npy") - 65]  # "<kind>-<64 hex>.npy"
+                found.append(Entry(kind, Path(item.path), info.st_size, info.st_mtime))
+            elif _TMP_NAME.fullmatch(item.name):
+                temporary.append((item.stat(follow_symlinks=False).st_mtime, item.path))
+    found.sort(key=lambda e: e.used_s, reverse=True)
+    return found, temporary
+
+
 def entries(folder: Path | None = None) -> list[Entry]:
     """The entries in ``folder`` (default: :func:`cache_dir`), the most recently used first;
     none where there is no folder."""
     folder = cache_dir() if folder is None else folder
-    found: list[Entry] = []
     if folder is None:
-        return found
+        return []
     try:
-        with os.scandir(folder) as items:
-            for item in items:
-                if item.is_file(follow_symlinks=False) and _ENTRY_NAME.fullmatch(item.name):
-                    info = item.stat(follow_symlinks=False)
-                    kind = item.name[: -len(".npy") - 65]  # "<kind>-<64 hex>.npy"
-                    found.append(Entry(kind, Path(item.path), info.st_size, info.st_mtime))
+        return _scan(folder)[0]
     except OSError:  # no folder yet
-        return found
-    return sorted(found, key=lambda e: e.used_s, reverse=True)
+        return []
 
 
 def clear(folder: Path | None = None) -> int:
@@ -242,16 +255,18 @@ def clear(folder: Path | None = None) -> int:
     folder = cache_dir() if folder is None else folder
     if folder is None:
         return 0
+    try:
+        found, temporary = _scan(folder)
+    except OSError:  # no folder yet
+        return 0
     removed = 0
-    for entry in entries(folder):
+    for entry in found:
         with contextlib.suppress(OSError):
             entry.path.unlink()
             removed += 1
-    with contextlib.suppress(OSError), os.scandir(folder) as items:
-        for item in items:
-            if item.is_file(follow_symlinks=False) and _TMP_NAME.fullmatch(item.name):
-                with contextlib.suppress(OSError):
-                    os.unlink(item.path)
+    for _, path in temporary:
+        with contextlib.suppress(OSError):
+            os.unlink(path)
     return removed
 
 
@@ -259,23 +274,16 @@ def _evict(folder: Path) -> None:
     """Keep the folder's entries to :data:`MAX_ENTRIES` and :data:`MAX_FOLDER_BYTES`, the
     least recently used removed first (an entry read is touched), and remove temporary
     files older than :data:`STALE_TMP_S` (a writer killed between its write and its
-    rename). Only files named as this module names them are touched (``DRFCTL_CACHE_DIR``
-    may name a shared folder)."""
-    entries, now = [], time.time()
-    with os.scandir(folder) as found:
-        for item in found:
-            if not item.is_file(follow_symlinks=False):
-                continue
-            info = item.stat(follow_symlinks=False)
-            if _ENTRY_NAME.fullmatch(item.name):
-                entries.append((info.st_mtime, info.st_size, item.path))
-            elif _TMP_NAME.fullmatch(item.name) and now - info.st_mtime > STALE_TMP_S:
-                with contextlib.suppress(OSError):
-                    os.unlink(item.path)
-    entries.sort(reverse=True)  # the most recently used first
-    kept_bytes = 0
-    for i, (_, size, path) in enumerate(entries):
-        kept_bytes += size
-        if i >= MAX_ENTRIES or kept_bytes > MAX_FOLDER_BYTES:
+    rename). Only the cache's own files are touched (see :func:`_scan`)."""
+    found, temporary = _scan(folder)
+    now = time.time()
+    for mtime, path in temporary:
+        if now - mtime > STALE_TMP_S:
             with contextlib.suppress(OSError):
                 os.unlink(path)
+    kept_bytes = 0
+    for i, entry in enumerate(found):
+        kept_bytes += entry.size
+        if i >= MAX_ENTRIES or kept_bytes > MAX_FOLDER_BYTES:
+            with contextlib.suppress(OSError):
+                entry.path.unlink()
