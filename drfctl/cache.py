@@ -130,10 +130,12 @@ def code_digest() -> str | None:
     return h.hexdigest() if read_self else None
 
 
+@functools.cache
 def distribution(name: str) -> str:
     """``name-version`` of an installed distribution as its ``.dist-info`` folder on
     ``sys.path`` names it (without importing it or ``importlib.metadata``), or
-    ``name-absent``."""
+    ``name-absent``; looked up once per process (every key of the TOPP-RA entries names
+    toppra and scipy)."""
     prefix = name.replace("-", "_").lower() + "-"
     for entry in sys.path:
         try:
