@@ -132,3 +132,28 @@ def test_an_upper_cap_says_its_upper_bound():
 
     assert Half().bounds(_state(0.1, 1.0), 0.8) == SpeedBounds(-math.inf, 0.4)
     assert CapSet([Half()]).combine(_state(0.1, 1.0), 0.8).upper == 0.4
+
+
+def test_a_mapping_formed_when_read_says_how_it_is_formed():
+    from drfctl.scaling.base import FormedWhenRead
+
+    class Unformed(FormedWhenRead):
+        pass
+
+    with pytest.raises(TypeError, match="_form"):
+        Unformed()
+
+    class Squares(FormedWhenRead):
+        __slots__ = ("formed",)
+
+        def __init__(self):
+            self._values, self.formed = None, 0
+
+        def _form(self):
+            self.formed += 1
+            return {"two": 4, "three": 9}
+
+    squares = Squares()
+    assert squares.formed == 0
+    assert squares["three"] == 9 and dict(squares) == {"two": 4, "three": 9}
+    assert squares.formed == 1  # formed once, on the first read

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from collections.abc import Iterator, Mapping, Sequence
 from typing import NamedTuple, Protocol, TypeVar
 
@@ -55,13 +56,15 @@ V = TypeVar("V")
 class FormedWhenRead(Mapping[str, V]):
     """A cycle's values by name, formed (:meth:`_form`) when first read and kept: what a
     cycle computes in one compiled call (the QP's objectives, its caps' bounds) by part
-    only for an inspection. Subclasses set ``_values = None`` and give :meth:`_form`."""
+    only for an inspection. Subclasses set ``_values = None`` and give :meth:`_form`
+    (abstract: a subclass without it cannot be made)."""
 
     __slots__ = ("_values",)
     _values: dict[str, V] | None
 
+    @abstractmethod
     def _form(self) -> dict[str, V]:
-        raise NotImplementedError
+        """Every value by name, computed (called once, on the first read)."""
 
     def _all(self) -> dict[str, V]:
         if self._values is None:
