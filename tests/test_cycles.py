@@ -185,3 +185,83 @@ def test_old_logs_null_and_a_json_object_that_is_not_a_cycle():
         parse_cycles("x.mcap", [messages[0], [1, 2]])
     with pytest.raises(McapMessageError, match="message 0: q: must have 1 to 64 values, got 0"):
         parse_cycles("x.mcap", [_cycle(0, n=0)])
+
+
+def _reference_message(b, i: int) -> dict:
+    """Cycle i of batch b's message, value by value (the field table's second formulation:
+    the per-cycle way drfctl first wrote it)."""
+    c = b.columns
+
+    def finite(x):
+        return {} if not math.isfinite(x) else {"v": float(x)}
+
+    msg = {
+        "cycle": c.k[i],
+        "t": c.t[i],
+        "gamma": c.gamma[i],
+        "gamma_ref": c.gamma_ref[i],
+        "gamma_dot": c.gamma_dot[i],
+        "gamma_dot_ref": c.gamma_dot_ref[i],
+        "u": c.u[i],
+        "u_f": c.u_f[i],
+        "e_gamma": c.e_gamma[i],
+        "override": c.override[i],
+    }
+    for key in ("gamma_dot_cap", "envelope_cap"):
+        if finite(getattr(c, key)[i]):
+            msg[key] = float(getattr(c, key)[i])
+    msg.update(
+        q=c.q[i],
+        qdot=c.qdot[i],
+        qddot=b.qddot[i],
+        qdddot=b.qdddot[i],
+        tool_pose={"position": b.tool.positions[i], "quaternion": b.tool_quat[i]},
+        desired_pose={"position": b.desired_positions[i], "quaternion": b.desired_quat[i]},
+        e_translation_m=float(b.tool.errors.translation_m[i]),
+        e_angle_rad=float(b.tool.errors.angle_rad[i]),
+        active={name: mask[i] for name, mask in b.active.items()},
+        qp_status=c.status[i],
+        solve_time_us=c.solve_time_us[i],
+    )
+    if finite(c.sigma_min[i]):
+        msg["sigma_min"] = float(c.sigma_min[i])
+    msg["near_singular"] = bool(c.sigma_min[i] < b.singular_sigma)
+    return msg
+
+
+def test_a_batch_s_messages_are_each_cycle_s_values_to_the_byte(robot, circle, params, monkeypatch):
+    """Built column by column, every message is the one built value by value: the same
+    keys in the same order, the same JSON bytes; a cycle with a value not finite (here
+    sigma_min and gamma_dot_cap on every third cycle) leaves its key out, only there."""
+    import orjson
+
+    import drfctl.mcapio.batchwriter as batchwriter
+
+    batches = []
+
+    def recorded(batch):
+        c = batch.columns
+        holes = [math.nan if i % 3 == 1 else x for i, x in enumerate(c.sigma_min)]
+        caps = [math.inf if i % 3 == 2 else x for i, x in enumerate(c.gamma_dot_cap)]
+        batch = batch._replace(columns=c._replace(sigma_min=holes, gamma_dot_cap=caps))
+        batches.append(batch)
+        return real(batch)
+
+    real = batchwriter.cycle_messages
+    monkeypatch.setattr(batchwriter, "cycle_messages", recorded)
+    stream = SimulatedStream(robot, circle, params, 0.85)
+    runner.run_logged(
+        robot, stream, params, "drf", "circle", io.BytesIO(), RunSource.of(robot, circle), []
+    )
+    assert len(batches) > 1
+    option = orjson.OPT_SERIALIZE_NUMPY
+    for batch in batches:
+        messages = real(batch)
+        assert len(messages) == len(batch.columns.k)
+        for i, msg in enumerate(messages):
+            reference = _reference_message(batch, i)
+            assert list(msg) == list(reference)
+            assert orjson.dumps(msg, option=option) == orjson.dumps(reference, option=option)
+        assert ["sigma_min" in m for m in messages[1::3]] == [False] * len(messages[1::3])
+        assert all("sigma_min" in m and "gamma_dot_cap" in m for m in messages[::3])
+        assert all("gamma_dot_cap" not in m for m in messages[2::3])

@@ -108,18 +108,22 @@ class BatchWriter:
         pause()
         root, names, write = self.tree.root, self.robot.joint_names, self.writer.write
         shown = [i for i, k in enumerate(cols.k) if k % POSE_EVERY == 0]
-        frames = dict(zip(shown, self.tree.transforms(q[shown]), strict=True))
+        at = {i: j for j, i in enumerate(shown)}  # a shown cycle's row among the shown
+        translations, quaternions = self.tree.transforms(q[shown])
+        frames = translations.tolist(), quaternions.tolist()
+        shown_poses = tool.positions[shown].tolist(), batch.tool_quat[shown].tolist()
+        edges = self.tree.edges
         pause()
         origin_ns = self.origin_ns
         for i, (k, t, message) in enumerate(zip(cols.k, cols.t, messages, strict=True)):
             t_ns = origin_ns + seconds_to_ns(t)
             write(CYCLE_TOPIC, t_ns, message, sequence=k)
-            if i in frames:
-                pose_msg = foxglove_pose(
-                    t_ns, root, tool.positions[i].tolist(), batch.tool_quat[i].tolist()
-                )
+            j = at.get(i)
+            if j is not None:
+                pose_msg = foxglove_pose(t_ns, root, shown_poses[0][j], shown_poses[1][j])
                 write(TOOL_POSE_TOPIC, t_ns, pose_msg, sequence=k)
-                write(TF_TOPIC, t_ns, foxglove_transforms(t_ns, frames[i]), sequence=k)
+                tf_msg = foxglove_transforms(t_ns, edges, frames[0][j], frames[1][j])
+                write(TF_TOPIC, t_ns, tf_msg, sequence=k)
                 joints = joint_state(t_ns, names, q[i], qdot[i])
                 write(JOINT_STATES_TOPIC, t_ns, joints, sequence=k)
             if i % SLICE == SLICE - 1:

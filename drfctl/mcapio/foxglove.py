@@ -148,22 +148,31 @@ JOINT_STATE_SCHEMA: dict[str, Any] = {
 }
 
 
-def foxglove_transforms(t_ns: int, transforms) -> dict[str, Any]:
-    """A ``foxglove.FrameTransforms`` message at ``t_ns`` [ns] from (edge, translation [m],
-    quaternion x, y, z, w) triples (see :meth:`~drfctl.mcapio.frametree.FrameTree.transforms`)."""
+def foxglove_transforms(
+    t_ns: int,
+    edges: Sequence[Any],
+    translations: Sequence[Sequence[float]],
+    quaternions: Sequence[Sequence[float]],
+) -> dict[str, Any]:
+    """A ``foxglove.FrameTransforms`` message at ``t_ns`` [ns]: per edge (its ``parent``
+    and ``child`` frame names) its translation [m] and quaternion x, y, z, w, as floats
+    (see :meth:`~drfctl.mcapio.frametree.FrameTree.transforms`, ``tolist()`` of one
+    configuration's)."""
     stamp = _fox_stamp(t_ns)
-    out = []
-    for edge, (tx, ty, tz), (x, y, z, w) in transforms:
-        out.append(
+    return {
+        "transforms": [
             {
                 "timestamp": stamp,
                 "parent_frame_id": edge.parent,
                 "child_frame_id": edge.child,
-                "translation": {"x": float(tx), "y": float(ty), "z": float(tz)},
-                "rotation": {"x": float(x), "y": float(y), "z": float(z), "w": float(w)},
+                "translation": {"x": tx, "y": ty, "z": tz},
+                "rotation": {"x": x, "y": y, "z": z, "w": w},
             }
-        )
-    return {"transforms": out}
+            for edge, (tx, ty, tz), (x, y, z, w) in zip(
+                edges, translations, quaternions, strict=True
+            )
+        ]
+    }
 
 
 def joint_state(t_ns: int, names: Sequence[str], position, velocity) -> dict[str, Any]:
