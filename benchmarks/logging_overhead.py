@@ -187,14 +187,15 @@ def main() -> None:
     ]
     all_modes = {  # logged, off the loop, cycles and wall time [s] kept, the writer, gc off
         "none": (False, False, 0, 0.0, "thread", False),
-        "after": (True, True, DEFER_CYCLES, 0.0, "thread", False),
+        # past DEFER_CYCLES (the 100 s case) a sweep case's log goes to a forked writer
+        "after": (True, True, DEFER_CYCLES, 0.0, "fork", False),
         "file": (True, True, 0, DEFER_S, "spawn", False),
         "spawn": (True, True, 0, 0.0, "spawn", False),
         "fork": (True, True, 0, 0.0, "fork", False),
         "thread": (True, True, 0, 0.0, "thread", False),
         "inline": (True, False, 0, 0.0, "thread", False),
         "none, no gc": (False, False, 0, 0.0, "thread", True),
-        "after, no gc": (True, True, DEFER_CYCLES, 0.0, "thread", True),
+        "after, no gc": (True, True, DEFER_CYCLES, 0.0, "fork", True),
     }
     for task_name, method, t_end, case_modes in cases:
         task = load_task(task_name)

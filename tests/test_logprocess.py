@@ -219,15 +219,39 @@ def test_a_batch_sent_packed_to_a_child_that_died_is_a_one_line_error(robot, cir
     assert not w.submit_rows(rows[50:], 6)  # ended: nothing taken
 
 
-def test_an_in_memory_log_is_never_forked(robot, circle):
+def test_an_in_memory_log_is_forked_and_its_bytes_come_back(robot, circle):
+    """A memory buffer's log (a sweep case's) streams through a forked writer too: the
+    child fills its copy of the buffer and hands the whole back at the end: the thread's
+    log to the record, complete."""
     params = load_scaling("paper", ["T=0.008"])
-    stream = SimulatedStream(robot, circle, params, 0.85)
-    writer = McapWriter(io.BytesIO())  # the child would fill its own copy of the buffer
-    logger = RunLogger(writer, robot, stream, params, "drf", RunSource.of(robot, circle), [])
-    run_stream(robot, stream, params, "drf", circle.name, logger)
-    assert logger._process is None and logger._thread is not None
-    logger.finish(STATUS_COMPLETED)
-    writer.close()
+    logs = []
+    for process in (False, True):
+        stream = SimulatedStream(robot, circle, params, 0.85)
+        buffer = io.BytesIO()
+        writer = McapWriter(buffer)
+        logger = RunLogger(
+            writer,
+            robot,
+            stream,
+            params,
+            "drf",
+            RunSource.of(robot, circle),
+            [],
+            origin_ns=0,
+            process=process,
+        )
+        result = run_stream(robot, stream, params, "drf", circle.name, logger)
+        assert (logger._process is not None, logger._thread is not None) == (process, not process)
+        logger.finish(STATUS_COMPLETED, result.metrics)
+        writer.close()
+        logs.append(buffer.getvalue())
+    records = log_records(logs[1])
+    assert len(records) > 300 and records == log_records(logs[0])
+    contents = read_mcap(logs[1])
+    assert not contents.truncated and contents.damage is None
+    assert [m["cycle"] for _, m in contents.messages[CYCLE_TOPIC]] == list(
+        range(len(result.trace.t))
+    )
 
 
 def _run(robot, circle, path: Path, progress=None, T: float = 0.008):

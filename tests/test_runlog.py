@@ -364,7 +364,8 @@ def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(
 
 def _first_threaded_cycle(robot, circle, clock=None, **defer) -> int | None:
     """The cycle at whose hand-over a logger kept ``defer`` (its defer_cycles, defer_s)
-    started its writer thread, on the circle at T = 8 ms (~320 cycles); None: never."""
+    started its writer (the forked process, or the thread where none may be forked), on the
+    circle at T = 8 ms (~320 cycles); None: never."""
     params = load_scaling("paper", ["T=0.008"])
     stream = SimulatedStream(robot, circle, params, 0.85)
     writer = McapWriter(io.BytesIO())
@@ -377,7 +378,7 @@ def _first_threaded_cycle(robot, circle, clock=None, **defer) -> int | None:
 
     def hook(state, cmd):
         logger(state, cmd)
-        seen.append((state.k, logger._thread is not None))
+        seen.append((state.k, logger._thread is not None or logger._process is not None))
 
     run_stream(robot, stream, params, "drf", circle.name, hook)
     logger.finish(STATUS_COMPLETED)
@@ -385,7 +386,7 @@ def _first_threaded_cycle(robot, circle, clock=None, **defer) -> int | None:
     return next((k for k, threaded in seen if threaded), None)
 
 
-def test_the_log_goes_to_the_writer_thread_only_past_the_kept_cycles(robot, circle):
+def test_the_log_goes_to_a_writer_only_past_the_kept_cycles(robot, circle):
     from drfctl.mcapio import runlog
 
     assert runlog.BATCH == 100
@@ -397,7 +398,7 @@ def test_a_run_log_file_keeps_the_loops_first_wall_time_for_after_it(robot, circ
     from drfctl.mcapio import runlog
 
     ticks = iter(np.arange(100) * 0.01)  # [s] a clock 10 ms on at every batch
-    # kept at 0 and 10 ms from the first batch; the batch at 20 ms starts the thread
+    # kept at 0 and 10 ms from the first batch; the batch at 20 ms starts the writer
     first = _first_threaded_cycle(robot, circle, lambda: float(next(ticks)), defer_s=0.015)
     assert first == 3 * runlog.BATCH - 1
     # a short run (the default one: its loop within DEFER_S) is written after its loop

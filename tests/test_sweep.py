@@ -2,6 +2,7 @@
 
 import io
 import shutil
+import time
 from pathlib import Path
 
 import pytest
@@ -245,3 +246,44 @@ def test_a_sweep_cases_log_is_written_after_its_loop_without_a_writer_thread(mon
     contents = read_mcap(io.BytesIO(outcome.log))
     assert contents.metadata["summary"]["status"] == "completed"
     assert len(contents.messages[CYCLE_TOPIC]) == outcome.row["cycles"]
+
+
+def test_a_long_sweep_case_s_log_goes_to_a_forked_writer_past_the_kept_cycles(monkeypatch):
+    """Past the cycles a worker keeps, a case's log streams through a forked writer process
+    (not the writer thread, which shares the loop's GIL): the child fills its copy of the
+    memory buffer and sends it back; the log is whole, and the one written all after the
+    loop, message for message."""
+    from conftest import log_records
+
+    from drfctl.mcapio import logprocess, logwriter, runlog
+    from drfctl.mcapio.cycles import CYCLE_TOPIC
+    from drfctl.mcapio.framing import read_mcap
+
+    if not logprocess.available():
+        pytest.skip("no writer process may be forked here now")
+    threads, forks = [], []
+    real_thread, real_fork = logwriter.WriterThread.__init__, logprocess.WriterProcess.__init__
+
+    def thread_spy(self, *args, **kwargs):
+        threads.append(args)
+        real_thread(self, *args, **kwargs)
+
+    def fork_spy(self, *args, **kwargs):
+        forks.append(args)
+        real_fork(self, *args, **kwargs)
+
+    monkeypatch.setattr(logwriter.WriterThread, "__init__", thread_spy)
+    monkeypatch.setattr(logprocess.WriterProcess, "__init__", fork_spy)
+    monkeypatch.setattr(time, "time_ns", lambda: 1_700_000_000_000_000_000)  # one log origin
+    text = 'name = "s"\n[[grid]]\ntask = "circle"\nt_end = 0.85\nmethod = "fb"\nT = 0.008\n'
+    (case,) = expand(spec_of(text, REPO))
+    kept = run_case(case, log=True)
+    assert forks == [] and threads == []
+    monkeypatch.setattr(runlog, "DEFER_CYCLES", 100)  # past the first batch: a writer
+    monkeypatch.setattr(runlog, "DEFER_S", 0.0)  # (the loop's first 0.25 s not kept either)
+    streamed = run_case(case, log=True)
+    assert len(forks) == 1 and threads == []
+    contents = read_mcap(io.BytesIO(streamed.log))
+    assert contents.metadata["summary"]["status"] == "completed"
+    assert len(contents.messages[CYCLE_TOPIC]) == streamed.row["cycles"] == kept.row["cycles"]
+    assert log_records(streamed.log) == log_records(kept.log)

@@ -77,8 +77,8 @@ class FrameTree:
         """Every edge's child placement in its parent at each of the configurations ``qs``
         (N, n) [rad]: translations (N, E, 3) [m] and quaternions x, y, z, w (N, E, 4), in
         edge order. Each placement is pinocchio's ``actInv`` of the two frames, read once
-        each per configuration and as one 4 x 4 matrix (than reading rotation
-        and translation of every pair apart: 2.2-2.4 x faster, measured; the same bits)."""
+        each per configuration and as one 4 x 4 matrix: 2.2-2.4 x faster than reading the
+        rotation and translation of every pair apart (measured), the same bits."""
         model, data, ids = self.robot.model, self._data, self._ids
         pairs = [(ids[e.parent], ids[e.child]) for e in self.edges]
         frames = sorted({f for pair in pairs for f in pair})

@@ -183,8 +183,14 @@ class McapWriter:
     @property
     def forkable(self) -> bool:
         """Whether a forked process may write this file for it: a path target (its
-        descriptor is inherited; an in-memory buffer would fill in the child's memory)."""
-        return self._owned and not self._closed
+        descriptor is inherited), or an ``io.BytesIO`` (the child fills its copy of the
+        buffer, and hands back the whole at :meth:`close`: :meth:`buffer_content`)."""
+        return (self._owned or type(self._file) is io.BytesIO) and not self._closed
+
+    def buffer_content(self) -> bytes | None:
+        """An ``io.BytesIO`` target's bytes (a forked writer's, for its caller's copy of the
+        buffer); None for any other target."""
+        return self._file.getvalue() if type(self._file) is io.BytesIO else None
 
     @property
     def partial_path(self) -> Path:
@@ -217,7 +223,13 @@ class McapWriter:
         if not self._closed:
             self._closed = True
             try:
-                self._writer.finish()
+                # a writer handed over to a forked process returns the bytes it wrote into
+                # its copy of an in-memory buffer (None for a file: it wrote the file)
+                written = self._writer.finish()
+                if written is not None:
+                    self._file.seek(0)
+                    self._file.write(written)
+                    self._file.truncate()
             finally:
                 if self._owned:
                     self._file.close()

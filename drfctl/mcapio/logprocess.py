@@ -446,10 +446,11 @@ class ForwardedWriter:
     def flush(self) -> None:
         self.process.call(_records_call, Writer.flush, ())
 
-    def finish(self) -> None:
-        """Finish the file in the child (summary, footer, closed), then end the child."""
+    def finish(self) -> bytes | None:
+        """Finish the file in the child (summary, footer, closed), then end the child; an
+        in-memory buffer's whole content, as the child wrote it (None for a file)."""
         try:
-            self.process.call(_close_file)
+            return self.process.call(_close_file)
         finally:
             self.process.close()
 
@@ -463,5 +464,7 @@ def _records_call(context: Any, method: Callable[..., Any], args: tuple[Any, ...
     return method(context.writer.records, *args)
 
 
-def _close_file(context: Any) -> None:
+def _close_file(context: Any) -> bytes | None:
+    """In the child: the file finished; an in-memory buffer's bytes, to send back."""
     context.writer.close()
+    return context.writer.buffer_content()

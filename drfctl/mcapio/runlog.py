@@ -121,7 +121,8 @@ QUEUE_BATCHES = 64  # batches queued for the writer thread (12.8 s of run at 2 m
 #: measured: ~60 MB, 51 s of run at 2 ms); past them the loop waits
 HOLD_BATCHES = 256
 #: cycles a sweep's worker keeps and writes after the loop (60 s of run at T = 2 ms, ~50 MB);
-#: past them the writer thread takes over
+#: past them a forked writer process takes over (its copy of the log's memory buffer sent
+#: back at the end), else the writer thread
 DEFER_CYCLES = 30_000
 #: wall time [s] of a run log file's loop whose cycles are kept and written after the loop
 #: (the default run's whole loop); past it a writer process streams them
@@ -226,10 +227,11 @@ class RunLogger:
         after the loop (both 0: none, the log streams) and hand the rest to a writer
         (False: encode and write on the caller's thread at every batch, as drfctl did
         first; the same file every way); ``process``: the writer is a process where one
-        may be (a file log), else a thread; ``spawn``: that process is a new interpreter
-        (:class:`~drfctl.mcapio.logspawn.SpawnedWriter`) where it can be, else (or where it
-        refuses) forked (:class:`~drfctl.mcapio.logprocess.WriterProcess`, from a process
-        with one thread: :func:`~drfctl.mcapio.logprocess.available`)."""
+        may be (a file log, or an in-memory one forked), else a thread; ``spawn``: that
+        process is a new interpreter (:class:`~drfctl.mcapio.logspawn.SpawnedWriter`) where
+        it can be, else (or where it refuses) forked
+        (:class:`~drfctl.mcapio.logprocess.WriterProcess`, from a process with one thread:
+        :func:`~drfctl.mcapio.logprocess.available`)."""
         self.writer = writer
         self.robot = robot
         self.stream = stream

@@ -135,7 +135,8 @@ def _execute(case: Case, log: bool) -> tuple[dict[str, Any], Any, bytes | None]:
 
     params = _params(case)
     # a case's log is a memory buffer until the case ends: streaming it would keep nothing
-    # of a killed worker, so its cycles are kept and written after the loop (keep_cycles)
+    # of a killed worker, so its cycles are kept and written after the loop (keep_cycles;
+    # past them a forked writer process fills its copy of the buffer and sends it back)
     buffer = io.BytesIO() if log else None
     if case.stream is not None:
         from drfctl.mcapio.recording import load_stream
