@@ -36,6 +36,8 @@
  *   send_cycles      drfctl.mcapio.logprocess.ItemWriter.send of a batch packed so and
  *                    framed by drfctl.mcapio.packing.frame_cycles (one call: nothing runs
  *                    between taking the loop's rows and sending them)
+ *   quaternions      drfctl.rotations.quaternions_xyzw (Shepperd's method, row by row: the
+ *                    run log's tool, desired and frame-tree poses, ~40 numpy calls a batch)
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);
@@ -1755,6 +1757,62 @@ static PyObject *py_keep_cycles(PyObject *self, PyObject *const *args, Py_ssize_
     Py_RETURN_TRUE;
 }
 
+/* quaternions(R, out): the unit quaternions x, y, z, w (w >= 0) of N rotation matrices R
+ * (N x 3 x 3, row-major) into out (N x 4), as drfctl.rotations.quaternions_xyzw computes
+ * them with numpy, the same bits: per row the four diagonal sums in numpy's order, the first
+ * largest (argmax: a NaN is the largest), s = sqrt(1 + it) * 2 and that branch's quotients,
+ * then the sign that makes w >= 0 (a product by +-1, as numpy's). */
+static PyObject *py_quaternions(PyObject *self, PyObject *const *args, Py_ssize_t nargs) {
+    (void)self;
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "quaternions(R, out)");
+        return NULL;
+    }
+    Views vs = {.got = 0};
+    Py_ssize_t values = sizing_view(&vs, args[1], 1, 1, 0, -1, "out");
+    if (values < 0) return NULL;
+    if (values % 4 != 0) {
+        PyErr_SetString(PyExc_ValueError, "out: expected N x 4 float64 values");
+        release(&vs);
+        return NULL;
+    }
+    Py_ssize_t n = values / 4;
+    if (view(&vs, args[0], 8, 9 * n, 0, "R") < 0) {
+        release(&vs);
+        return NULL;
+    }
+    double *q = f64(&vs, 0);
+    const double *R = f64(&vs, 1);
+    for (Py_ssize_t i = 0; i < n; ++i, R += 9, q += 4) {
+        const double m00 = R[0], m11 = R[4], m22 = R[8];
+        const double diag[4] = {m00 + m11 + m22, m00 - m11 - m22, -m00 + m11 - m22,
+                                -m00 - m11 + m22};
+        int k = 0;
+        if (!isnan(diag[0]))
+            for (int j = 1; j < 4; ++j) {
+                if (isnan(diag[j])) {
+                    k = j;
+                    break;
+                }
+                if (diag[j] > diag[k]) k = j;
+            }
+        const double s = sqrt(1.0 + diag[k]) * 2.0;
+        const double a = R[7] - R[5], b = R[2] - R[6], c = R[3] - R[1];
+        const double d = R[1] + R[3], e = R[2] + R[6], f = R[5] + R[7];
+        double x, y, z, w;
+        switch (k) {
+        case 0: x = a / s, y = b / s, z = c / s, w = 0.25 * s; break;
+        case 1: x = 0.25 * s, y = d / s, z = e / s, w = a / s; break;
+        case 2: x = d / s, y = 0.25 * s, z = f / s, w = b / s; break;
+        default: x = e / s, y = f / s, z = 0.25 * s, w = c / s; break;
+        }
+        const double sign = w < 0.0 ? -1.0 : 1.0;
+        q[0] = x * sign, q[1] = y * sign, q[2] = z * sign, q[3] = w * sign;
+    }
+    release(&vs);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"active_set", (PyCFunction)(void (*)(void))py_iterate, METH_FASTCALL,
      "active_set(P, c, lo, hi, at_lo, at_up, max_iter, x, lo_out, up_out) -> 0, 1 or 2"},
@@ -1801,6 +1859,8 @@ static PyMethodDef methods[] = {
      "send_cycles(writer, rows, n) -> bool"},
     {"keep_cycles", (PyCFunction)(void (*)(void))py_keep_cycles, METH_FASTCALL,
      "keep_cycles(kept, rows, n, factory) -> bool"},
+    {"quaternions", (PyCFunction)(void (*)(void))py_quaternions, METH_FASTCALL,
+     "quaternions(R, out)"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -5,6 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
+try:  # Shepperd's method row by row, compiled (drfctl/_kernels.c): numpy's bits, ~100 x
+    from drfctl._kernels import quaternions as _quaternions
+except ImportError:  # pragma: no cover - a source tree without the build step
+    _quaternions = None
+
 
 def pose_error(
     position: np.ndarray,
@@ -72,8 +77,21 @@ def angles_between(R0: np.ndarray, R1: np.ndarray) -> np.ndarray:
 def quaternions_xyzw(R: np.ndarray) -> np.ndarray:
     """Unit quaternions (N, 4) as x, y, z, w, w >= 0, of rotation matrices (N, 3, 3).
 
-    Shepperd's method, branch per row on the largest of w, x, y, z for accuracy.
+    Shepperd's method, branch per row on the largest of w, x, y, z for accuracy: by the
+    compiled kernel where built (the same bits as :func:`quaternions_xyzw_numpy`, tested;
+    100 rotations in ~2 us against ~200 us, the run log's writer calls it three times a
+    batch), else by numpy.
     """
+    R = np.asarray(R, dtype=float)
+    if _quaternions is not None and R.ndim == 3 and R.shape[1:] == (3, 3):
+        q = np.empty((len(R), 4))
+        _quaternions(np.ascontiguousarray(R), q)
+        return q
+    return quaternions_xyzw_numpy(R)
+
+
+def quaternions_xyzw_numpy(R: np.ndarray) -> np.ndarray:
+    """:func:`quaternions_xyzw` by numpy, vectorised over the rows (the reference)."""
     R = np.asarray(R, dtype=float)
     m00, m11, m22 = R[:, 0, 0], R[:, 1, 1], R[:, 2, 2]
     diag = np.stack([m00 + m11 + m22, m00 - m11 - m22, -m00 + m11 - m22, -m00 - m11 + m22], 1)

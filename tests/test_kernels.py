@@ -27,9 +27,9 @@ def test_the_kernels_are_built():
     from drfctl.scaling.terms import compiled as sum_compiled
 
     assert box_compiled._default_box is not None and sum_compiled._qp_objective is not None
-    from drfctl import simulate
+    from drfctl import rotations, simulate
 
-    assert simulate._integrate is not None
+    assert simulate._integrate is not None and rotations._quaternions is not None
 
 
 @pytest.mark.parametrize("n", [2, 7, 8, 16])
@@ -730,3 +730,40 @@ def test_the_integration_kernel_refuses_wrong_sizes():
         _kernels.integrate(a, a, a, 0.002, out, np.empty(7))
     with pytest.raises(TypeError):
         _kernels.integrate(a, a, a, "T", out, np.empty(6))
+
+
+def test_the_quaternions_are_numpys_to_the_bit(rng):
+    """Shepperd's method row by row: every branch (w, x, y, z the largest, and their ties:
+    the half turns and the identity), matrices rounded to a decimal (not quite rotations),
+    NaN rows (numpy's argmax takes the first NaN as the largest), and a strided view (the
+    frame tree's 4 x 4 matrices' blocks) give the numpy reference's bits; wrong sizes and
+    integers are refused, and a shape the kernel does not take goes to numpy."""
+    from drfctl import _kernels
+    from drfctl.rotations import quaternions_xyzw, quaternions_xyzw_numpy
+
+    A = rng.normal(size=(4000, 3, 3))
+    Q, _ = np.linalg.qr(A)
+    R = Q * np.sign(np.linalg.det(Q))[:, None, None]  # proper rotations
+    turns = [np.eye(3), np.diag([1.0, -1, -1]), np.diag([-1.0, 1, -1]), np.diag([-1.0, -1, 1])]
+    R = np.concatenate([R, turns, np.round(R[:300], 1), -R[:50]])
+    R[-7, 0, 0] = R[-6, 2, 2] = np.nan
+    R[-5] = np.nan
+    got, ref = quaternions_xyzw(R), quaternions_xyzw_numpy(R)
+    finite = np.isfinite(ref).all(axis=1)
+    assert finite.sum() == len(R) - 3
+    assert np.array_equal(got[finite].view(np.uint64), ref[finite].view(np.uint64))
+    assert np.array_equal(np.isnan(got), np.isnan(ref))
+    H = np.zeros((20, 4, 4))
+    H[:, :3, :3] = R[:20]
+    np.testing.assert_array_equal(quaternions_xyzw(H[:, :3, :3]), quaternions_xyzw_numpy(R[:20]))
+    assert quaternions_xyzw(np.empty((0, 3, 3))).shape == (0, 4)
+    with pytest.raises(ValueError, match="out"):
+        _kernels.quaternions(R[:2].copy(), np.empty(7))
+    with pytest.raises(ValueError, match="R"):
+        _kernels.quaternions(R[:2].copy(), np.empty((3, 4)))
+    with pytest.raises(ValueError, match="format"):
+        _kernels.quaternions(np.zeros((1, 3, 3), dtype=np.int64), np.empty((1, 4)))
+    with pytest.raises(TypeError):
+        _kernels.quaternions(R[:2].copy())
+    with pytest.raises(IndexError):  # not (N, 3, 3): numpy's own error, not the kernel's
+        quaternions_xyzw(np.eye(3))
