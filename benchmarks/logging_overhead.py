@@ -35,7 +35,9 @@ processes on two cores, and who waits. Last, the writer process's hook in parts,
 log: the cycles kept in batches, each batch packed and pickled as if sent, a forked child
 that only sleeps (the loop's pages then shared with it, so that each one the loop writes
 first is copied), both, and a new interpreter that reads every packed batch from its pipe
-and drops it.
+and drops it. And the writer's own work, with no loop: the batches of one run (circle drf
+PARTS_T_END, kept packed as a writer gets them) encoded and written to a file REPEAT times,
+per cycle, all of it and the part in mcap's writer (its records, chunks and compression).
 Usage: python benchmarks/logging_overhead.py [--repeat 5]
 """
 
@@ -56,6 +58,13 @@ from pathlib import Path
 import numpy as np
 
 from drfctl.mcapio import logprocess
+from drfctl.mcapio.batchwriter import JOINT_STATES_TOPIC, TF_TOPIC, TOOL_POSE_TOPIC
+from drfctl.mcapio.cycles import CYCLE_SCHEMA, CYCLE_TOPIC
+from drfctl.mcapio.foxglove import (
+    FOXGLOVE_POSE_SCHEMA,
+    FOXGLOVE_TRANSFORMS_SCHEMA,
+    JOINT_STATE_SCHEMA,
+)
 from drfctl.mcapio.framing import McapWriter
 from drfctl.mcapio.logprocess import ItemWriter
 from drfctl.mcapio.packing import pack
@@ -72,6 +81,13 @@ KEPT_T_END = 40.0  # [s] the kept case's t_end: 20001 cycles, all kept (a sweep 
 #: the kept case's modes: those of the garbage collector's share in its cost among them
 KEPT_MODES = ("none", "after", "none, no gc", "after, no gc")
 PARTS_T_END = 25.5  # [s] the contention and parts cases' t_end: 12751 cycles
+#: the channels a batch's messages go to
+CHANNELS = (
+    (CYCLE_TOPIC, CYCLE_SCHEMA),
+    (TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA),
+    (TF_TOPIC, FOXGLOVE_TRANSFORMS_SCHEMA),
+    (JOINT_STATES_TOPIC, JOINT_STATE_SCHEMA),
+)
 
 
 class GcClock:
@@ -255,6 +271,7 @@ def main() -> None:
     contention(args.repeat)
     priority(args.repeat)
     decomposition(args.repeat)
+    writer_work(args.repeat)
 
 
 BUSY = {  # a process beside the loop: its code
@@ -411,6 +428,87 @@ def decomposition(repeat: int) -> None:
             loops[name].append(hook.loop_s)
     print(f"the writer process's hook in parts, no log (circle drf {PARTS_T_END}):")
     print_loops(loops, "hook", "none")
+
+
+class KeptBatches(RunLogger):
+    """A run logger that keeps every cycle for after the loop and hands its packed batches
+    (a writer's items) to ``out`` instead of writing them."""
+
+    def __init__(self, out: list, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.out = out
+
+    def tool_poses(self) -> ToolPoses | None:
+        self._hand_over()
+        self.out.extend(self._deferred)
+        self._deferred = []
+        return None
+
+
+class HeldMessages(McapWriter):
+    """An McapWriter that holds each encoded message instead of writing it: the writer's
+    own work (messages built and encoded) apart from mcap's (records, chunks, compression)."""
+
+    def __init__(self, target: Path) -> None:
+        super().__init__(target, force=True)
+        self.held: list[tuple[str, int, bytes, int]] = []
+
+    def write_encoded(self, topic: str, t_ns: int, data: bytes, sequence: int = 0) -> None:
+        self.held.append((topic, t_ns, data, sequence))
+
+    def flush(self) -> None:
+        return None
+
+
+def writer_work(repeat: int) -> None:
+    """The writer's work per cycle [us]: a run's batches encoded and written, no loop; and
+    its two parts, the messages built and encoded (held, not written) and the same messages
+    written by mcap's writer."""
+    from drfctl.mcapio.batchwriter import BatchWriter
+
+    robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
+    batches: list = []
+    totals: list[float] = []
+    ours: list[float] = []
+    theirs: list[float] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        stream = SimulatedStream(robot, task, params, PARTS_T_END)
+        writer = McapWriter(Path(tmp) / "kept.mcap", force=True)
+        source = RunSource.of(robot, task)
+        logger = KeptBatches(batches, writer, robot, stream, params, "drf", source, [])
+        logger.defer_cycles = 10**9
+        run_stream(robot, stream, params, "drf", task.name, logger)
+        cycles = sum(len(b) for b in batches)
+        for i in range(repeat):
+            for held in (False, True):
+                path = Path(tmp) / f"w{i}{held}.mcap"
+                out = HeldMessages(path) if held else McapWriter(path, force=True)
+                for topic, schema in CHANNELS:
+                    out.channel(topic, schema)
+                encoder = BatchWriter(out, robot, stream, params, 0)
+                gc.collect()
+                t0 = time.perf_counter()
+                for batch in batches:
+                    encoder.write_item(batch)
+                (ours if held else totals).append(time.perf_counter() - t0)
+                if held:
+                    messages, out.held = out.held, []
+                    t0 = time.perf_counter()
+                    for message in messages:
+                        McapWriter.write_encoded(out, *message)
+                    McapWriter.flush(out)
+                    theirs.append(time.perf_counter() - t0)
+                out.close()
+    print(
+        f"the writer's work, no loop (circle drf {PARTS_T_END}: {cycles} cycles, "
+        f"{len(batches)} batches), per cycle:"
+    )
+    print(f"{'all [us]':>9} {'messages [us]':>14} {'mcap [us]':>10}")
+    print(
+        f"{statistics.median(totals) / cycles * 1e6:9.1f} "
+        f"{statistics.median(ours) / cycles * 1e6:14.1f} "
+        f"{statistics.median(theirs) / cycles * 1e6:10.1f}"
+    )
 
 
 def print_loops(loops: dict[str, list[float]], label: str, base: str) -> None:
