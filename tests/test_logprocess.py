@@ -333,12 +333,11 @@ def test_a_fork_that_fails_leaves_the_log_to_the_writer_thread(
     robot, circle, tmp_path, monkeypatch
 ):
     import errno
-    import multiprocessing.context
 
-    def no_fork(self):
+    def no_fork():
         raise OSError(errno.EAGAIN, "Resource temporarily unavailable")
 
-    monkeypatch.setattr(multiprocessing.context.ForkProcess, "start", no_fork)
+    monkeypatch.setattr(os, "fork", no_fork)
     params = load_scaling("paper", ["T=0.008"])
     result, logger = log_a_run(robot, circle, params, writer := McapWriter(tmp_path / "f.mcap"))
     writer.commit()
@@ -396,3 +395,30 @@ def test_a_handed_over_writer_given_up_ends_the_child_and_leaves_no_file(tmp_pat
     writer.discard()
     assert process._process.exitcode is not None
     assert list(tmp_path.iterdir()) == []
+
+
+def _writer_in_a_daemon(results) -> None:
+    """In a daemonic process (a process pool's worker, a sweep's): a writer process."""
+    try:
+        w = WriterProcess(Sink(), _append, first=[1])
+        for i in range(2, 6):
+            w.submit(i)
+        items = w.call(_items)
+        w.close()
+        results.put((items, w._process.exitcode))
+    except BaseException as exc:
+        results.put(repr(exc))
+
+
+def test_a_daemonic_process_forks_its_writer_process():
+    """multiprocessing refuses to start a child from a daemonic process, which a process
+    pool's worker is: the writer process is forked without it, so a sweep case's log can
+    stream through one too."""
+    import multiprocessing
+
+    fork = multiprocessing.get_context("fork")
+    results = fork.SimpleQueue()
+    daemon = fork.Process(target=_writer_in_a_daemon, args=(results,), daemon=True)
+    daemon.start()
+    daemon.join(30)
+    assert results.get() == ([1, 2, 3, 4, 5], 0)

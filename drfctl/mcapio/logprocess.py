@@ -355,6 +355,43 @@ class ChildWriter(abc.ABC):
         self._end(kill=True)
 
 
+class ForkedChild:
+    """A child process forked with ``os.fork`` that runs ``run()`` and exits (0, or 1 if it
+    raised): its pid, :meth:`kill`, :meth:`join` and exit code (negative: the signal that
+    ended it), as multiprocessing's Process has them. Not that Process: it refuses to start
+    a child from a daemonic process ("daemonic processes are not allowed to have
+    children"), and a process pool's workers, a sweep's, are daemonic. The child ends by
+    itself when its caller is gone, so none is left behind. OSError where no process may be
+    forked (a limit on processes, on memory)."""
+
+    def __init__(self, run: Callable[[], None]) -> None:
+        self.exitcode: int | None = None
+        for stream in (sys.stdout, sys.stderr):  # nothing buffered written twice
+            with contextlib.suppress(Exception):
+                stream.flush()
+        pid = os.fork()
+        if pid == 0:  # pragma: no cover - the child (its coverage is not gathered)
+            code = 1
+            try:
+                run()
+                code = 0
+            finally:
+                os._exit(code)  # no atexit handler, no buffer, of the caller's
+        self.pid = pid
+
+    def kill(self) -> None:
+        """SIGKILL the child; nothing if it has ended (and been joined)."""
+        if self.exitcode is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+
+    def join(self) -> None:
+        """Wait for the child to end (once; later calls return at once)."""
+        if self.exitcode is None:
+            _, status = os.waitpid(self.pid, 0)
+            self.exitcode = os.waitstatus_to_exitcode(status)
+
+
 class WriterProcess(ChildWriter, Generic[Context]):
     """Runs ``work(context, item)`` for each submitted item in a forked child, in order.
 
@@ -373,22 +410,15 @@ class WriterProcess(ChildWriter, Generic[Context]):
         first: Iterable[Any] = (),
         pipe_bytes: int = PIPE_BYTES,
         target: Path | None = None,
-        name: str = "drfctl-writer",
         backlog_bytes: int = BACKLOG_BYTES,
     ) -> None:
-        fork = multiprocessing.get_context("fork")
         self.target = target
         items_out, items_in = os.pipe()
-        self._replies, replies_in = fork.Pipe(duplex=False)
+        self._replies, replies_in = multiprocessing.Pipe(duplex=False)
         widen(items_in, pipe_bytes)
-        self._process = fork.Process(
-            target=_serve,
-            args=(context, work, list(first), items_out, replies_in, items_in, self._replies),
-            name=name,
-            daemon=True,
-        )
+        args = (context, work, list(first), items_out, replies_in, items_in, self._replies)
         try:
-            self._process.start()
+            self._process = ForkedChild(lambda: _serve(*args))
         except OSError:  # no fork (a limit on processes, memory): nothing was started
             for fd in (items_out, items_in):
                 os.close(fd)

@@ -414,9 +414,7 @@ class RunLogger:
         encoder = self.encoder
         written, encoder.poses = encoder.poses, []  # the child's list: what it writes
         try:
-            self._process = WriterProcess(
-                encoder, write_item, pending, target=self.writer.path, name="drfctl-run-log"
-            )
+            self._process = WriterProcess(encoder, write_item, pending, target=self.writer.path)
         finally:
             encoder.poses = written
         self._inherited = pending
