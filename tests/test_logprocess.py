@@ -422,3 +422,19 @@ def test_a_daemonic_process_forks_its_writer_process():
     daemon.start()
     daemon.join(30)
     assert results.get() == ([1, 2, 3, 4, 5], 0)
+
+
+def test_a_child_reaped_by_another_is_joined_without_its_exit_code():
+    """Where the caller ignores SIGCHLD the kernel reaps the child itself: joining it then
+    returns (its exit code unknown) rather than raising."""
+    import signal
+
+    previous = signal.signal(signal.SIGCHLD, signal.SIG_IGN)
+    try:
+        w = WriterProcess(Sink(), _append)
+        w.submit(1)
+        assert w.call(_items) == [1]
+        w.close()
+    finally:
+        signal.signal(signal.SIGCHLD, previous)
+    assert w._process.exitcode is None

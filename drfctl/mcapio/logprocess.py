@@ -365,7 +365,8 @@ class ForkedChild:
     forked (a limit on processes, on memory)."""
 
     def __init__(self, run: Callable[[], None]) -> None:
-        self.exitcode: int | None = None
+        self.exitcode: int | None = None  # None until joined (or if another reaped it)
+        self._joined = False
         for stream in (sys.stdout, sys.stderr):  # nothing buffered written twice
             with contextlib.suppress(Exception):
                 stream.flush()
@@ -381,15 +382,21 @@ class ForkedChild:
 
     def kill(self) -> None:
         """SIGKILL the child; nothing if it has ended (and been joined)."""
-        if self.exitcode is None:
+        if not self._joined:
             with contextlib.suppress(ProcessLookupError):
                 os.kill(self.pid, signal.SIGKILL)
 
     def join(self) -> None:
-        """Wait for the child to end (once; later calls return at once)."""
-        if self.exitcode is None:
+        """Wait for the child to end (once; later calls return at once). Its exit code
+        stays None where it was reaped by another (a caller that ignores SIGCHLD)."""
+        if self._joined:
+            return
+        try:
             _, status = os.waitpid(self.pid, 0)
             self.exitcode = os.waitstatus_to_exitcode(status)
+        except ChildProcessError:
+            pass
+        self._joined = True
 
 
 class WriterProcess(ChildWriter, Generic[Context]):
