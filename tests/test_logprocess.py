@@ -438,3 +438,17 @@ def test_a_child_reaped_by_another_is_joined_without_its_exit_code():
     finally:
         signal.signal(signal.SIGCHLD, previous)
     assert w._process.exitcode is None
+
+
+def _view_of(_sink: Sink, size: int) -> memoryview:
+    return memoryview(bytes(range(256)) * (size // 256))
+
+
+def test_a_call_s_memoryview_comes_back_as_its_bytes():
+    """A memory buffer's log comes back from the child as raw bytes, not pickled (a long
+    case's is hundreds of MB): a memoryview result is its bytes in the caller."""
+    w = WriterProcess(Sink(), _append)
+    got = w.call(_view_of, 8 << 20)
+    assert isinstance(got, bytes) and got == bytes(range(256)) * ((8 << 20) // 256)
+    assert w.call(_items) == []  # the replies go on after it
+    w.close()

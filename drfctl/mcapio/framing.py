@@ -187,10 +187,11 @@ class McapWriter:
         buffer, and hands back the whole at :meth:`close`: :meth:`buffer_content`)."""
         return (self._owned or type(self._file) is io.BytesIO) and not self._closed
 
-    def buffer_content(self) -> bytes | None:
-        """An ``io.BytesIO`` target's bytes (a forked writer's, for its caller's copy of the
-        buffer); None for any other target."""
-        return self._file.getvalue() if type(self._file) is io.BytesIO else None
+    def buffer_content(self) -> memoryview | None:
+        """An ``io.BytesIO`` target's bytes, a view without a copy (a forked writer's, for
+        its caller's copy of the buffer; the buffer cannot grow while it is held); None for
+        any other target."""
+        return self._file.getbuffer() if type(self._file) is io.BytesIO else None
 
     @property
     def partial_path(self) -> Path:

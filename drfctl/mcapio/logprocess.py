@@ -47,6 +47,9 @@ from drfctl.outputs import OutputWriteError
 Context = TypeVar("Context")
 _ITEM, _CALL, _STOP = 0, 1, 2
 _OK, _ERROR = 0, 1
+#: a call's result sent as raw bytes after its reply (a memoryview: a memory buffer's log,
+#: hundreds of MB for a long case, without a pickled copy on either side)
+_BYTES = 4
 PIPE_BYTES = 1 << 20  # [bytes] the pipe to the child: ~30 batches of 100 cycles
 #: [bytes] items the caller holds while the pipe is full (~2000 batches of 100 cycles);
 #: past it the caller waits for the child
@@ -212,7 +215,13 @@ def serve_items(
                 work(context, payload)
             else:
                 fn, args = payload
-                replies.send((_OK, fn(context, *args)))
+                result = fn(context, *args)
+                if isinstance(result, memoryview):
+                    replies.send((_BYTES, None))
+                    replies.send_bytes(result)
+                    result.release()
+                else:
+                    replies.send((_OK, result))
         except BaseException as exc:
             error = picklable(exc)
             replies.send((_ERROR, error))
@@ -270,6 +279,11 @@ class ChildWriter(abc.ABC):
             self._died()
         if kind == _ERROR:
             self._failed(value)
+        if kind == _BYTES:
+            try:
+                return self._replies.recv_bytes()
+            except (EOFError, ConnectionError):
+                self._died()
         return value
 
     def _send(self, message: tuple[int, Any], flush: bool = False) -> None:
@@ -501,7 +515,8 @@ def _records_call(context: Any, method: Callable[..., Any], args: tuple[Any, ...
     return method(context.writer.records, *args)
 
 
-def _close_file(context: Any) -> bytes | None:
-    """In the child: the file finished; an in-memory buffer's bytes, to send back."""
+def _close_file(context: Any) -> memoryview | None:
+    """In the child: the file finished; an in-memory buffer's bytes, to send back (as raw
+    bytes: see :data:`_BYTES`)."""
     context.writer.close()
     return context.writer.buffer_content()
