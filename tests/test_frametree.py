@@ -49,3 +49,19 @@ def test_no_configurations_no_placements():
     robot = load_robot("er3a-c60")
     translations, quaternions = FrameTree.of(robot).transforms(np.empty((0, robot.dof)))
     assert translations.shape[0] == quaternions.shape[0] == 0
+
+
+def test_a_model_without_its_urdf_text_has_the_tool_under_the_world():
+    """A robot built from a pinocchio model alone (no URDF text to read the links from):
+    one edge, the world to the tool frame, whose placement is the tool pose."""
+    from drfctl.robot import Robot
+
+    robot = load_robot("er3a-c60")
+    bare = Robot("bare", robot.model, robot.tool_frame, robot.limits, robot.q_seed)
+    tree = FrameTree.of(bare)
+    assert [(e.parent, e.child) for e in tree.edges] == [(tree.root, robot.tool_frame)]
+    qs = np.random.default_rng(5).uniform(robot.limits.q_min, robot.limits.q_max, (7, 6))
+    translations, quaternions = tree.transforms(qs)
+    positions, rotations = bare.tool_poses(qs)
+    np.testing.assert_array_equal(translations[:, 0], positions)
+    np.testing.assert_allclose(quaternions[:, 0], quaternions_xyzw(rotations), atol=1e-15)
