@@ -417,11 +417,13 @@ def test_a_daemonic_process_forks_its_writer_process():
     import multiprocessing
 
     fork = multiprocessing.get_context("fork")
-    results = fork.SimpleQueue()
+    results = fork.Queue()
     daemon = fork.Process(target=_writer_in_a_daemon, args=(results,), daemon=True)
     daemon.start()
-    daemon.join(30)
-    assert results.get() == ([1, 2, 3, 4, 5], 0)
+    try:
+        assert results.get(timeout=30) == ([1, 2, 3, 4, 5], 0)
+    finally:
+        daemon.join(30)
 
 
 def test_a_child_reaped_by_another_is_joined_without_its_exit_code():

@@ -362,7 +362,7 @@ def test_kept_cycles_and_the_writer_thread_write_the_same_log_as_writing_inline(
     assert by_time == inline
 
 
-def _first_threaded_cycle(robot, circle, clock=None, **defer) -> int | None:
+def _first_streamed_cycle(robot, circle, clock=None, **defer) -> int | None:
     """The cycle at whose hand-over a logger kept ``defer`` (its defer_cycles, defer_s)
     started its writer (the forked process, or the thread where none may be forked), on the
     circle at T = 8 ms (~320 cycles); None: never."""
@@ -391,7 +391,7 @@ def test_the_log_goes_to_a_writer_only_past_the_kept_cycles(robot, circle):
 
     assert runlog.BATCH == 100
     # the batch that crossed 200 kept cycles
-    assert _first_threaded_cycle(robot, circle, defer_cycles=200) == 300 - 1
+    assert _first_streamed_cycle(robot, circle, defer_cycles=200) == 300 - 1
 
 
 def test_a_run_log_file_keeps_the_loops_first_wall_time_for_after_it(robot, circle):
@@ -399,10 +399,10 @@ def test_a_run_log_file_keeps_the_loops_first_wall_time_for_after_it(robot, circ
 
     ticks = iter(np.arange(100) * 0.01)  # [s] a clock 10 ms on at every batch
     # kept at 0 and 10 ms from the first batch; the batch at 20 ms starts the writer
-    first = _first_threaded_cycle(robot, circle, lambda: float(next(ticks)), defer_s=0.015)
+    first = _first_streamed_cycle(robot, circle, lambda: float(next(ticks)), defer_s=0.015)
     assert first == 3 * runlog.BATCH - 1
     # a short run (the default one: its loop within DEFER_S) is written after its loop
-    assert _first_threaded_cycle(robot, circle, lambda: 0.0, defer_s=runlog.DEFER_S) is None
+    assert _first_streamed_cycle(robot, circle, lambda: 0.0, defer_s=runlog.DEFER_S) is None
 
 
 def test_a_writer_thread_error_is_raised_in_the_callers_thread_once():
