@@ -36,8 +36,9 @@
  *   send_cycles      drfctl.mcapio.logprocess.ItemWriter.send of a batch packed so and
  *                    framed by drfctl.mcapio.packing.frame_cycles (one call: nothing runs
  *                    between taking the loop's rows and sending them)
- *   quaternions      drfctl.rotations.quaternions_xyzw (Shepperd's method, row by row: the
- *                    run log's tool, desired and frame-tree poses, ~40 numpy calls a batch)
+ *   quaternions      drfctl.rotations.quaternions_xyzw_numpy (Shepperd's method, row by
+ *                    row: the run log's tool, desired and frame-tree poses, ~40 numpy calls
+ *                    a batch)
  *
  * Element-wise kernels give numpy's bits exactly (IEEE +, -, *, /, sqrt, NaN propagated as
  * np.maximum/np.minimum do; compiled with -ffp-contract=off, so no fused multiply-add);

@@ -1,4 +1,4 @@
-"""The robot's frame tree for a run log: the URDF's links, parent to child, at a configuration.
+"""The robot's frame tree for a run log: the URDF's links, parent to child, at configurations.
 
 The tree is the URDF's own (every ``<joint>`` a parent link -> child link edge, the root the
 one link that is no joint's child), so Foxglove's URDF layer finds each link's visuals at the
