@@ -475,8 +475,9 @@ def writer_work(repeat: int) -> None:
         stream = SimulatedStream(robot, task, params, PARTS_T_END)
         writer = McapWriter(Path(tmp) / "kept.mcap", force=True)
         source = RunSource.of(robot, task)
-        logger = KeptBatches(batches, writer, robot, stream, params, "drf", source, [])
-        logger.defer_cycles = 10**9
+        logger = KeptBatches(
+            batches, writer, robot, stream, params, "drf", source, [], defer_cycles=10**9
+        )
         run_stream(robot, stream, params, "drf", task.name, logger)
         cycles = sum(len(b) for b in batches)
         for i in range(repeat):

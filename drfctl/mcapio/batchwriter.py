@@ -110,8 +110,8 @@ class BatchWriter:
         shown = [i for i, k in enumerate(cols.k) if k % POSE_EVERY == 0]
         at = {i: j for j, i in enumerate(shown)}  # a shown cycle's row among the shown
         translations, quaternions = self.tree.transforms(q[shown])
-        frames = translations.tolist(), quaternions.tolist()
-        shown_poses = tool.positions[shown].tolist(), batch.tool_quat[shown].tolist()
+        frame_t, frame_q = translations.tolist(), quaternions.tolist()
+        tool_p, tool_q = tool.positions[shown].tolist(), batch.tool_quat[shown].tolist()
         edges = self.tree.edges
         pause()
         origin_ns = self.origin_ns
@@ -120,9 +120,9 @@ class BatchWriter:
             write(CYCLE_TOPIC, t_ns, message, sequence=k)
             j = at.get(i)
             if j is not None:
-                pose_msg = foxglove_pose(t_ns, root, shown_poses[0][j], shown_poses[1][j])
+                pose_msg = foxglove_pose(t_ns, root, tool_p[j], tool_q[j])
                 write(TOOL_POSE_TOPIC, t_ns, pose_msg, sequence=k)
-                tf_msg = foxglove_transforms(t_ns, edges, frames[0][j], frames[1][j])
+                tf_msg = foxglove_transforms(t_ns, edges, frame_t[j], frame_q[j])
                 write(TF_TOPIC, t_ns, tf_msg, sequence=k)
                 joints = joint_state(t_ns, names, q[i], qdot[i])
                 write(JOINT_STATES_TOPIC, t_ns, joints, sequence=k)
