@@ -204,6 +204,40 @@ def test_ci_runs_the_quick_start():
             assert command.strip() in ci, f".ci/run does not run `{command.strip()}`"
 
 
+def heading_anchors(text: str) -> set[str]:
+    """The anchors GitHub gives the headings of ``text`` (outside code blocks): lowercased,
+    every character but letters, digits, spaces, hyphens and underscores dropped, spaces
+    made hyphens; a repeated anchor gets -1, -2, ... in order."""
+    anchors: set[str] = set()
+    fenced = False
+    for line in text.splitlines():
+        if line.startswith("```"):
+            fenced = not fenced
+        m = None if fenced else re.match(r"^#{1,6} (.*)$", line)
+        if m:
+            base = re.sub(r"[^\w\- ]", "", m.group(1).strip().lower()).replace(" ", "-")
+            anchor, n = base, 0
+            while anchor in anchors:
+                n += 1
+                anchor = f"{base}-{n}"
+            anchors.add(anchor)
+    return anchors
+
+
+def test_heading_anchors_follow_githubs_rule():
+    text = "# A `b`: c\n## Logs, replay: `--out`\n```\n# not a heading\n```\n## A `b`: c\n"
+    assert heading_anchors(text) == {"a-b-c", "logs-replay---out", "a-b-c-1"}
+
+
+def test_every_link_within_the_readme_names_a_heading():
+    text = README.read_text()
+    anchors = heading_anchors(text)
+    links = re.findall(r"\]\(#([^)\s]+)\)", text)
+    assert links, "the README links to its own sections"
+    missing = sorted({link for link in links if link not in anchors})
+    assert not missing, f"README.md links to sections it does not have: {missing}"
+
+
 @pytest.mark.parametrize("block", BLOCKS, ids=[b.id for b in BLOCKS])
 def test_readme_block(block: Block, reader: Reader):
     if block is QUICK_START:
