@@ -38,7 +38,13 @@ first is copied), both, and a new interpreter that reads every packed batch from
 and drops it. And the writer's own work, with no loop: the batches of one run (circle drf
 PARTS_T_END, kept packed as a writer gets them) encoded and written to a file REPEAT times,
 per cycle, all of it and the part in mcap's writer (its records, chunks and compression).
-Usage: python benchmarks/logging_overhead.py [--repeat 5]
+``--paced`` runs instead the loop paced at real time, as a controller's cycle is (each cycle
+waits for its tick of T after its hook; PACED_T_END of motion, so as many seconds of wall
+time a run): unlogged, kept for after the loop, a run log file's way and streamed by a forked
+writer, alternating; it prints each cycle's busy time (from waking to the end of its hook:
+the step, the loop's own work and the logger's hook), its ratios to the unlogged loop's run
+by run, and the cycles that ended past their tick.
+Usage: python benchmarks/logging_overhead.py [--repeat 5] [--paced]
 """
 
 from __future__ import annotations
@@ -82,6 +88,21 @@ KEPT_T_END = 40.0  # [s] the kept case's t_end: 20001 cycles, all kept (a sweep 
 KEPT_MODES = ("none", "after", "none, no gc", "after, no gc")
 PARTS_T_END = 25.5  # [s] the contention and parts cases' t_end: 12751 cycles
 #: the channels a batch's messages go to
+MODES = {  # logged, off the loop, cycles and wall time [s] kept, the writer, gc off
+    "none": (False, False, 0, 0.0, "thread", False),
+    # past DEFER_CYCLES (the 100 s case) a sweep case's log goes to a forked writer
+    "after": (True, True, DEFER_CYCLES, 0.0, "fork", False),
+    "file": (True, True, 0, DEFER_S, "spawn", False),
+    "spawn": (True, True, 0, 0.0, "spawn", False),
+    "fork": (True, True, 0, 0.0, "fork", False),
+    "thread": (True, True, 0, 0.0, "thread", False),
+    "inline": (True, False, 0, 0.0, "thread", False),
+    "none, no gc": (False, False, 0, 0.0, "thread", True),
+    "after, no gc": (True, True, DEFER_CYCLES, 0.0, "fork", True),
+}
+#: [s] the paced case's t_end: 10001 cycles, 20 s of wall time a run at T = 2 ms
+PACED_T_END = 20.0
+PACED_MODES = ("none", "after", "file", "fork")
 CHANNELS = (
     (CYCLE_TOPIC, CYCLE_SCHEMA),
     (TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA),
@@ -149,12 +170,42 @@ class TimedHook:
         return self.gc_last_s - self.gc_first_s
 
 
-def one_run(robot, task, params, method, t_end, log: Path | None, threaded, defer, defer_s, kind):
+class PacedHook(TimedHook):
+    """A timing hook that paces the loop at real time, as a controller's cycle is: after each
+    cycle's hook it sleeps until the next tick (the first cycle's hook call + k T). ``busy``:
+    each cycle's time [s] from waking to the end of its hook (the step, the loop's own work
+    and the logger's hook; the first cycle's left out); ``overruns``: the cycles that ended
+    past their tick."""
+
+    def __init__(self, inner: RunLogger | None, period_s: float) -> None:
+        super().__init__(inner)
+        self.period_s = period_s
+        self.busy: list[float] = []
+        self.overruns = 0
+        self._woke = 0.0
+
+    def __call__(self, state: CycleState, cmd: Command) -> None:
+        super().__call__(state, cmd)
+        now = time.perf_counter()
+        if len(self.entries) > 1:
+            self.busy.append(now - self._woke)
+        tick = self.entries[0] + len(self.entries) * self.period_s
+        if now < tick:
+            time.sleep(tick - now)
+        else:
+            self.overruns += 1
+        self._woke = time.perf_counter()
+
+
+def one_run(
+    robot, task, params, method, t_end, log: Path | None, threaded, defer, defer_s, kind,
+    timed=TimedHook,
+):  # fmt: skip
     """One run, logged (its writer ``kind``: "spawn", "fork" or "thread") or not (``log``
-    None)."""
+    None), timed by ``timed`` (a hook class called with the logger or None)."""
     stream = SimulatedStream(robot, task, params, t_end)
     if log is None:
-        hook = TimedHook(None)
+        hook = timed(None)
         run_stream(robot, stream, params, method, task.name, hook)
         return hook, 0.0
     writer = McapWriter(log, force=True)
@@ -173,7 +224,7 @@ def one_run(robot, task, params, method, t_end, log: Path | None, threaded, defe
         process=kind != "thread",
         spawn=kind == "spawn",
     )
-    hook = TimedHook(logger)
+    hook = timed(logger)
     result = run_stream(robot, stream, params, method, task.name, hook)
     t0 = time.perf_counter()
     logger.finish(STATUS_COMPLETED, result.metrics, q_final=result.trace.q_final)
@@ -184,9 +235,17 @@ def one_run(robot, task, params, method, t_end, log: Path | None, threaded, defe
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument(
+        "--paced",
+        action="store_true",
+        help="only the loop paced at real time (4 runs of PACED_T_END [s] of wall time a repeat)",
+    )
     args = ap.parse_args()
     robot, params = load_robot("er3a-c60"), load_scaling("paper")
     print(f"load average at start: {os.getloadavg()[0]:.2f} ({os.cpu_count()} CPUs)")
+    if args.paced:
+        paced(args.repeat)
+        return
     print(
         f"{'case':<20} {'log':<12} {'cycles':>6} {'loop [s]':>9} {'loop/plain':>10} "
         f"{'min/min':>7} {'gc [ms]':>8} "
@@ -201,21 +260,9 @@ def main() -> None:
         ("circle", "drf", KEPT_T_END, KEPT_MODES),
         ("circle", "drf", LONG_T_END, every),
     ]
-    all_modes = {  # logged, off the loop, cycles and wall time [s] kept, the writer, gc off
-        "none": (False, False, 0, 0.0, "thread", False),
-        # past DEFER_CYCLES (the 100 s case) a sweep case's log goes to a forked writer
-        "after": (True, True, DEFER_CYCLES, 0.0, "fork", False),
-        "file": (True, True, 0, DEFER_S, "spawn", False),
-        "spawn": (True, True, 0, 0.0, "spawn", False),
-        "fork": (True, True, 0, 0.0, "fork", False),
-        "thread": (True, True, 0, 0.0, "thread", False),
-        "inline": (True, False, 0, 0.0, "thread", False),
-        "none, no gc": (False, False, 0, 0.0, "thread", True),
-        "after, no gc": (True, True, DEFER_CYCLES, 0.0, "fork", True),
-    }
     for task_name, method, t_end, case_modes in cases:
         task = load_task(task_name)
-        modes = {m: all_modes[m] for m in case_modes}
+        modes = {m: MODES[m] for m in case_modes}
         loops: dict[str, list[float]] = {m: [] for m in modes}
         medians: dict[str, list[float]] = {m: [] for m in modes}
         maxima: dict[str, list[float]] = {m: [] for m in modes}
@@ -272,6 +319,54 @@ def main() -> None:
     priority(args.repeat)
     decomposition(args.repeat)
     writer_work(args.repeat)
+
+
+def paced(repeat: int) -> None:
+    """The loop paced at real time (a controller's way: each cycle waits for its tick of T),
+    unlogged and with the log kept, a run log file's way and streamed by a forked writer,
+    alternating (the order turned by one each repeat): the cycles' busy time (waking to the
+    end of the hook) and its ratios to the unlogged loop's, run by run."""
+    robot, params, task = load_robot("er3a-c60"), load_scaling("paper"), load_task("circle")
+    period_s = params.T
+    busy: dict[str, list[list[float]]] = {m: [] for m in PACED_MODES}
+    overruns: dict[str, list[int]] = {m: [] for m in PACED_MODES}
+    with tempfile.TemporaryDirectory() as tmp:
+        names = list(PACED_MODES)
+        for i in range(repeat):
+            for mode in names[i % len(names) :] + names[: i % len(names)]:
+                logged, threaded, defer, defer_s, kind, _ = MODES[mode]
+                gc.collect()
+                log = Path(tmp) / f"{mode}-{i}.mcap" if logged else None
+                hook, _ = one_run(
+                    robot, task, params, "drf", PACED_T_END, log, threaded, defer, defer_s, kind,
+                    lambda inner: PacedHook(inner, period_s),
+                )  # fmt: skip
+                busy[mode].append(hook.busy)
+                overruns[mode].append(hook.overruns)
+    cycles = len(busy["none"][0]) + 1
+    print(
+        f"the loop paced at real time (circle drf {PACED_T_END}: {cycles} cycles of "
+        f"{period_s * 1e3:g} ms), each cycle's busy time (waking to the end of its hook):"
+    )
+    print(
+        f"{'log':<8} {'median [us]':>11} {'mean [us]':>9} {'p99 [us]':>9} {'max [ms]':>8} "
+        f"{'mean/none':>9} {'median/none':>11} {'overruns':>8}"
+    )
+    for mode in PACED_MODES:
+        runs = busy[mode]
+        means = [statistics.fmean(b) for b in runs]
+        medians = [statistics.median(b) for b in runs]
+        plain_means = [statistics.fmean(b) for b in busy["none"]]
+        plain_medians = [statistics.median(b) for b in busy["none"]]
+        mean_ratio = statistics.median(a / b for a, b in zip(means, plain_means, strict=True))
+        median_ratio = statistics.median(a / b for a, b in zip(medians, plain_medians, strict=True))
+        p99 = statistics.median(float(np.percentile(b, 99)) for b in runs)
+        print(
+            f"{mode:<8} {statistics.median(medians) * 1e6:11.1f} "
+            f"{statistics.median(means) * 1e6:9.1f} {p99 * 1e6:9.1f} "
+            f"{max(max(b) for b in runs) * 1e3:8.2f} {mean_ratio:9.3f} {median_ratio:11.3f} "
+            f"{statistics.median(overruns[mode]):8.0f}"
+        )
 
 
 BUSY = {  # a process beside the loop: its code
