@@ -87,7 +87,6 @@ KEPT_T_END = 40.0  # [s] the kept case's t_end: 20001 cycles, all kept (a sweep 
 #: the kept case's modes: those of the garbage collector's share in its cost among them
 KEPT_MODES = ("none", "after", "none, no gc", "after, no gc")
 PARTS_T_END = 25.5  # [s] the contention and parts cases' t_end: 12751 cycles
-#: the channels a batch's messages go to
 MODES = {  # logged, off the loop, cycles and wall time [s] kept, the writer, gc off
     "none": (False, False, 0, 0.0, "thread", False),
     # past DEFER_CYCLES (the 100 s case) a sweep case's log goes to a forked writer
@@ -103,6 +102,7 @@ MODES = {  # logged, off the loop, cycles and wall time [s] kept, the writer, gc
 #: [s] the paced case's t_end: 10001 cycles, 20 s of wall time a run at T = 2 ms
 PACED_T_END = 20.0
 PACED_MODES = ("none", "after", "file", "fork")
+#: the channels a batch's messages go to
 CHANNELS = (
     (CYCLE_TOPIC, CYCLE_SCHEMA),
     (TOOL_POSE_TOPIC, FOXGLOVE_POSE_SCHEMA),
@@ -202,7 +202,7 @@ def one_run(
     timed=TimedHook,
 ):  # fmt: skip
     """One run, logged (its writer ``kind``: "spawn", "fork" or "thread") or not (``log``
-    None), timed by ``timed`` (a hook class called with the logger or None)."""
+    None), timed by the hook ``timed`` makes of the logger (or of None, unlogged)."""
     stream = SimulatedStream(robot, task, params, t_end)
     if log is None:
         hook = timed(None)
