@@ -352,12 +352,12 @@ def paced(repeat: int) -> None:
         f"{'log':<8} {'median [us]':>11} {'mean [us]':>9} {'p99 [us]':>9} {'max [ms]':>8} "
         f"{'mean/none':>9} {'median/none':>11} {'overruns':>8}"
     )
+    plain_means = [statistics.fmean(b) for b in busy["none"]]
+    plain_medians = [statistics.median(b) for b in busy["none"]]
     for mode in PACED_MODES:
         runs = busy[mode]
         means = [statistics.fmean(b) for b in runs]
         medians = [statistics.median(b) for b in runs]
-        plain_means = [statistics.fmean(b) for b in busy["none"]]
-        plain_medians = [statistics.median(b) for b in busy["none"]]
         mean_ratio = statistics.median(a / b for a, b in zip(means, plain_means, strict=True))
         median_ratio = statistics.median(a / b for a, b in zip(medians, plain_medians, strict=True))
         p99 = statistics.median(float(np.percentile(b, 99)) for b in runs)
